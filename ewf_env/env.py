@@ -1,0 +1,349 @@
+"""The PettingZoo ParallelEnv: point-mass UAVs flying a virtual-structure formation past unknown
+cylinder obstacles, with the EWF guidance law as the built-in expert."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from .guidance.dynamics import step_kinematics, wrap_angle
+from .guidance.expert import ExpertCommand, GuidanceParams, Perception, expert_command
+from .guidance.formation import advance_reference, centroid_anchor, formation_offsets, rotate
+from .observation import ObservationLayout
+from .scenario import Scenario, load_scenario
+from .sensing import exact_threats, ray_threats
+from .world import BulletWorld
+
+REWARD_TERMS = ("formation", "uav_safety", "obstacle_safety", "collision", "progress", "action", "goal")
+
+
+class EWFFormationEnv(ParallelEnv):
+    """Formation flight with collision avoidance (Kang, Choi and Kim), as a PettingZoo ParallelEnv.
+
+    **Agents**: ``uav_0`` ... ``uav_{N-1}``, in the scenario's start order (the paper's UAV1..UAV5).
+
+    **Dynamics**: Eq. (33): x' = V cos(theta), y' = V sin(theta), first-order lags on speed and
+    heading, explicit Euler with the scenario's ``dt`` (0.02 s). UAVs fly at one altitude.
+
+    **Action** ``Box(-1, 1, (2,), float32)`` per agent, ``a = (a_heading, a_speed)``:
+
+    - ``action_mode="residual"`` (default): theta_c = theta_expert + a_heading * residual_heading_scale,
+      V_c = clip(V_expert + a_speed * residual_speed_scale, V_min, V_max). A zero action flies the
+      EWF expert exactly.
+    - ``action_mode="absolute"``: theta_c = pi * a_heading, V_c = V_min + (a_speed + 1)/2 (V_max - V_min).
+
+    Actions must be finite, of shape (2,), inside [-1, 1], and given for exactly the live agents;
+    anything else raises ``ValueError`` and leaves the env unchanged.
+
+    **Observation**: float32 ``Box`` per agent, layout in ``ewf_env.observation`` (own state,
+    formation and look-ahead vectors, neighbours within communication range, the nearest sensed
+    point of each obstacle seen by the rays, the ray distances, the expert's command and E).
+    Obstacles are unknown: nothing but the rays (or, with ``sensing="exact"``, the exact nearest
+    surface point of obstacles within sensing range) tells a UAV about them. ``state()`` returns the
+    global state (every UAV's x, y, V, cos, sin, alive flag, then the structure anchor and time).
+
+    **Reward**: the sum of weighted terms, each reported per agent in
+    ``infos[agent]["reward_terms"]``: ``formation`` = -w |P_form - P|; ``uav_safety`` =
+    -w sum_j max(0, d_safe_uav - d_ij); ``obstacle_safety`` = -w sum_k max(0, d_safe_obstacle - d_ik)
+    (surface distance); ``collision`` = -w if the UAV touched anything (pybullet contact);
+    ``progress`` = w (decrease of the distance to its destination); ``action`` = -w |a|^2;
+    ``goal`` = +w on the step the goal is reached.
+
+    **Start**: the scenario's start positions, headings and speeds, plus uniform jitter drawn from
+    the env's generator when the scenario asks for it.
+
+    **Episode end**: a UAV that touches an obstacle or another UAV terminates (and leaves
+    ``agents`` in that step); every UAV terminates when the live UAVs' geometric centre is within
+    ``goal_radius`` of the goal; every UAV is truncated after ``max_cycles`` steps.
+
+    **Infos** (after each step): ``reward_terms``, ``expert_heading``, ``expert_speed``,
+    ``ewf`` (E_uav), ``speed_case`` (1, 21, 22), ``heading_cmd``, ``speed_cmd`` (what was flown),
+    ``formation_error`` (m), ``collided_with`` (names).
+    """
+
+    metadata = {
+        "render_modes": ["rgb_array", "human"],
+        "name": "ewf_formation_v0",
+        "render_fps": 25,
+        "is_parallelizable": True,
+    }
+
+    def __init__(
+        self,
+        scenario: str | dict | Scenario = "paper",
+        render_mode: str | None = None,
+        max_cycles: int | None = None,
+        **overrides: Any,
+    ) -> None:
+        if max_cycles is not None:
+            overrides["max_cycles"] = max_cycles
+        self.scenario = sc = load_scenario(scenario, **overrides)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.render_mode = render_mode
+        self.max_cycles = sc.max_cycles
+        self.n = n = sc.n_uavs
+        self.possible_agents = [f"uav_{i}" for i in range(n)]
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        self.agents: list[str] = []
+        self.guidance = GuidanceParams(
+            look_ahead=sc.look_ahead, case22_angle=sc.case22_angle, v_ref=sc.v_ref,
+            v_min=sc.v_min, v_max=sc.v_max, d_safe_uav=sc.d_safe_uav, d_sense_uav=sc.d_sense_uav,
+            d_safe_obstacle=sc.d_safe_obstacle, d_sense_obstacle=sc.d_sense_obstacle,
+            e_g=sc.e_g, side_rule=sc.side_rule,
+        )
+        self.layout = ObservationLayout(sc.neighbours, sc.k_obstacles, sc.n_rays, sc.v_min, sc.v_max, sc.look_ahead)
+        obs_space = self.layout.space()
+        act_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self.observation_spaces = {a: obs_space for a in self.possible_agents}
+        self.action_spaces = {a: act_space for a in self.possible_agents}
+        self.state_space = spaces.Box(-np.inf, np.inf, shape=(6 * n + 3,), dtype=np.float32)
+        self.ray_angles = 2.0 * np.pi * np.arange(sc.n_rays) / sc.n_rays
+        self.ray_length = sc.d_sense_obstacle
+        if sc.formation_offsets is not None:
+            self._offsets_local = sc.formation_offsets - sc.formation_offsets.mean(axis=0)
+        else:
+            self._offsets_local = formation_offsets(sc.formation_shape, n, sc.formation_spacing, sc.v_half_angle)
+        self._world = BulletWorld()
+        self._rng = np.random.default_rng()
+        self._closed = False
+        self._frame_figure = None
+        self.t = 0
+
+    # -- PettingZoo API -------------------------------------------------------------------------
+    def observation_space(self, agent: str) -> spaces.Box:
+        return self.observation_spaces[self._check_agent(agent)]
+
+    def action_space(self, agent: str) -> spaces.Box:
+        return self.action_spaces[self._check_agent(agent)]
+
+    def _check_agent(self, agent: str) -> str:
+        if agent not in self._index:
+            raise KeyError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
+        return agent
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        if self._closed:
+            raise RuntimeError("reset() after close(): create a new env")
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        sc, n = self.scenario, self.n
+        jitter = self._rng.uniform(-1.0, 1.0, size=(n, 2)) * sc.start_jitter
+        heading_jitter = self._rng.uniform(-1.0, 1.0, size=n) * sc.heading_jitter
+        self.position = sc.start_positions + jitter
+        self.heading = wrap_angle(sc.start_headings + heading_jitter)
+        self.speed = sc.start_speeds.copy()
+        self.alive = np.ones(n, dtype=bool)
+        self.t = 0
+        self.agents = list(self.possible_agents)
+
+        start_center = self.position.mean(axis=0)
+        to_goal = sc.goal - start_center
+        self.structure_heading = math.atan2(to_goal[1], to_goal[0])
+        self.offsets = rotate(self._offsets_local, self.structure_heading)
+        self.destinations = sc.goal + self.offsets
+        self.reference = start_center.copy()
+        dist = float(np.hypot(*to_goal))
+        self.reference_direction = to_goal / dist if dist > 0 else np.zeros(2)
+
+        self._world.build(n, sc.uav_radius, sc.altitude, sc.obstacles)
+        self._world.push_uavs(self.position, self.alive)
+        self._perceive()
+        self._dest_distance = np.hypot(*(self.destinations - self.position).T)
+        obs = self._observe()
+        return {a: obs[self._index[a]] for a in self.agents}, {a: {} for a in self.agents}
+
+    def step(self, actions: dict[str, Any]):
+        action = self._validate_actions(actions)
+        if self._world._client is None:  # an unpickled copy: rebuild the world from the state
+            self._world.build(self.n, self.scenario.uav_radius, self.scenario.altitude, self.scenario.obstacles)
+            self._world.push_uavs(self.position, self.alive)
+        sc, alive = self.scenario, self.alive
+        expert = self.expert
+        if sc.action_mode == "residual":
+            heading_cmd = wrap_angle(expert.heading + sc.residual_heading_scale * action[:, 0])
+            speed_cmd = np.clip(expert.speed + sc.residual_speed_scale * action[:, 1], sc.v_min, sc.v_max)
+        else:
+            heading_cmd = np.pi * action[:, 0]
+            speed_cmd = sc.v_min + 0.5 * (action[:, 1] + 1.0) * (sc.v_max - sc.v_min)
+
+        new_pos, new_head, new_speed = step_kinematics(
+            self.position, self.heading, self.speed, heading_cmd, speed_cmd,
+            sc.dt, sc.tau_heading, sc.tau_speed,
+        )
+        self.position = np.where(alive[:, None], new_pos, self.position)
+        self.heading = np.where(alive, new_head, self.heading)
+        self.speed = np.where(alive, new_speed, self.speed)
+        self.reference, self.reference_direction = advance_reference(self.reference, sc.goal, sc.v_ref, sc.dt)
+        self.t += 1
+
+        self._world.push_uavs(self.position, alive)
+        touch_uu, touch_uo = self._world.contacts(self.n)
+        self._perceive()
+        obs = self._observe()
+
+        # rewards, from the true geometry
+        d_uu, d_uo = self.true_uav_distances, self.true_obstacle_distances
+        form_err = np.hypot(self.perception.to_formation[:, 0], self.perception.to_formation[:, 1])
+        dest = np.hypot(*(self.destinations - self.position).T)
+        collided = alive & (touch_uu.any(axis=1) | touch_uo.any(axis=1))
+        goal_reached = bool(np.hypot(*(self.position[alive].mean(axis=0) - sc.goal)) <= sc.goal_radius) \
+            if alive.any() else False
+        terms = {
+            "formation": -sc.w_formation * form_err,
+            "uav_safety": -sc.w_uav_safety * np.maximum(0.0, sc.d_safe_uav - d_uu).sum(axis=1),
+            "obstacle_safety": -sc.w_obstacle_safety * np.maximum(0.0, sc.d_safe_obstacle - d_uo).sum(axis=1),
+            "collision": -sc.w_collision * collided,
+            "progress": sc.w_progress * (self._dest_distance - dest),
+            "action": -sc.w_action * np.sum(action**2, axis=1),
+            "goal": np.full(self.n, sc.w_goal if goal_reached else 0.0),
+        }
+        self._dest_distance = dest
+        reward = sum(terms.values())
+        truncated = self.t >= self.max_cycles
+
+        observations, rewards, terminations, truncations, infos = {}, {}, {}, {}, {}
+        names = self.possible_agents
+        for a in self.agents:
+            i = self._index[a]
+            observations[a] = obs[i]
+            rewards[a] = float(reward[i])
+            terminations[a] = bool(collided[i] or goal_reached)
+            truncations[a] = bool(truncated)
+            infos[a] = {
+                "reward_terms": {k: float(v[i]) for k, v in terms.items()},
+                "expert_heading": float(expert.heading[i]),
+                "expert_speed": float(expert.speed[i]),
+                "ewf": float(expert.e_uav[i]),
+                "speed_case": int(expert.case[i]),
+                "heading_cmd": float(heading_cmd[i]),
+                "speed_cmd": float(speed_cmd[i]),
+                "formation_error": float(form_err[i]),
+                "collided_with": [names[j] for j in np.nonzero(touch_uu[i])[0]]
+                + [f"obstacle_{m}" for m in np.nonzero(touch_uo[i])[0]] if collided[i] else [],
+            }
+        self.alive = alive & ~collided
+        self.agents = [a for a in self.agents if not (terminations[a] or truncations[a])]
+        if self.render_mode == "human":
+            self.render()
+        return observations, rewards, terminations, truncations, infos
+
+    def state(self) -> np.ndarray:
+        per_uav = np.stack([self.position[:, 0], self.position[:, 1], self.speed,
+                            np.cos(self.heading), np.sin(self.heading), self.alive.astype(float)], axis=1)
+        anchor = self.reference if self.scenario.anchor == "reference" else self.position[self.alive].mean(axis=0) \
+            if self.alive.any() else self.reference
+        return np.concatenate([per_uav.ravel(), anchor, [self.t / self.max_cycles]]).astype(np.float32)
+
+    def render(self):
+        if self.render_mode is None:
+            return None
+        from .render import render_frame, show_frame
+
+        frame = render_frame(self)
+        if self.render_mode == "rgb_array":
+            return frame
+        self._frame_figure = show_frame(frame, self._frame_figure)
+        return None
+
+    def close(self) -> None:
+        self._world.close()
+        self._closed = True
+        if self._frame_figure is not None:
+            from .render import close_figure
+
+            close_figure(self._frame_figure)
+            self._frame_figure = None
+
+    # -- internals ------------------------------------------------------------------------------
+    def _validate_actions(self, actions: dict[str, Any]) -> np.ndarray:
+        if self._closed:
+            raise RuntimeError("step() after close(): create a new env")
+        if not self.agents:
+            raise RuntimeError("step() with no live agents: call reset() first (or after the episode ended)")
+        if not isinstance(actions, dict):
+            raise TypeError(f"actions must be a dict {{agent: action}}, got {type(actions).__name__}")
+        unknown = [a for a in actions if a not in self._index]
+        if unknown:
+            raise ValueError(f"actions for unknown agent(s) {unknown}; agents are {self.possible_agents}")
+        finished = [a for a in actions if a not in self.agents]
+        if finished:
+            raise ValueError(f"actions for agent(s) {finished} that are no longer live; live agents are {self.agents}")
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"missing actions for live agent(s) {missing}")
+        out = np.zeros((self.n, 2))
+        for a, act in actions.items():
+            arr = np.asarray(act, dtype=float)
+            if arr.shape != (2,):
+                raise ValueError(f"action of {a} must have shape (2,) (heading, speed), got shape {arr.shape}")
+            if not np.all(np.isfinite(arr)):
+                raise ValueError(f"action of {a} must be finite, got {arr.tolist()}")
+            if np.any(np.abs(arr) > 1.0 + 1e-6):
+                raise ValueError(f"action of {a} must lie in [-1, 1] (the action space), got {arr.tolist()}")
+            out[self._index[a]] = np.clip(arr, -1.0, 1.0)
+        return out
+
+    def _perceive(self) -> None:
+        """What every UAV knows now (self.perception) and the expert's command on it (self.expert)."""
+        sc, n, pos, alive = self.scenario, self.n, self.position, self.alive
+        vel = np.stack([self.speed * np.cos(self.heading), self.speed * np.sin(self.heading)], axis=1)
+        dxy = pos[None, :, :] - pos[:, None, :]  # [i, j] = P_j - P_i
+        d_uu = np.hypot(dxy[..., 0], dxy[..., 1])
+        pair_alive = alive[:, None] & alive[None, :]
+        heard = pair_alive if sc.comm_range is None else pair_alive & (d_uu <= sc.comm_range)
+        np.fill_diagonal(heard, True)
+
+        if sc.anchor == "reference":
+            anchor = np.broadcast_to(self.reference, (n, 2))
+            direction = np.broadcast_to(self.reference_direction, (n, 2))
+        else:
+            anchor = centroid_anchor(pos, self.offsets, heard)
+            to_goal = sc.goal - anchor
+            dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
+            moving = dist > sc.v_ref * sc.dt
+            direction = np.where(moving[:, None], to_goal / np.where(moving, dist, 1.0)[:, None], 0.0)
+
+        # neighbours: the k nearest UAVs heard (excluding self)
+        k = sc.neighbours
+        cand = np.where(heard & ~np.eye(n, dtype=bool), d_uu, np.inf)
+        order = np.argsort(cand, axis=1, kind="stable")[:, :k]
+        rows = np.arange(n)[:, None]
+        nb_mask = np.isfinite(cand[rows, order])
+        nb_rel = np.where(nb_mask[..., None], dxy[rows, order], 0.0)
+        nb_vel = np.where(nb_mask[..., None], vel[order] - vel[:, None, :], 0.0)
+
+        # obstacles: true geometry (for rewards, metrics and exact sensing) and rays
+        obst = sc.obstacles
+        ox = obst[None, :, 0] - pos[:, None, 0]
+        oy = obst[None, :, 1] - pos[:, None, 1]
+        centre_dist = np.hypot(ox, oy)
+        surface = centre_dist - obst[None, :, 2]
+        self.true_obstacle_distances = np.where(alive[:, None], surface, np.inf)
+        self.true_uav_distances = np.where(pair_alive & ~np.eye(n, dtype=bool), d_uu, np.inf)
+
+        ray_dist, ray_hit, ray_normal = self._world.cast_rays(pos, alive, self.ray_angles, self.ray_length)
+        self.ray_distances, self.ray_hits = ray_dist, ray_hit
+        if sc.sensing == "rays":
+            ob_rel, ob_mask = ray_threats(pos, self.ray_angles, ray_dist, ray_hit, ray_normal,
+                                          sc.k_obstacles, sc.threat_estimate)
+        else:
+            ob_rel, ob_mask = exact_threats(pos, obst, alive, sc.d_sense_obstacle, sc.k_obstacles)
+
+        self.perception = Perception(
+            position=pos, heading=self.heading, speed=self.speed,
+            to_formation=anchor + self.offsets - pos, direction=direction,
+            to_destination=self.destinations - pos,
+            neighbour_rel=nb_rel, neighbour_vel=nb_vel, neighbour_mask=nb_mask,
+            obstacle_rel=ob_rel, obstacle_mask=ob_mask,
+        )
+        self.expert: ExpertCommand = expert_command(self.perception, self.guidance)
+
+    def _observe(self) -> np.ndarray:
+        e = self.expert
+        rays = self.ray_distances / self.ray_length
+        return self.layout.encode(self.perception, rays, e.heading, e.speed, e.e_uav)

@@ -1,0 +1,37 @@
+"""Point-mass UAV kinematics with first-order speed and heading lags (paper Eq. 33)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
+    """Wrap angles to [-pi, pi)."""
+    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def step_kinematics(
+    position: np.ndarray,
+    heading: np.ndarray,
+    speed: np.ndarray,
+    heading_cmd: np.ndarray,
+    speed_cmd: np.ndarray,
+    dt: float,
+    tau_heading: float,
+    tau_speed: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One explicit-Euler step of Eq. (33) for every UAV.
+
+    x' = V cos(theta), y' = V sin(theta), V' = (V_c - V) / tau_V, theta' = (theta_c - theta) / tau_theta.
+
+    All derivatives use the state at the start of the step (forward Euler, the paper's fixed
+    "step size 0.02"). The heading error theta_c - theta is wrapped to [-pi, pi) before the lag is
+    applied, so a UAV always turns the short way round (theta = 179 deg, theta_c = -179 deg is a 2 deg
+    turn, not 358 deg); the new heading is wrapped to [-pi, pi) again. Eq. (3) prints
+    x' = V_a cos(theta_a), a typo for the V cos(theta) of Eq. (33), which is what is used.
+    """
+    velocity = np.stack([speed * np.cos(heading), speed * np.sin(heading)], axis=1)
+    new_position = position + dt * velocity
+    new_speed = speed + dt * (speed_cmd - speed) / tau_speed
+    new_heading = wrap_angle(heading + dt * wrap_angle(heading_cmd - heading) / tau_heading)
+    return new_position, new_heading, new_speed

@@ -1,0 +1,113 @@
+"""The per-UAV observation vector: its layout, its bounds, and how to read a Perception back.
+
+All vectors are in the inertial frame (as in the paper, Eq. 1), in metres and m/s.
+
+=====================  ====  =====================================================================
+field                  size  meaning
+=====================  ====  =====================================================================
+position               2     own x, y
+speed                  1     own V
+heading                2     cos(theta), sin(theta)
+to_formation           2     P_form - P (vector to the formation position)
+direction              2     dP_form/dt / V_ref (unit direction of the structure, 0 once parked)
+to_look_ahead          2     P_form + K dP_form/dt / V_ref - P (Eq. 9 look-ahead point, constant K)
+to_destination         2     own final destination (goal + own slot) - P
+neighbours             5 k   per slot: dx, dy, dvx, dvy (relative to self), mask; nearest first,
+                             only UAVs within communication range
+obstacles              3 m   per slot: dx, dy to the nearest sensed point of one obstacle, mask;
+                             nearest first, only obstacles sensed (by rays, unless sensing="exact")
+rays                   R     hit distance / ray length per ray (1 = nothing within range); ray r
+                             points at inertial angle 2 pi r / R
+expert                 4     the EWF expert's command: cos(theta_c), sin(theta_c), V_c, E_uav
+=====================  ====  =====================================================================
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from gymnasium import spaces
+
+from .guidance.expert import Perception
+
+
+@dataclass(frozen=True)
+class ObservationLayout:
+    k_neighbours: int
+    k_obstacles: int
+    n_rays: int
+    v_min: float
+    v_max: float
+    look_ahead: float
+
+    @property
+    def fields(self) -> list[tuple[str, int]]:
+        return [
+            ("position", 2), ("speed", 1), ("heading", 2), ("to_formation", 2), ("direction", 2),
+            ("to_look_ahead", 2), ("to_destination", 2), ("neighbours", 5 * self.k_neighbours),
+            ("obstacles", 3 * self.k_obstacles), ("rays", self.n_rays), ("expert", 4),
+        ]
+
+    @property
+    def slices(self) -> dict[str, slice]:
+        out, start = {}, 0
+        for name, size in self.fields:
+            out[name] = slice(start, start + size)
+            start += size
+        return out
+
+    @property
+    def size(self) -> int:
+        return sum(size for _, size in self.fields)
+
+    def space(self) -> spaces.Box:
+        low = np.full(self.size, -np.inf, dtype=np.float32)
+        high = np.full(self.size, np.inf, dtype=np.float32)
+        s = self.slices
+        low[s["speed"]] = 0.0
+        for name in ("heading", "direction"):
+            low[s[name]], high[s[name]] = -1.0, 1.0
+        nb = np.arange(s["neighbours"].start, s["neighbours"].stop)
+        mask_idx = nb[4::5]
+        low[mask_idx], high[mask_idx] = 0.0, 1.0
+        ob = np.arange(s["obstacles"].start, s["obstacles"].stop)
+        low[ob[2::3]], high[ob[2::3]] = 0.0, 1.0
+        low[s["rays"]], high[s["rays"]] = 0.0, 1.0
+        e = s["expert"].start
+        low[e:e + 2], high[e:e + 2] = -1.0, 1.0
+        low[e + 2], high[e + 2] = self.v_min, self.v_max
+        low[e + 3], high[e + 3] = 0.0, 1.0
+        return spaces.Box(low, high, dtype=np.float32)
+
+    def encode(self, p: Perception, rays: np.ndarray, expert_heading: np.ndarray,
+               expert_speed: np.ndarray, expert_e: np.ndarray) -> np.ndarray:
+        """Flatten a Perception (and rays, expert command) into an (N, size) float32 array."""
+        n = p.position.shape[0]
+        nb = np.concatenate(
+            [p.neighbour_rel, p.neighbour_vel, p.neighbour_mask[..., None].astype(float)], axis=2
+        ).reshape(n, -1)
+        ob = np.concatenate([p.obstacle_rel, p.obstacle_mask[..., None].astype(float)], axis=2).reshape(n, -1)
+        out = np.concatenate([
+            p.position, p.speed[:, None], np.cos(p.heading)[:, None], np.sin(p.heading)[:, None],
+            p.to_formation, p.direction, p.to_formation + self.look_ahead * p.direction,
+            p.to_destination, nb, ob, rays,
+            np.cos(expert_heading)[:, None], np.sin(expert_heading)[:, None],
+            expert_speed[:, None], expert_e[:, None],
+        ], axis=1)
+        return out.astype(np.float32)
+
+    def decode(self, obs: np.ndarray) -> Perception:
+        """Read a Perception back from observations (N, size) or (size,); float64 out."""
+        o = np.atleast_2d(np.asarray(obs, dtype=float))
+        n, s = o.shape[0], self.slices
+        nb = o[:, s["neighbours"]].reshape(n, self.k_neighbours, 5)
+        ob = o[:, s["obstacles"]].reshape(n, self.k_obstacles, 3)
+        head = o[:, s["heading"]]
+        return Perception(
+            position=o[:, s["position"]], heading=np.arctan2(head[:, 1], head[:, 0]),
+            speed=o[:, s["speed"]][:, 0], to_formation=o[:, s["to_formation"]],
+            direction=o[:, s["direction"]], to_destination=o[:, s["to_destination"]],
+            neighbour_rel=nb[..., 0:2], neighbour_vel=nb[..., 2:4], neighbour_mask=nb[..., 4] > 0.5,
+            obstacle_rel=ob[..., 0:2], obstacle_mask=ob[..., 2] > 0.5,
+        )

@@ -1,0 +1,115 @@
+"""From ray hits to obstacle threats (pure numpy; the rays themselves come from ``world.py``).
+
+A UAV does not know the obstacles. Each step its rays return, per ray, a hit distance, the hit
+body and the surface normal there. For each obstacle it has hit (grouped by hit body) it needs
+one threat point, the P_Threat of Eq. (21) and the d_U-O of Eq. (30):
+
+- ``threat="fit"`` (default): the obstacles are vertical cylinders, so every hit k satisfies
+  h_k = c + rho n_k for the unknown centre c and radius rho. With two or more hits the
+  least-squares solution is rho = sum (h_k - h_mean).(n_k - n_mean) / sum |n_k - n_mean|^2,
+  c = h_mean - rho n_mean, exact for a circle, and the threat point is the nearest surface point
+  c + rho (P - c) / |P - c|. With a single hit (or a degenerate fit) the hit itself is used.
+- ``threat="nearest_hit"``: the nearest hit of each obstacle, as the rays give it. Its direction is
+  quantised to the ray spacing, which flips Eq. (19)'s side choice when a UAV flies at an obstacle
+  head-on (docs/paper_readings.md).
+
+``exact_threats`` is the ablation with perfect knowledge of the obstacles within sensing range.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+THREAT_ESTIMATES = ("fit", "nearest_hit")
+
+
+def _top_k(ui: np.ndarray, d: np.ndarray, rel: np.ndarray, n: int, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Scatter per-(UAV, obstacle) threats into (n, k) slots, nearest first."""
+    out = np.zeros((n, k, 2))
+    mask = np.zeros((n, k), dtype=bool)
+    if ui.size == 0 or k == 0:
+        return out, mask
+    order = np.lexsort((d, ui))
+    ui, rel = ui[order], rel[order]
+    rank = np.arange(ui.size) - np.searchsorted(ui, ui, side="left")
+    keep = rank < k
+    out[ui[keep], rank[keep]] = rel[keep]
+    mask[ui[keep], rank[keep]] = True
+    return out, mask
+
+
+def ray_threats(
+    position: np.ndarray,
+    ray_angles: np.ndarray,
+    distance: np.ndarray,
+    hit_body: np.ndarray,
+    normal: np.ndarray,
+    k: int,
+    estimate: str = "fit",
+) -> tuple[np.ndarray, np.ndarray]:
+    """Threat points of the k nearest sensed obstacles per UAV, relative to the UAV.
+
+    Args:
+        position: (N, 2) UAV positions (the ray origins).
+        ray_angles: (R,) inertial ray directions.
+        distance: (N, R) hit distances; hit_body: (N, R) obstacle index or -1; normal: (N, R, 2).
+        k: slots per UAV.
+
+    Returns:
+        rel (N, k, 2) threat point - P_UAV, and mask (N, k).
+    """
+    n = position.shape[0]
+    ui, ri = np.nonzero(hit_body >= 0)
+    if ui.size == 0 or k == 0:
+        return np.zeros((n, k, 2)), np.zeros((n, k), dtype=bool)
+    oi = hit_body[ui, ri]
+    d = distance[ui, ri]
+    ray_dir = np.stack([np.cos(ray_angles[ri]), np.sin(ray_angles[ri])], axis=1)
+    hit_rel = d[:, None] * ray_dir  # hit point - P_UAV
+
+    groups, inverse = np.unique(ui * (int(oi.max()) + 1) + oi, return_inverse=True)
+    g = groups.size
+    g_uav = np.zeros(g, dtype=np.int64)
+    g_uav[inverse] = ui
+    # nearest hit of each group
+    order = np.lexsort((d, inverse))
+    first = order[np.searchsorted(inverse[order], np.arange(g))]
+    rel = hit_rel[first]
+    if estimate == "fit":
+        nrm = normal[ui, ri]
+        cnt = np.bincount(inverse, minlength=g).astype(float)
+        h_mean = np.stack([np.bincount(inverse, hit_rel[:, j], g) for j in (0, 1)], axis=1) / cnt[:, None]
+        n_mean = np.stack([np.bincount(inverse, nrm[:, j], g) for j in (0, 1)], axis=1) / cnt[:, None]
+        dh = hit_rel - h_mean[inverse]
+        dn = nrm - n_mean[inverse]
+        num = np.bincount(inverse, np.sum(dh * dn, axis=1), g)
+        den = np.bincount(inverse, np.sum(dn * dn, axis=1), g)
+        ok = den > 1e-8
+        rho = np.where(ok, num / np.where(ok, den, 1.0), 0.0)
+        ok &= rho > 0.0
+        centre = h_mean - rho[:, None] * n_mean  # relative to the UAV
+        dist_c = np.hypot(centre[:, 0], centre[:, 1])
+        ok &= dist_c > rho  # the UAV must be outside the fitted circle
+        away = -centre / np.where(ok, dist_c, 1.0)[:, None]
+        fitted = centre + rho[:, None] * away
+        rel = np.where(ok[:, None], fitted, rel)
+    elif estimate != "nearest_hit":
+        raise ValueError(f"threat estimate must be one of {THREAT_ESTIMATES}, got {estimate!r}")
+    return _top_k(g_uav, np.hypot(rel[:, 0], rel[:, 1]), rel, n, k)
+
+
+def exact_threats(
+    position: np.ndarray, obstacles: np.ndarray, alive: np.ndarray, d_sense: float, k: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Ablation: the exact nearest surface point of every obstacle within ``d_sense`` of the surface."""
+    n = position.shape[0]
+    if obstacles.shape[0] == 0 or k == 0:
+        return np.zeros((n, k, 2)), np.zeros((n, k), dtype=bool)
+    to_c = obstacles[None, :, :2] - position[:, None, :]
+    dc = np.hypot(to_c[..., 0], to_c[..., 1])
+    surface = dc - obstacles[None, :, 2]
+    ui, oi = np.nonzero((surface <= d_sense) & alive[:, None])
+    safe = dc[ui, oi] > 1e-9
+    unit = np.where(safe[:, None], to_c[ui, oi] / np.where(safe, dc[ui, oi], 1.0)[:, None], [1.0, 0.0])
+    rel = surface[ui, oi][:, None] * unit
+    return _top_k(ui, surface[ui, oi], rel, n, k)

@@ -103,7 +103,7 @@ class EWFFormationEnv(ParallelEnv):
         self.action_spaces = {a: act_space for a in self.possible_agents}
         self.state_space = spaces.Box(-np.inf, np.inf, shape=(6 * n + 3,), dtype=np.float32)
         self.ray_angles = 2.0 * np.pi * np.arange(sc.n_rays) / sc.n_rays
-        self.ray_length = sc.d_sense_obstacle
+        self.ray_length = sc.rays_reach
         if sc.formation_offsets is not None:
             self._offsets_local = sc.formation_offsets - sc.formation_offsets.mean(axis=0)
         else:
@@ -139,6 +139,7 @@ class EWFFormationEnv(ParallelEnv):
         self.speed = sc.start_speeds.copy()
         self.alive = np.ones(n, dtype=bool)
         self.t = 0
+        self.goal_reached = False
         self.agents = list(self.possible_agents)
 
         start_center = self.position.mean(axis=0)
@@ -203,28 +204,34 @@ class EWFFormationEnv(ParallelEnv):
             "goal": np.full(self.n, sc.w_goal if goal_reached else 0.0),
         }
         self._dest_distance = dest
+        self.goal_reached = goal_reached
         reward = sum(terms.values())
         truncated = self.t >= self.max_cycles
 
         observations, rewards, terminations, truncations, infos = {}, {}, {}, {}, {}
         names = self.possible_agents
+        term_lists = {k: v.tolist() for k, v in terms.items()}
+        reward_l, collided_l = reward.tolist(), collided.tolist()
+        e_head, e_speed, e_ewf = expert.heading.tolist(), expert.speed.tolist(), expert.e_uav.tolist()
+        e_case, h_cmd, v_cmd = expert.case.tolist(), heading_cmd.tolist(), speed_cmd.tolist()
+        err_l = form_err.tolist()
         for a in self.agents:
             i = self._index[a]
             observations[a] = obs[i]
-            rewards[a] = float(reward[i])
-            terminations[a] = bool(collided[i] or goal_reached)
-            truncations[a] = bool(truncated)
+            rewards[a] = reward_l[i]
+            terminations[a] = collided_l[i] or goal_reached
+            truncations[a] = truncated
             infos[a] = {
-                "reward_terms": {k: float(v[i]) for k, v in terms.items()},
-                "expert_heading": float(expert.heading[i]),
-                "expert_speed": float(expert.speed[i]),
-                "ewf": float(expert.e_uav[i]),
-                "speed_case": int(expert.case[i]),
-                "heading_cmd": float(heading_cmd[i]),
-                "speed_cmd": float(speed_cmd[i]),
-                "formation_error": float(form_err[i]),
+                "reward_terms": {k: v[i] for k, v in term_lists.items()},
+                "expert_heading": e_head[i],
+                "expert_speed": e_speed[i],
+                "ewf": e_ewf[i],
+                "speed_case": e_case[i],
+                "heading_cmd": h_cmd[i],
+                "speed_cmd": v_cmd[i],
+                "formation_error": err_l[i],
                 "collided_with": [names[j] for j in np.nonzero(touch_uu[i])[0]]
-                + [f"obstacle_{m}" for m in np.nonzero(touch_uo[i])[0]] if collided[i] else [],
+                + [f"obstacle_{m}" for m in np.nonzero(touch_uo[i])[0]] if collided_l[i] else [],
             }
         self.alive = alive & ~collided
         self.agents = [a for a in self.agents if not (terminations[a] or truncations[a])]
@@ -267,25 +274,31 @@ class EWFFormationEnv(ParallelEnv):
             raise RuntimeError("step() with no live agents: call reset() first (or after the episode ended)")
         if not isinstance(actions, dict):
             raise TypeError(f"actions must be a dict {{agent: action}}, got {type(actions).__name__}")
-        unknown = [a for a in actions if a not in self._index]
-        if unknown:
-            raise ValueError(f"actions for unknown agent(s) {unknown}; agents are {self.possible_agents}")
-        finished = [a for a in actions if a not in self.agents]
-        if finished:
-            raise ValueError(f"actions for agent(s) {finished} that are no longer live; live agents are {self.agents}")
-        missing = [a for a in self.agents if a not in actions]
-        if missing:
+        if len(actions) != len(self.agents) or any(a not in actions for a in self.agents):
+            unknown = [a for a in actions if a not in self._index]
+            if unknown:
+                raise ValueError(f"actions for unknown agent(s) {unknown}; agents are {self.possible_agents}")
+            finished = [a for a in actions if a not in self.agents]
+            if finished:
+                raise ValueError(f"actions for agent(s) {finished} that are no longer live; live agents are {self.agents}")
+            missing = [a for a in self.agents if a not in actions]
             raise ValueError(f"missing actions for live agent(s) {missing}")
+        try:
+            arr = np.array([actions[a] for a in self.agents], dtype=float)
+        except (TypeError, ValueError):
+            arr = None
+        if arr is None or arr.shape != (len(self.agents), 2) or not np.isfinite(arr).all() \
+                or np.abs(arr).max() > 1.0 + 1e-6:
+            for a in self.agents:  # slow path: name the offending agent
+                act = np.asarray(actions[a], dtype=float)
+                if act.shape != (2,):
+                    raise ValueError(f"action of {a} must have shape (2,) (heading, speed), got shape {act.shape}")
+                if not np.all(np.isfinite(act)):
+                    raise ValueError(f"action of {a} must be finite, got {act.tolist()}")
+                if np.any(np.abs(act) > 1.0 + 1e-6):
+                    raise ValueError(f"action of {a} must lie in [-1, 1] (the action space), got {act.tolist()}")
         out = np.zeros((self.n, 2))
-        for a, act in actions.items():
-            arr = np.asarray(act, dtype=float)
-            if arr.shape != (2,):
-                raise ValueError(f"action of {a} must have shape (2,) (heading, speed), got shape {arr.shape}")
-            if not np.all(np.isfinite(arr)):
-                raise ValueError(f"action of {a} must be finite, got {arr.tolist()}")
-            if np.any(np.abs(arr) > 1.0 + 1e-6):
-                raise ValueError(f"action of {a} must lie in [-1, 1] (the action space), got {arr.tolist()}")
-            out[self._index[a]] = np.clip(arr, -1.0, 1.0)
+        out[[self._index[a] for a in self.agents]] = np.clip(arr, -1.0, 1.0)
         return out
 
     def _perceive(self) -> None:

@@ -79,6 +79,7 @@ class Scenario:
     # sensing
     sensing: str = "rays"
     n_rays: int = 32
+    ray_length: float | None = None  # None: d_sense_obstacle + the largest obstacle radius
     threat_estimate: str = "fit"  # how ray hits become a threat point, see ewf_env.sensing
     k_neighbours: int | None = None  # None: min(N - 1, 6)
     k_obstacles: int = 4
@@ -103,6 +104,14 @@ class Scenario:
     @property
     def n_obstacles(self) -> int:
         return int(self.obstacles.shape[0])
+
+    @property
+    def rays_reach(self) -> float:
+        """Ray length. Sensing range plus the largest radius, so that an obstacle whose surface
+        just enters the sensing range is hit by more than its one head-on ray."""
+        if self.ray_length is not None:
+            return self.ray_length
+        return self.d_sense_obstacle + float(self.obstacles[:, 2].max(initial=0.0))
 
     @property
     def neighbours(self) -> int:
@@ -221,6 +230,8 @@ def validate(sc: Scenario) -> Scenario:
         _fail("obstacles", "rows (x, y, radius) with radius > 0", sc.obstacles.tolist())
     _choice(sc, "sensing", SENSING_MODES)
     _choice(sc, "threat_estimate", THREAT_ESTIMATES)
+    if sc.ray_length is not None:
+        _number(sc, "ray_length", sc.d_sense_obstacle)
     _number(sc, "n_rays", 3, MAX_RAYS_PER_CALL // n, integer=True)
     if sc.k_neighbours is not None:
         _number(sc, "k_neighbours", 0, max(n - 1, 0), integer=True)

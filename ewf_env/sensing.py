@@ -64,16 +64,18 @@ def ray_threats(
         return np.zeros((n, k, 2)), np.zeros((n, k), dtype=bool)
     oi = hit_body[ui, ri]
     d = distance[ui, ri]
+    # Sort hits by (UAV, obstacle, distance): each (UAV, obstacle) group is contiguous, nearest first.
+    order = np.lexsort((d, oi, ui))
+    ui, ri, oi, d = ui[order], ri[order], oi[order], d[order]
+    new = np.empty(ui.size, dtype=bool)
+    new[0] = True
+    new[1:] = (ui[1:] != ui[:-1]) | (oi[1:] != oi[:-1])
+    inverse = np.cumsum(new) - 1
+    first = np.nonzero(new)[0]
+    g = first.size
+    g_uav = ui[first]
     ray_dir = np.stack([np.cos(ray_angles[ri]), np.sin(ray_angles[ri])], axis=1)
     hit_rel = d[:, None] * ray_dir  # hit point - P_UAV
-
-    groups, inverse = np.unique(ui * (int(oi.max()) + 1) + oi, return_inverse=True)
-    g = groups.size
-    g_uav = np.zeros(g, dtype=np.int64)
-    g_uav[inverse] = ui
-    # nearest hit of each group
-    order = np.lexsort((d, inverse))
-    first = order[np.searchsorted(inverse[order], np.arange(g))]
     rel = hit_rel[first]
     if estimate == "fit":
         nrm = normal[ui, ri]

@@ -6,7 +6,10 @@ import numpy as np
 
 
 def elastic_weighting_factor(
-    distance: np.ndarray | float, d_safe: float, d_sense: float, e_g: float = 0.5
+    distance: np.ndarray | float,
+    d_safe: np.ndarray | float,
+    d_sense: np.ndarray | float,
+    e_g: float = 0.5,
 ) -> np.ndarray:
     """E for a UAV at ``distance`` from one threat (Definition 4.1, Eqs. 27-28).
 
@@ -18,16 +21,18 @@ def elastic_weighting_factor(
     T_g. ``e_g`` is exposed for ablations. Eq. (28) also prints T_s = d_sense - d_sense (= 0):
     taken as written, it places the start of the transition at the sensing range.
 
-    Returns E in [0, 1], 1 beyond the sensing range, 0 inside the safety range, and broadcast to
-    the shape of ``distance``.
+    ``d_safe`` and ``d_sense`` broadcast against ``distance`` (one range pair per threat slot).
+    Returns E in [0, 1]: 1 beyond the sensing range, 0 inside the safety range.
     """
-    d = np.asarray(distance, dtype=float)
-    t = d_sense - d
-    t_s, t_f = 0.0, d_sense - d_safe
+    t = d_sense - np.asarray(distance, dtype=float)
+    t_s = 0.0
+    t_f = d_sense - np.asarray(d_safe, dtype=float)
     t_g = 0.5 * (t_s + t_f)
     e_s, e_f = 1.0, 0.0
-    rising = (e_s - e_g) * np.cos(0.5 * np.pi * (t - t_s) / (t_g - t_s)) + e_g
-    falling = (e_f - e_g) * np.cos(0.5 * np.pi * (t - t_f) / (t_g - t_f)) + e_g
+    # Both cosine branches evaluated on T clipped to [T_s, T_f]; np.where picks the live one.
+    tc = np.clip(t, t_s, t_f)
+    rising = (e_s - e_g) * np.cos(0.5 * np.pi * (tc - t_s) / (t_g - t_s)) + e_g
+    falling = (e_f - e_g) * np.cos(0.5 * np.pi * (tc - t_f) / (t_g - t_f)) + e_g
     e = np.where(t < t_s, 1.0, np.where(t < t_g, rising, np.where(t <= t_f, falling, 0.0)))
     return np.clip(e, 0.0, 1.0)
 

@@ -68,54 +68,47 @@ class ExpertCommand:
     e_threat: np.ndarray  # (N, k + m) E_j then e_k per slot (1 for empty slots)
 
 
-def _unit_or(vectors: np.ndarray, fallback: np.ndarray) -> np.ndarray:
-    norm = np.sqrt(np.sum(vectors**2, axis=-1))
-    safe = norm > _EPS
-    return np.where(safe[..., None], vectors / np.where(safe, norm, 1.0)[..., None], fallback)
-
-
 def expert_command(p: Perception, g: GuidanceParams) -> ExpertCommand:
     """Heading and speed commands of the EWF law (Eqs. 9-32) for every UAV at once.
+
+    UAV threats (the neighbour slots) and obstacle threats (the obstacle slots) go through
+    Eqs. (19)-(25) and (30) together. The goal of Eq. (19) is the UAV's own formation position for
+    a UAV threat and its final destination for an obstacle (Sec. 3.1).
+
+    Degenerate geometry (Eq. 25 is 0/0 when P_U-T = 0): a UAV on top of another backs away from
+    where the other is moving (antisymmetric, so the pair separates) or, if their velocities
+    coincide too, turns left of its heading; a UAV on an obstacle's threat point reverses.
 
     The speed command is the formation law's (Eqs. 17-18): the paper blends headings only
     (Eq. 31) and attributes the speed fluctuations of Fig. 9 to UAVs entering and leaving the
     stable region, i.e. to the formation speed cases.
     """
-    own_dir = np.stack([np.cos(p.heading), np.sin(p.heading)], axis=1)
+    n, k = p.neighbour_rel.shape[:2]
+    m = p.obstacle_rel.shape[1]
+    cos_h, sin_h = np.cos(p.heading), np.sin(p.heading)
+    own_dir = np.stack([cos_h, sin_h], axis=1)
     r_form, v_c, case = formation_command(
         p.to_formation, p.direction, p.heading, g.look_ahead, g.case22_angle,
         g.v_ref, g.v_min, g.v_max,
     )
 
-    # UAV threats: the goal of Eq. (19) is the UAV's own formation position. Coincident UAVs
-    # (P_U-T = 0) back away from where the other is moving (antisymmetric, so a pair separates),
-    # or turn left of their heading if their velocities coincide too.
-    k = p.neighbour_rel.shape[1]
-    p_u_t = -p.neighbour_rel
-    left = np.stack([-own_dir[:, 1], own_dir[:, 0]], axis=1)
-    fallback_u = _unit_or(-p.neighbour_vel, np.broadcast_to(left[:, None, :], p_u_t.shape))
-    goal_rel = np.broadcast_to(p.to_formation[:, None, :], p_u_t.shape)
-    goal_abs = goal_rel + p.position[:, None, :]
-    r_uav, _ = avoidance_heading(p_u_t, goal_rel, goal_abs, g.side_rule, fallback_u)
-    d_uav = np.sqrt(np.sum(p_u_t**2, axis=-1))
-    e_uav_threat = np.where(
-        p.neighbour_mask, elastic_weighting_factor(d_uav, g.d_safe_uav, g.d_sense_uav, g.e_g), 1.0
-    )
+    p_u_t = -np.concatenate([p.neighbour_rel, p.obstacle_rel], axis=1)  # (N, k + m, 2)
+    goal_rel = np.empty_like(p_u_t)
+    goal_rel[:, :k] = p.to_formation[:, None, :]
+    goal_rel[:, k:] = p.to_destination[:, None, :]
+    fallback = np.empty_like(p_u_t)
+    rel_vel = -p.neighbour_vel
+    speed = np.sqrt(np.sum(rel_vel**2, axis=-1, keepdims=True))
+    left = np.stack([-sin_h, cos_h], axis=1)[:, None, :]
+    fallback[:, :k] = np.where(speed > _EPS, rel_vel / np.maximum(speed, _EPS), left)
+    fallback[:, k:] = -own_dir[:, None, :]
+    goal_abs = goal_rel + p.position[:, None, :] if g.side_rule == "literal" else None
+    r_ca, _ = avoidance_heading(p_u_t, goal_rel, goal_abs, g.side_rule, fallback)
 
-    # Obstacle threats: the goal is the UAV's final destination; on the threat point, reverse.
-    q_u_t = -p.obstacle_rel
-    fallback_o = np.broadcast_to(-own_dir[:, None, :], q_u_t.shape)
-    goal_rel_o = np.broadcast_to(p.to_destination[:, None, :], q_u_t.shape)
-    goal_abs_o = goal_rel_o + p.position[:, None, :]
-    r_obs, _ = avoidance_heading(q_u_t, goal_rel_o, goal_abs_o, g.side_rule, fallback_o)
-    d_obs = np.sqrt(np.sum(q_u_t**2, axis=-1))
-    e_obs_threat = np.where(
-        p.obstacle_mask,
-        elastic_weighting_factor(d_obs, g.d_safe_obstacle, g.d_sense_obstacle, g.e_g),
-        1.0,
-    )
-
-    r_ca = np.concatenate([r_uav, r_obs], axis=1) if k else r_obs
-    e_threat = np.concatenate([e_uav_threat, e_obs_threat], axis=1) if k else e_obs_threat
+    dist = np.sqrt(np.sum(p_u_t**2, axis=-1))
+    d_safe = np.array([g.d_safe_uav] * k + [g.d_safe_obstacle] * m)
+    d_sense = np.array([g.d_sense_uav] * k + [g.d_sense_obstacle] * m)
+    mask = np.concatenate([p.neighbour_mask, p.obstacle_mask], axis=1)
+    e_threat = np.where(mask, elastic_weighting_factor(dist, d_safe, d_sense, g.e_g), 1.0)
     r_c, e_total = combine_headings(r_form, r_ca, e_threat, own_dir)
     return ExpertCommand(heading_angle(r_c), v_c, e_total, case, e_threat)

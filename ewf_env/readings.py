@@ -1,0 +1,76 @@
+"""Compare the readings of the paper's open points on the paper scenario (docs/paper_readings.md).
+
+    python -m ewf_env.readings --out results/readings
+
+runs every combination of the readings below through ``ewf_env.paper.run_paper`` and writes a
+Markdown table (per reading: min distances, mean |difference| to Tables 2 and 3, time to goal)
+and the raw JSON. The default reading of each open point is the one with the lowest mean
+|difference| over all 45 entries of Tables 2 and 3 among the runs that pass every check.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .paper import PAPER_TABLE2, PAPER_TABLE3, run_paper
+
+GRID = {
+    "anchor": ["reference", "centroid"],
+    "side_rule": ["relative", "literal"],
+    "look_ahead": [10.0, 20.0, 30.0, 40.0, 60.0, 80.0],
+    "case22_angle": [0.05, 0.1, 0.2],
+}
+EXTRA = [  # single-factor ablations around the default
+    {"threat_estimate": "nearest_hit"},
+    {"sensing": "exact"},
+    {"comm_range": 30.0},
+    {"e_g": 0.3},
+    {"e_g": 0.7},
+]
+
+
+def score(summary: dict) -> float:
+    """Mean |ours - paper| over the 20 off-diagonal Table 2 entries and the 25 Table 3 entries."""
+    t2 = np.array(summary["table2"], dtype=float)
+    t3 = np.array(summary["table3"], dtype=float)
+    d = np.concatenate([np.abs(t2 - PAPER_TABLE2)[~np.isnan(PAPER_TABLE2)], np.abs(t3 - PAPER_TABLE3).ravel()])
+    return float(np.mean(d))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", type=Path, default=Path("results/readings"))
+    args = parser.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    keys = list(GRID)
+    runs = [dict(zip(keys, values)) for values in itertools.product(*GRID.values())] + EXTRA
+    rows = []
+    for overrides in runs:
+        t0 = time.perf_counter()
+        _, s = run_paper(**overrides)
+        rows.append({"overrides": overrides, "score": round(score(s), 3),
+                     "table2_mad": s["table2_mean_abs_diff"], "table3_mad": s["table3_mean_abs_diff"],
+                     "min_uav_uav": s["min_uav_uav"], "min_uav_obstacle": s["min_uav_obstacle"],
+                     "time_to_goal": s["time_to_goal"], "recovered_at": s["recovered_at"],
+                     "all_checks": all(s["checks"].values()), "wall_s": round(time.perf_counter() - t0, 2)})
+        print(rows[-1], flush=True)
+    (args.out / "readings.json").write_text(json.dumps(rows, indent=2))
+    lines = ["| reading | mean abs diff T2+T3 (m) | T2 (m) | T3 (m) | min UAV-UAV (m) | min UAV-obstacle centre (m) | time to goal (s) | recovered at (s) | all checks |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in sorted(rows, key=lambda r: (not r["all_checks"], r["score"])):
+        name = ", ".join(f"{k}={v}" for k, v in r["overrides"].items())
+        lines.append(f"| {name} | {r['score']} | {r['table2_mad']} | {r['table3_mad']} | {r['min_uav_uav']} | "
+                     f"{r['min_uav_obstacle']} | {r['time_to_goal']} | {r['recovered_at']} | {r['all_checks']} |")
+    (args.out / "readings.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,349 @@
+"""Bad input is rejected with a clear error that names the field or agent, and leaves the env
+unchanged; degenerate (but legal) geometry never produces NaN."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import ewf_env
+from ewf_env import ScenarioError, parallel_env
+
+JITTER = dict(start_jitter=2.0, heading_jitter=0.1)
+
+
+def fresh(seed: int = 3, steps: int = 5):
+    env = parallel_env("paper", **JITTER, max_cycles=200)
+    env.reset(seed=seed)
+    for _ in range(steps):
+        env.step(zeros(env))
+    return env
+
+
+def zeros(env) -> dict[str, np.ndarray]:
+    return {a: np.zeros(2, dtype=np.float32) for a in env.agents}
+
+
+def valid(env, value=(0.3, -0.2)) -> dict[str, np.ndarray]:
+    return {a: np.array(value, dtype=np.float32) for a in env.agents}
+
+
+def with_action(env, agent: str, action) -> dict:
+    acts = valid(env)
+    acts[agent] = action
+    return acts
+
+
+# -- bad actions ---------------------------------------------------------------------------------
+
+# (name, builder env -> actions, exception type, regex the message must match)
+BAD_ACTIONS = [
+    ("nan", lambda e: with_action(e, "uav_2", np.array([np.nan, 0.0], np.float32)), ValueError,
+     r"uav_2.*finite"),
+    ("nan-speed", lambda e: with_action(e, "uav_0", [0.0, float("nan")]), ValueError, r"uav_0.*finite"),
+    ("inf", lambda e: with_action(e, "uav_1", np.array([0.0, np.inf])), ValueError, r"uav_1.*finite"),
+    ("-inf", lambda e: with_action(e, "uav_4", np.array([-np.inf, 0.0])), ValueError, r"uav_4.*finite"),
+    ("shape3", lambda e: with_action(e, "uav_3", np.zeros(3, np.float32)), ValueError,
+     r"uav_3.*shape \(2,\).*\(3,\)"),
+    ("shape1x2", lambda e: with_action(e, "uav_3", np.zeros((1, 2), np.float32)), ValueError,
+     r"uav_3.*shape \(2,\)"),
+    ("scalar", lambda e: with_action(e, "uav_0", np.float32(0.5)), ValueError, r"uav_0.*shape \(2,\).*\(\)"),
+    ("python-scalar", lambda e: with_action(e, "uav_0", 0.5), ValueError, r"uav_0.*shape"),
+    ("none", lambda e: with_action(e, "uav_1", None), ValueError, r"uav_1"),
+    ("out-of-range", lambda e: with_action(e, "uav_2", np.array([1.5, 0.0], np.float32)), ValueError,
+     r"uav_2.*\[-1, 1\]"),
+    ("out-of-range-neg", lambda e: with_action(e, "uav_2", np.array([0.0, -1.01], np.float32)), ValueError,
+     r"uav_2.*\[-1, 1\]"),
+    ("unknown-agent", lambda e: {**valid(e), "uav_9": np.zeros(2, np.float32)}, ValueError,
+     r"unknown agent.*uav_9"),
+    ("unknown-agent-type", lambda e: {**valid(e), 3: np.zeros(2, np.float32)}, ValueError, r"unknown agent.*3"),
+    ("missing-agent", lambda e: {a: v for a, v in valid(e).items() if a != "uav_1"}, ValueError,
+     r"missing.*uav_1"),
+    ("empty-dict", lambda e: {}, ValueError, r"missing.*uav_0"),
+    ("list", lambda e: [np.zeros(2, np.float32)] * 5, TypeError, r"actions must be a dict.*list"),
+    ("array", lambda e: np.zeros((5, 2), np.float32), TypeError, r"actions must be a dict.*ndarray"),
+    ("none-actions", lambda e: None, TypeError, r"actions must be a dict.*NoneType"),
+]
+
+
+@pytest.mark.parametrize("build, exc, match", [b[1:] for b in BAD_ACTIONS], ids=[b[0] for b in BAD_ACTIONS])
+def test_bad_action_rejected_and_env_unchanged(build, exc, match):
+    env, twin = fresh(), fresh()
+    before = env.state().copy()
+    t, agents, pos = env.t, list(env.agents), env.position.copy()
+    with pytest.raises(exc, match=match):
+        env.step(build(env))
+    # nothing moved
+    assert np.array_equal(env.state(), before)
+    assert env.t == t and env.agents == agents
+    assert np.array_equal(env.position, pos)
+    # and the env still works exactly like its twin that never saw the bad call
+    for _ in range(3):
+        acts = valid(env)
+        out1, out2 = env.step(acts), twin.step({a: v.copy() for a, v in acts.items()})
+        for d1, d2 in zip(out1[:4], out2[:4]):
+            assert d1.keys() == d2.keys()
+            for a in d1:
+                assert np.array_equal(d1[a], d2[a])
+        assert out1[4] == out2[4]
+    assert np.array_equal(env.state(), twin.state())
+    # the generator was not touched either
+    assert all(np.array_equal(env.reset()[0][a], twin.reset()[0][a]) for a in env.possible_agents)
+    env.close()
+    twin.close()
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
+    "BUG: env.py _validate_actions(): the per-agent np.asarray(actions[a], dtype=float) is not "
+    "guarded, so a non-numeric action (e.g. 'fast') raises numpy's bare \"could not convert string "
+    "to float: 'fast'\", which names neither the agent nor the expected (2,) float action"))
+def test_string_action_names_the_agent():
+    env = fresh()
+    with pytest.raises(ValueError, match=r"uav_1"):
+        env.step(with_action(env, "uav_1", "fast"))
+    env.close()
+
+
+def test_action_for_finished_agent_rejected():
+    env = parallel_env(dict(start_positions=[[0.0, 0.0], [10.0, 0.0], [0.0, 500.0]],
+                            start_headings=[0.0, math.pi, 0.0], obstacles=[], goal=[5000.0, 0.0],
+                            action_mode="absolute"))
+    env.reset(seed=0)
+    fly = {"uav_0": np.array([0.0, 0.0], np.float32), "uav_1": np.array([1.0, 0.0], np.float32),
+           "uav_2": np.zeros(2, np.float32)}
+    while len(env.agents) == 3:
+        env.step({a: fly[a] for a in env.agents})
+    assert env.agents == ["uav_2"]
+    before = env.state().copy()
+    with pytest.raises(ValueError, match=r"uav_0.*no longer live"):
+        env.step(fly)
+    assert np.array_equal(env.state(), before)
+    env.step({"uav_2": fly["uav_2"]})
+    env.close()
+
+
+def test_tolerance_on_bounds_is_tiny():
+    env = fresh()
+    env.step(with_action(env, "uav_0", np.array([1.0, -1.0], np.float32)))  # the bounds themselves are fine
+    with pytest.raises(ValueError, match=r"uav_0.*\[-1, 1\]"):
+        env.step(with_action(env, "uav_0", np.array([1.001, 0.0])))
+    env.close()
+
+
+# -- life cycle ------------------------------------------------------------------------------------
+
+def test_step_before_reset():
+    env = parallel_env("paper")
+    with pytest.raises(RuntimeError, match=r"reset"):
+        env.step({a: np.zeros(2, np.float32) for a in env.possible_agents})
+    # the failed call did not break anything
+    env.reset(seed=0)
+    env.step(zeros(env))
+    env.close()
+
+
+def test_step_after_episode_end():
+    env = parallel_env("paper", max_cycles=2)
+    env.reset(seed=0)
+    env.step(zeros(env))
+    env.step(zeros(env))
+    assert env.agents == []
+    with pytest.raises(RuntimeError, match=r"reset"):
+        env.step({a: np.zeros(2, np.float32) for a in env.possible_agents})
+    env.close()
+
+
+def test_step_after_close():
+    env = fresh()
+    acts = zeros(env)
+    env.close()
+    with pytest.raises(RuntimeError, match=r"close"):
+        env.step(acts)
+    with pytest.raises(RuntimeError, match=r"close"):
+        env.reset(seed=0)
+    env.close()  # closing twice is harmless
+
+
+@pytest.mark.parametrize("method", ["observation_space", "action_space"])
+@pytest.mark.parametrize("agent", ["uav_5", "bogus", "", 0])
+def test_unknown_agent_spaces(method, agent):
+    env = parallel_env("paper")
+    with pytest.raises(KeyError, match=r"unknown agent " + repr(agent).replace("'", "\\'")):
+        getattr(env, method)(agent)
+    assert getattr(env, method)("uav_4") is getattr(env, method)("uav_4")
+    env.close()
+
+
+# -- impossible scenarios --------------------------------------------------------------------------
+
+BAD_SCENARIOS = [
+    ("d_safe_uav>=d_sense_uav", dict(d_safe_uav=12.0, d_sense_uav=12.0), r"d_safe_uav.*d_sense_uav"),
+    ("d_safe_uav>d_sense_uav", dict(d_safe_uav=20.0), r"d_safe_uav"),
+    ("d_safe_obst>=d_sense_obst", dict(d_safe_obstacle=80.0), r"d_safe_obstacle.*d_sense_obstacle"),
+    ("v_min>v_max", dict(v_min=21.0, v_ref=16.0), r"v_min.*v_max"),
+    ("v_ref<v_min", dict(v_ref=11.0), r"v_ref.*\[12, 20\]"),
+    ("v_ref>v_max", dict(v_ref=25.0), r"v_ref"),
+    ("dt<0", dict(dt=-0.02), r"'dt'"),
+    ("dt=0", dict(dt=0.0), r"'dt'"),
+    ("dt-nan", dict(dt=float("nan")), r"'dt'"),
+    ("start_positions-nan", dict(start_positions=[[0.0, 0.0], [float("nan"), 1.0]]), r"start_positions.*finite"),
+    ("start_positions-inf", dict(start_positions=[[0.0, float("inf")]]), r"start_positions"),
+    ("start_positions-shape", dict(start_positions=[[0.0, 0.0, 0.0]]), r"start_positions.*shape"),
+    ("start_positions-empty", dict(start_positions=[]), r"start_positions"),
+    ("obstacles-shape", dict(obstacles=[[1.0, 2.0]]), r"obstacles.*shape"),
+    ("obstacles-flat", dict(obstacles=[1.0, 2.0, 3.0]), r"obstacles.*shape"),
+    ("obstacles-radius", dict(obstacles=[[1.0, 2.0, -3.0]]), r"obstacles.*radius"),
+    ("obstacles-nan", dict(obstacles=[[1.0, float("nan"), 3.0]]), r"obstacles"),
+    ("unknown-field", dict(bogus_field=1), r"unknown scenario field.*bogus_field"),
+    ("formation_shape", dict(formation_shape="hexagon"), r"formation_shape.*hexagon"),
+    ("n_rays-2", dict(n_rays=2), r"n_rays"),
+    ("n_rays-0", dict(n_rays=0), r"n_rays"),
+    ("n_rays-float", dict(n_rays=7.5), r"n_rays.*integer"),
+    ("max_cycles-0", dict(max_cycles=0), r"max_cycles"),
+    ("start_speeds-count", dict(start_speeds=[16.0, 16.0]), r"start_speeds"),
+    ("sensing", dict(sensing="lidar"), r"sensing"),
+    ("action_mode", dict(action_mode="delta"), r"action_mode"),
+    ("goal-shape", dict(goal=[1.0, 2.0, 3.0]), r"goal"),
+    ("goal-string", dict(goal="far"), r"goal"),
+    ("v_max-string", dict(v_max="20"), r"v_max.*number"),
+]
+
+
+@pytest.mark.parametrize("fields, match", [b[1:] for b in BAD_SCENARIOS], ids=[b[0] for b in BAD_SCENARIOS])
+def test_impossible_scenario_override(fields, match):
+    with pytest.raises(ScenarioError, match=match):
+        parallel_env("paper", **fields)
+
+
+@pytest.mark.parametrize("fields, match", [b[1:] for b in BAD_SCENARIOS], ids=[b[0] for b in BAD_SCENARIOS])
+def test_impossible_scenario_dict(fields, match):
+    data = ewf_env.load_scenario("paper").to_dict()
+    data.update(fields)
+    with pytest.raises(ScenarioError, match=match):
+        parallel_env(data)
+
+
+def test_scenario_error_is_a_value_error():
+    assert issubclass(ScenarioError, ValueError)
+
+
+def test_unknown_scenario_name():
+    with pytest.raises(ScenarioError, match=r"unknown scenario 'no_such_scenario'.*paper"):
+        parallel_env("no_such_scenario")
+
+
+def test_missing_json_path(tmp_path):
+    with pytest.raises((ScenarioError, FileNotFoundError), match=r"missing\.json"):
+        parallel_env(str(tmp_path / "missing.json"))
+
+
+def test_bad_scenario_type():
+    with pytest.raises(ScenarioError, match=r"scenario must be"):
+        parallel_env(42)
+
+
+def test_missing_start_positions():
+    with pytest.raises(ScenarioError, match=r"start_positions"):
+        parallel_env({"obstacles": []})
+
+
+def test_unknown_render_mode():
+    with pytest.raises(ValueError, match=r"render_mode.*'ansi'"):
+        parallel_env("paper", render_mode="ansi")
+
+
+# -- degenerate geometry -----------------------------------------------------------------------
+
+def _all_finite(obj) -> bool:
+    if isinstance(obj, dict):
+        return all(_all_finite(v) for v in obj.values())
+    if isinstance(obj, (list, tuple)):
+        return all(_all_finite(v) for v in obj)
+    if isinstance(obj, str):
+        return True
+    if isinstance(obj, (bool, np.bool_)):
+        return True
+    return bool(np.all(np.isfinite(np.asarray(obj, dtype=float))))
+
+
+def _fly_finite(env, steps: int = 6, seed: int = 0):
+    obs, infos = env.reset(seed=seed)
+    assert _all_finite(obs), obs
+    assert _all_finite(env.state())
+    for a, o in obs.items():
+        assert env.observation_space(a).contains(o), (a, o)
+    n_steps = 0
+    while env.agents and n_steps < steps:
+        obs, rew, te, tr, infos = env.step(zeros(env))
+        for name, d in (("obs", obs), ("rewards", rew), ("infos", infos)):
+            assert _all_finite(d), (name, env.t, d)
+        for a, o in obs.items():
+            assert env.observation_space(a).contains(o), (a, env.t, o)
+        assert _all_finite(env.state())
+        n_steps += 1
+    return n_steps, infos
+
+
+SENSING = ["exact", "rays"]
+ESTIMATES = ["fit", "nearest_hit"]
+
+
+@pytest.mark.parametrize("sensing", SENSING)
+def test_coincident_uavs(sensing):
+    env = parallel_env(dict(start_positions=[[0.0, 0.0], [0.0, 0.0], [0.0, 300.0]], obstacles=[[60.0, 0.0, 10.0]],
+                            d_safe_obstacle=10.0, d_sense_obstacle=70.0, goal=[500.0, 0.0], sensing=sensing))
+    n, infos = _fly_finite(env)
+    assert n == 6  # uav_2 flies on
+    assert env.agents == ["uav_2"]
+    env.close()
+
+
+def test_coincident_uavs_all_in_one_spot():
+    env = parallel_env(dict(start_positions=[[5.0, 5.0]] * 4, obstacles=[], goal=[500.0, 0.0],
+                            anchor="centroid"))
+    obs, _ = env.reset(seed=0)
+    assert _all_finite(obs)
+    _, _, te, _, infos = env.step(zeros(env))
+    assert all(te.values())
+    assert _all_finite(infos)
+    assert sorted(infos["uav_0"]["collided_with"]) == ["uav_1", "uav_2", "uav_3"]
+    env.close()
+
+
+def _on_obstacle(where: str, sensing: str, estimate: str = "fit"):
+    r = 20.0
+    pos = {"centre": [100.0, 0.0], "surface": [100.0 - r, 0.0], "surface_diag": [100.0 + r / math.sqrt(2), r / math.sqrt(2)],
+           "inside": [100.0 - 0.5 * r, 0.3]}[where]
+    return parallel_env(dict(start_positions=[pos, [0.0, 200.0]], obstacles=[[100.0, 0.0, r]], goal=[900.0, 0.0],
+                             sensing=sensing, threat_estimate=estimate))
+
+
+@pytest.mark.parametrize("estimate", ESTIMATES)
+@pytest.mark.parametrize("sensing", SENSING)
+@pytest.mark.parametrize("where", ["centre", "surface", "surface_diag", "inside"])
+def test_uav_on_obstacle(where, sensing, estimate):
+    if sensing == "exact" and estimate != "fit":
+        pytest.skip("threat_estimate only matters for rays")
+    env = _on_obstacle(where, sensing, estimate)
+    n, infos = _fly_finite(env)
+    assert n == 6  # the far UAV keeps flying
+    assert "uav_0" not in env.agents
+    env.close()
+
+
+@pytest.mark.parametrize("sensing", SENSING)
+def test_uav_just_outside_obstacle_surface(sensing):
+    """Tangent to the surface (1e-9 m outside): legal, must stay finite however it ends."""
+    env = parallel_env(dict(start_positions=[[80.0 - 1e-9, 0.0], [80.0 - 1e-9, 40.0]], obstacles=[[100.0, 0.0, 20.0]],
+                            goal=[900.0, 0.0], sensing=sensing, uav_radius=1e-6))
+    _fly_finite(env)
+    env.close()
+
+
+def test_goal_at_start_centre():
+    env = parallel_env(dict(start_positions=[[0.0, 0.0], [0.0, 12.0]], obstacles=[], goal=[0.0, 6.0]))
+    n, infos = _fly_finite(env)
+    assert n == 1 and env.goal_reached
+    env.close()

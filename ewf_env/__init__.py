@@ -14,7 +14,7 @@ from typing import Any
 
 from pettingzoo.utils import OrderEnforcingWrapper, parallel_to_aec
 
-from .env import REWARD_TERMS, EWFFormationEnv
+from .formation_env import REWARD_TERMS, EWFFormationEnv
 from .expert import EWFExpert
 from .scenario import Scenario, ScenarioError, load_scenario, scenario_names
 

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from .env import EWFFormationEnv
+from .formation_env import EWFFormationEnv
 from .expert import EWFExpert
 from .rollout import Trajectory, run_episode
 

@@ -5,7 +5,8 @@
 runs every combination of the readings below through ``ewf_env.paper.run_paper`` and writes a
 Markdown table (per reading: min distances, mean |difference| to Tables 2 and 3, time to goal)
 and the raw JSON. The default reading of each open point is the one with the lowest mean
-|difference| over all 45 entries of Tables 2 and 3 among the runs that pass every check.
+|difference| over all 45 entries of Tables 2 and 3 among the runs that pass every check with a
+margin: the formation recovered (0.1 m) at least ``RECOVERY_MARGIN_S`` before the goal.
 """
 
 from __future__ import annotations
@@ -35,6 +36,14 @@ EXTRA = [  # single-factor ablations around the default
 ]
 
 
+RECOVERY_MARGIN_S = 5.0
+
+
+def eligible(row: dict) -> bool:
+    return bool(row["all_checks"]) and row["recovered_at"] is not None and row["time_to_goal"] is not None \
+        and row["time_to_goal"] - row["recovered_at"] >= RECOVERY_MARGIN_S
+
+
 def score(summary: dict) -> float:
     """Mean |ours - paper| over the 20 off-diagonal Table 2 entries and the 25 Table 3 entries."""
     t2 = np.array(summary["table2"], dtype=float)
@@ -61,12 +70,12 @@ def main(argv: list[str] | None = None) -> int:
                      "all_checks": all(s["checks"].values()), "wall_s": round(time.perf_counter() - t0, 2)})
         print(rows[-1], flush=True)
     (args.out / "readings.json").write_text(json.dumps(rows, indent=2))
-    lines = ["| reading | mean abs diff T2+T3 (m) | T2 (m) | T3 (m) | min UAV-UAV (m) | min UAV-obstacle centre (m) | time to goal (s) | recovered at (s) | all checks |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    for r in sorted(rows, key=lambda r: (not r["all_checks"], r["score"])):
+    lines = ["| reading | mean abs diff T2+T3 (m) | T2 (m) | T3 (m) | min UAV-UAV (m) | min UAV-obstacle centre (m) | time to goal (s) | recovered at (s) | all checks | eligible |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in sorted(rows, key=lambda r: (not eligible(r), r["score"])):
         name = ", ".join(f"{k}={v}" for k, v in r["overrides"].items())
         lines.append(f"| {name} | {r['score']} | {r['table2_mad']} | {r['table3_mad']} | {r['min_uav_uav']} | "
-                     f"{r['min_uav_obstacle']} | {r['time_to_goal']} | {r['recovered_at']} | {r['all_checks']} |")
+                     f"{r['min_uav_obstacle']} | {r['time_to_goal']} | {r['recovered_at']} | {r['all_checks']} | {eligible(r)} |")
     (args.out / "readings.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from .env import EWFFormationEnv
+    from .formation_env import EWFFormationEnv
 
 FRAME_SIZE = (640, 360)  # width, height in pixels
 UAV_COLOURS = np.array([[31, 119, 180], [255, 127, 14], [44, 160, 44], [214, 39, 40], [148, 103, 189],

@@ -7,7 +7,7 @@ from typing import Callable
 
 import numpy as np
 
-from .env import EWFFormationEnv
+from .formation_env import EWFFormationEnv
 
 Policy = Callable[[dict[str, np.ndarray]], dict[str, np.ndarray]]
 

@@ -104,11 +104,11 @@ class BulletWorld:
     # -- per step -----------------------------------------------------------------------------
     def push_uavs(self, positions: np.ndarray, alive: np.ndarray) -> None:
         """Teleport UAV spheres onto the numpy state; UAVs no longer flying are parked far below."""
-        p = self.client
+        reset = self.client.resetBasePositionAndOrientation  # one bound call for the whole loop
         orn = (0.0, 0.0, 0.0, 1.0)
         z = self.altitude
         for i, ((x, y), a) in enumerate(zip(positions.tolist(), alive.tolist())):
-            p.resetBasePositionAndOrientation(self.uav_ids[i], (x, y, z) if a else (0.0, 0.0, _PARKED_Z - 10.0 * i), orn)
+            reset(self.uav_ids[i], (x, y, z) if a else (0.0, 0.0, _PARKED_Z - 10.0 * i), orn)
 
     def contacts(self, n_uavs: int) -> tuple[np.ndarray, np.ndarray]:
         """Touching pairs this step: (N, N) UAV-UAV and (N, M) UAV-obstacle boolean matrices."""

@@ -95,10 +95,6 @@ def test_bad_action_rejected_and_env_unchanged(build, exc, match):
     twin.close()
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "BUG: env.py _validate_actions(): the per-agent np.asarray(actions[a], dtype=float) is not "
-    "guarded, so a non-numeric action (e.g. 'fast') raises numpy's bare \"could not convert string "
-    "to float: 'fast'\", which names neither the agent nor the expected (2,) float action"))
 def test_string_action_names_the_agent():
     env = fresh()
     with pytest.raises(ValueError, match=r"uav_1"):
@@ -287,7 +283,6 @@ def _fly_finite(env, steps: int = 6, seed: int = 0):
 
 
 SENSING = ["exact", "rays"]
-ESTIMATES = ["fit", "nearest_hit"]
 
 
 @pytest.mark.parametrize("sensing", SENSING)
@@ -320,12 +315,9 @@ def _on_obstacle(where: str, sensing: str, estimate: str = "fit"):
                              sensing=sensing, threat_estimate=estimate))
 
 
-@pytest.mark.parametrize("estimate", ESTIMATES)
-@pytest.mark.parametrize("sensing", SENSING)
+@pytest.mark.parametrize("sensing, estimate", [("exact", "fit"), ("rays", "fit"), ("rays", "nearest_hit")])
 @pytest.mark.parametrize("where", ["centre", "surface", "surface_diag", "inside"])
 def test_uav_on_obstacle(where, sensing, estimate):
-    if sensing == "exact" and estimate != "fit":
-        pytest.skip("threat_estimate only matters for rays")
     env = _on_obstacle(where, sensing, estimate)
     n, infos = _fly_finite(env)
     assert n == 6  # the far UAV keeps flying

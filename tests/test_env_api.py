@@ -260,11 +260,6 @@ def test_zero_residual_heading_is_expert_heading_up_to_wrap(zero_residual_infos)
             assert abs(d) < 1e-12, (a, info)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "BUG: env.py step(): residual heading_cmd = wrap_angle(expert.heading + scale * 0) re-wraps an "
-    "atan2 heading that is already in [-pi, pi]; (x + pi) % 2pi - pi is not x bit-for-bit, so the "
-    "flown heading differs from infos['expert_heading'] by ~1 ulp (4.4e-16 on the paper run), "
-    "against the docstring's 'A zero action flies the EWF expert exactly'"))
 def test_zero_residual_heading_is_expert_heading_exactly(zero_residual_infos):
     for infos in zero_residual_infos:
         for a, info in infos.items():
@@ -294,15 +289,16 @@ def test_expert_policy_absolute_mode_matches_zero_residual_trajectory():
     expert = EWFExpert(e_abs)
     obs, _ = e_abs.reset(seed=0)
     e_res.reset(seed=0)
+    max_turn = 0.0
     for _ in range(400):
         obs, _, _, _, infos = e_abs.step(expert.act(obs))
         _, _, _, _, infos_res = e_res.step(zeros(e_res))
         assert e_abs.agents == e_res.agents == e_abs.possible_agents
         assert np.abs(e_abs.position - e_res.position).max() < 1e-3
         assert np.abs(e_abs.speed - e_res.speed).max() < 1e-3
-    # it must actually have been steering (the first obstacle is met within 400 steps)
-    assert any(info["speed_case"] != 1 or abs(info["expert_heading"]) > 0.05 for info in infos_res.values()) \
-        or np.ptp(e_res.heading) > 0.01
+        max_turn = max(max_turn, float(np.abs(e_res.heading).max()))
+    # it must actually have been steering round the first obstacle (met within 400 steps)
+    assert max_turn > 0.1, max_turn
     # and a zero action in absolute mode is *not* the expert (the modes really differ)
     e_abs.reset(seed=0)
     for _ in range(50):

@@ -76,7 +76,8 @@ def _rotation(i: int) -> np.ndarray:
 @given(finite, finite)
 def test_eq24_closed_form_equals_eqs_20_to_23(dx, dy):
     p = np.array([dx, dy])
-    cmd1, cmd2 = command_vectors(p)
+    c1x, c1y, c2x, c2y = command_vectors(p[0], p[1])
+    cmd1, cmd2 = np.array([c1x, c1y]), np.array([c2x, c2y])
     assert cmd1 == pytest.approx(p + _rotation(1) @ p, abs=1e-9)
     assert cmd2 == pytest.approx(p + _rotation(2) @ p, abs=1e-9)
 

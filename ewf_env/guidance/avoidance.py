@@ -8,30 +8,13 @@ SIDE_RULES = ("relative", "literal")
 _EPS = 1e-9
 
 
-def command_vectors(p_u_t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def command_vectors(dx: np.ndarray, dy: np.ndarray) -> tuple[np.ndarray, ...]:
     """Eqs. (20)-(24): P_cmd_i = P_U-T + T_i P_U-T for i = 1 (+90 deg) and i = 2 (-90 deg).
 
-    ``p_u_t`` is P_UAV - P_Threat (Eq. 21) with shape (..., 2). Eq. (24) in closed form:
-    P_cmd = [dx + (-1)^i dy, dy - (-1)^i dx].
+    ``dx, dy`` are the components of P_U-T = P_UAV - P_Threat (Eq. 21). Eq. (24) in closed form,
+    P_cmd = [dx + (-1)^i dy, dy - (-1)^i dx], returned as components (cmd1_x, cmd1_y, cmd2_x, cmd2_y).
     """
-    dx, dy = p_u_t[..., 0], p_u_t[..., 1]
-    cmd1 = np.stack([dx - dy, dy + dx], axis=-1)
-    cmd2 = np.stack([dx + dy, dy - dx], axis=-1)
-    return cmd1, cmd2
-
-
-def choose_side(
-    cmd1: np.ndarray, cmd2: np.ndarray, goal: np.ndarray
-) -> np.ndarray:
-    """Eq. (19): True where P_cmd1 is chosen, i.e. ||P_goal - P_cmd1|| / ||P_goal - P_cmd2|| < 1.
-
-    ``goal`` is what P_goal means under the chosen reading (see ``avoidance_heading``). Squared
-    norms are compared instead of the ratio so that a zero denominator cannot occur; the ratio is
-    < 1 exactly when the squared numerator is smaller. Ties (ratio = 1) take P_cmd2 as written.
-    """
-    n1 = np.sum((goal - cmd1) ** 2, axis=-1)
-    n2 = np.sum((goal - cmd2) ** 2, axis=-1)
-    return n1 < n2
+    return dx - dy, dy + dx, dx + dy, dy - dx
 
 
 def avoidance_heading(
@@ -56,26 +39,34 @@ def avoidance_heading(
         fallback: (..., 2) unit vectors used where the UAV sits on the threat (P_U-T = 0), where
             Eq. (25) is 0/0. Defaults to +x.
 
-    Every returned vector has a positive component along P_U-T: r_c . P_U-T = |P_U-T| / sqrt(2),
-    so avoidance never moves toward the threat (Sec. 3.1's stability claim).
+    Eq. (19) picks P_cmd1 where ||P_goal - P_cmd1|| / ||P_goal - P_cmd2|| < 1. Squared norms are
+    compared instead of the ratio, so a zero denominator cannot occur; ties (ratio = 1) take
+    P_cmd2 as written. Every returned vector has a positive component along P_U-T:
+    r_c . P_U-T = |P_U-T| / sqrt(2), so avoidance never moves toward the threat.
     """
-    cmd1, cmd2 = command_vectors(p_u_t)
     if side_rule == "relative":
-        use1 = choose_side(cmd1, cmd2, goal_rel)
+        goal = goal_rel
     elif side_rule == "literal":
         if goal_abs is None:
             raise ValueError("side_rule='literal' needs goal_abs, the inertial goal position")
-        use1 = choose_side(cmd1, cmd2, goal_abs)
+        goal = goal_abs
     else:
         raise ValueError(f"side_rule must be one of {SIDE_RULES}, got {side_rule!r}")
-    cmd = np.where(use1[..., None], cmd1, cmd2)
-    # Eq. (25): ||P_cmd|| = sqrt(2 (dx^2 + dy^2)).
-    norm = np.sqrt(2.0 * np.sum(p_u_t**2, axis=-1))
+    dx, dy = p_u_t[..., 0], p_u_t[..., 1]
+    c1x, c1y, c2x, c2y = command_vectors(dx, dy)
+    gx, gy = goal[..., 0], goal[..., 1]
+    use1 = (gx - c1x) ** 2 + (gy - c1y) ** 2 < (gx - c2x) ** 2 + (gy - c2y) ** 2  # Eq. (19)
+    norm = np.sqrt(2.0 * (dx * dx + dy * dy))  # ||P_cmd||, Eq. (25)
+    r_c = np.empty(p_u_t.shape)
     safe = norm > _EPS
-    if fallback is None:
-        fallback = np.zeros_like(p_u_t)
-        fallback[..., 0] = 1.0
-    r_c = np.where(safe[..., None], cmd / np.where(safe, norm, 1.0)[..., None], fallback)
+    if safe.all():
+        r_c[..., 0] = np.where(use1, c1x, c2x) / norm
+        r_c[..., 1] = np.where(use1, c1y, c2y) / norm
+    else:
+        inv = 1.0 / np.where(safe, norm, 1.0)
+        fb = fallback if fallback is not None else np.broadcast_to([1.0, 0.0], p_u_t.shape)
+        r_c[..., 0] = np.where(safe, np.where(use1, c1x, c2x) * inv, fb[..., 0])
+        r_c[..., 1] = np.where(safe, np.where(use1, c1y, c2y) * inv, fb[..., 1])
     return r_c, np.where(use1, 1, 2)
 
 

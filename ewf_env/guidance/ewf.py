@@ -29,12 +29,12 @@ def elastic_weighting_factor(
     t_f = d_sense - np.asarray(d_safe, dtype=float)
     t_g = 0.5 * (t_s + t_f)
     e_s, e_f = 1.0, 0.0
-    # Both cosine branches evaluated on T clipped to [T_s, T_f]; np.where picks the live one.
-    tc = np.clip(t, t_s, t_f)
+    # T is clipped to [T_s, T_f]: the rising branch gives exactly E_s = 1 at T_s and the falling
+    # branch exactly E_f = 0 at T_f, which are the outer branches of Eq. (27).
+    tc = np.minimum(np.maximum(t, t_s), t_f)
     rising = (e_s - e_g) * np.cos(0.5 * np.pi * (tc - t_s) / (t_g - t_s)) + e_g
     falling = (e_f - e_g) * np.cos(0.5 * np.pi * (tc - t_f) / (t_g - t_f)) + e_g
-    e = np.where(t < t_s, 1.0, np.where(t < t_g, rising, np.where(t <= t_f, falling, 0.0)))
-    return np.clip(e, 0.0, 1.0)
+    return np.where(tc < t_g, rising, falling)
 
 
 def combine_headings(
@@ -54,8 +54,14 @@ def combine_headings(
         E_uav (N,), Eq. (29).
     """
     e_uav = np.prod(e_threat, axis=1)
-    r_c = e_uav[:, None] * r_form + np.einsum("nt,ntk->nk", 1.0 - e_threat, r_ca)
-    norm = np.hypot(r_c[:, 0], r_c[:, 1])
+    w = 1.0 - e_threat
+    r_c = np.empty_like(r_form)
+    r_c[:, 0] = e_uav * r_form[:, 0] + np.sum(w * r_ca[..., 0], axis=1)
+    r_c[:, 1] = e_uav * r_form[:, 1] + np.sum(w * r_ca[..., 1], axis=1)
+    norm = np.sqrt(r_c[:, 0] ** 2 + r_c[:, 1] ** 2)
     safe = norm > 1e-12
-    r_c = np.where(safe[:, None], r_c / np.where(safe, norm, 1.0)[:, None], fallback)
+    if not safe.all():
+        r_c = np.where(safe[:, None], r_c / np.where(safe, norm, 1.0)[:, None], fallback)
+    else:
+        r_c /= norm[:, None]
     return r_c, e_uav

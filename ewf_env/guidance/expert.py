@@ -9,6 +9,7 @@ hears, and the nearest ray hit of each obstacle it has sensed. It never sees the
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -34,6 +35,22 @@ class GuidanceParams:
     d_sense_obstacle: float
     e_g: float = 0.5  # E at T_g (Eq. 28), see elastic_weighting_factor
     side_rule: str = "relative"  # reading of Eq. (19), see avoidance_heading
+
+    def d_safe_slots(self, k: int, m: int) -> np.ndarray:
+        """Safety range of each threat slot: k UAV slots, then m obstacle slots."""
+        return _slots(self.d_safe_uav, self.d_safe_obstacle, k, m)
+
+    def d_sense_slots(self, k: int, m: int) -> np.ndarray:
+        return _slots(self.d_sense_uav, self.d_sense_obstacle, k, m)
+
+
+@lru_cache(maxsize=64)
+def _slot_values(uav: float, obstacle: float, k: int, m: int) -> tuple[float, ...]:
+    return (uav,) * k + (obstacle,) * m
+
+
+def _slots(uav: float, obstacle: float, k: int, m: int) -> np.ndarray:
+    return np.array(_slot_values(uav, obstacle, k, m))
 
 
 @dataclass
@@ -86,29 +103,30 @@ def expert_command(p: Perception, g: GuidanceParams) -> ExpertCommand:
     n, k = p.neighbour_rel.shape[:2]
     m = p.obstacle_rel.shape[1]
     cos_h, sin_h = np.cos(p.heading), np.sin(p.heading)
-    own_dir = np.stack([cos_h, sin_h], axis=1)
+    own_dir = np.empty((n, 2))
+    own_dir[:, 0], own_dir[:, 1] = cos_h, sin_h
     r_form, v_c, case = formation_command(
         p.to_formation, p.direction, p.heading, g.look_ahead, g.case22_angle,
         g.v_ref, g.v_min, g.v_max,
     )
 
     p_u_t = -np.concatenate([p.neighbour_rel, p.obstacle_rel], axis=1)  # (N, k + m, 2)
+    dist = np.sqrt(p_u_t[..., 0] ** 2 + p_u_t[..., 1] ** 2)
     goal_rel = np.empty_like(p_u_t)
     goal_rel[:, :k] = p.to_formation[:, None, :]
     goal_rel[:, k:] = p.to_destination[:, None, :]
-    fallback = np.empty_like(p_u_t)
-    rel_vel = -p.neighbour_vel
-    speed = np.sqrt(np.sum(rel_vel**2, axis=-1, keepdims=True))
-    left = np.stack([-sin_h, cos_h], axis=1)[:, None, :]
-    fallback[:, :k] = np.where(speed > _EPS, rel_vel / np.maximum(speed, _EPS), left)
-    fallback[:, k:] = -own_dir[:, None, :]
     goal_abs = goal_rel + p.position[:, None, :] if g.side_rule == "literal" else None
+    fallback = None
+    if (dist <= _EPS).any():
+        fallback = np.empty_like(p_u_t)
+        rel_vel = -p.neighbour_vel
+        speed = np.sqrt(np.sum(rel_vel**2, axis=-1, keepdims=True))
+        left = np.stack([-sin_h, cos_h], axis=1)[:, None, :]
+        fallback[:, :k] = np.where(speed > _EPS, rel_vel / np.maximum(speed, _EPS), left)
+        fallback[:, k:] = -own_dir[:, None, :]
     r_ca, _ = avoidance_heading(p_u_t, goal_rel, goal_abs, g.side_rule, fallback)
 
-    dist = np.sqrt(np.sum(p_u_t**2, axis=-1))
-    d_safe = np.array([g.d_safe_uav] * k + [g.d_safe_obstacle] * m)
-    d_sense = np.array([g.d_sense_uav] * k + [g.d_sense_obstacle] * m)
     mask = np.concatenate([p.neighbour_mask, p.obstacle_mask], axis=1)
-    e_threat = np.where(mask, elastic_weighting_factor(dist, d_safe, d_sense, g.e_g), 1.0)
+    e_threat = np.where(mask, elastic_weighting_factor(dist, g.d_safe_slots(k, m), g.d_sense_slots(k, m), g.e_g), 1.0)
     r_c, e_total = combine_headings(r_form, r_ca, e_threat, own_dir)
     return ExpertCommand(heading_angle(r_c), v_c, e_total, case, e_threat)

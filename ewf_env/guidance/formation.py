@@ -162,35 +162,39 @@ def formation_command(
     UAV at the point of the track just ahead of its own projection, at V_min, so that its formation
     position catches up.
     """
-    rel = -to_form  # P_UAV - P_form
-    along = np.einsum("ij,ij->i", rel, direction)
-    cross = np.abs(rel[:, 0] * direction[:, 1] - rel[:, 1] * direction[:, 0])
-
-    k_const = look_ahead
-    to_look = to_form + k_const * direction  # L - P with constant K, Eq. (9) numerator
-    d_look = np.hypot(to_look[:, 0], to_look[:, 1])
-    stable = (d_look >= k_const * v_min / v_ref) & (d_look <= k_const * v_max / v_ref)  # Eq. (14)
-    moving = np.any(direction != 0.0, axis=1)
-
-    case = np.where(stable, CASE_STABLE, np.where(along <= 0.0, CASE_PURSUING, CASE_PURSUED))
-    pursued = (case == CASE_PURSUED) & moving
-    k_used = np.where(pursued, along + cross * np.tan(case22_angle), k_const)
-    to_look = np.where(pursued[:, None], to_form + k_used[:, None] * direction, to_look)
-    d_used = np.hypot(to_look[:, 0], to_look[:, 1])
-
-    speed = np.where(
-        case == CASE_STABLE,
-        v_ref / k_const * d_look,  # Eq. (17)
-        np.where(case == CASE_PURSUING, v_max, v_min),  # Eq. (18)
-    )
-    if not np.all(moving):  # structure parked on its goal: fly to the slot, Eq. (17) speed law
-        speed = np.where(moving, speed, v_ref / k_const * d_look)
+    fx, fy = to_form[:, 0], to_form[:, 1]
+    ux, uy = direction[:, 0], direction[:, 1]
+    along = -(fx * ux + fy * uy)  # (P_UAV - P_form) . theta_r
+    k = look_ahead
+    lx, ly = fx + k * ux, fy + k * uy  # L - P with constant K, Eq. (9) numerator
+    d_look = np.sqrt(lx * lx + ly * ly)
+    stable = (d_look >= k * v_min / v_ref) & (d_look <= k * v_max / v_ref)  # Eq. (14)
+    moving = (ux != 0.0) | (uy != 0.0)
+    behind = along <= 0.0
+    case = np.where(stable, CASE_STABLE, np.where(behind, CASE_PURSUING, CASE_PURSUED))
+    speed = np.where(stable, v_ref / k * d_look, np.where(behind, v_max, v_min))  # Eqs. (17)-(18)
+    d_used = d_look
+    pursued = ~stable & ~behind & moving
+    if pursued.any():
+        cross = np.abs(fx * uy - fy * ux)
+        k_used = along + cross * np.tan(case22_angle)
+        lx = np.where(pursued, fx + k_used * ux, lx)
+        ly = np.where(pursued, fy + k_used * uy, ly)
+        d_used = np.sqrt(lx * lx + ly * ly)
+    if not moving.all():  # structure parked on its goal: fly to the slot, Eq. (17) speed law
+        speed = np.where(moving, speed, v_ref / k * d_look)
         case = np.where(moving, case, CASE_STABLE)
-    speed = np.clip(speed, v_min, v_max)  # Eq. (5)
+    speed = np.minimum(np.maximum(speed, v_min), v_max)  # Eq. (5)
 
-    fallback = np.where(
-        moving[:, None], direction, np.stack([np.cos(heading), np.sin(heading)], axis=1)
-    )
+    r_form = np.empty_like(to_form)
     safe = d_used > _EPS
-    r_form = np.where(safe[:, None], to_look / np.where(safe, d_used, 1.0)[:, None], fallback)
+    if safe.all():
+        r_form[:, 0] = lx / d_used
+        r_form[:, 1] = ly / d_used
+    else:  # on the look-ahead point: keep flying along the structure (or the current heading)
+        inv = 1.0 / np.where(safe, d_used, 1.0)
+        fb_x = np.where(moving, ux, np.cos(heading))
+        fb_y = np.where(moving, uy, np.sin(heading))
+        r_form[:, 0] = np.where(safe, lx * inv, fb_x)
+        r_form[:, 1] = np.where(safe, ly * inv, fb_y)
     return r_form, speed, case

@@ -108,6 +108,10 @@ class EWFFormationEnv(ParallelEnv):
             self._offsets_local = sc.formation_offsets - sc.formation_offsets.mean(axis=0)
         else:
             self._offsets_local = formation_offsets(sc.formation_shape, n, sc.formation_spacing, sc.v_half_angle)
+        self._not_self = ~np.eye(n, dtype=bool)
+        self._all_pairs = np.ones((n, n), dtype=bool)
+        self._rows = np.arange(n)[:, None]
+        self._k = sc.neighbours
         self._world = BulletWorld()
         self._rng = np.random.default_rng()
         self._closed = False
@@ -166,8 +170,10 @@ class EWFFormationEnv(ParallelEnv):
         sc, alive = self.scenario, self.alive
         expert = self.expert
         if sc.action_mode == "residual":
-            heading_cmd = wrap_angle(expert.heading + sc.residual_heading_scale * action[:, 0])
-            speed_cmd = np.clip(expert.speed + sc.residual_speed_scale * action[:, 1], sc.v_min, sc.v_max)
+            # a zero residual must give the expert's heading bit for bit: wrap only what moved
+            heading_cmd = np.where(action[:, 0] == 0.0, expert.heading,
+                                   wrap_angle(expert.heading + sc.residual_heading_scale * action[:, 0]))
+            speed_cmd = np.minimum(np.maximum(expert.speed + sc.residual_speed_scale * action[:, 1], sc.v_min), sc.v_max)
         else:
             heading_cmd = np.pi * action[:, 0]
             speed_cmd = sc.v_min + 0.5 * (action[:, 1] + 1.0) * (sc.v_max - sc.v_min)
@@ -176,9 +182,12 @@ class EWFFormationEnv(ParallelEnv):
             self.position, self.heading, self.speed, heading_cmd, speed_cmd,
             sc.dt, sc.tau_heading, sc.tau_speed,
         )
-        self.position = np.where(alive[:, None], new_pos, self.position)
-        self.heading = np.where(alive, new_head, self.heading)
-        self.speed = np.where(alive, new_speed, self.speed)
+        if alive.all():
+            self.position, self.heading, self.speed = new_pos, new_head, new_speed
+        else:  # UAVs that left the episode stay where they were
+            self.position = np.where(alive[:, None], new_pos, self.position)
+            self.heading = np.where(alive, new_head, self.heading)
+            self.speed = np.where(alive, new_speed, self.speed)
         self.reference, self.reference_direction = advance_reference(self.reference, sc.goal, sc.v_ref, sc.dt)
         self.t += 1
 
@@ -290,7 +299,11 @@ class EWFFormationEnv(ParallelEnv):
         if arr is None or arr.shape != (len(self.agents), 2) or not np.isfinite(arr).all() \
                 or np.abs(arr).max() > 1.0 + 1e-6:
             for a in self.agents:  # slow path: name the offending agent
-                act = np.asarray(actions[a], dtype=float)
+                try:
+                    act = np.asarray(actions[a], dtype=float)
+                except (TypeError, ValueError):
+                    raise ValueError(f"action of {a} must be 2 numbers (heading, speed) in [-1, 1], "
+                                     f"got {actions[a]!r}") from None
                 if act.shape != (2,):
                     raise ValueError(f"action of {a} must have shape (2,) (heading, speed), got shape {act.shape}")
                 if not np.all(np.isfinite(act)):
@@ -304,31 +317,40 @@ class EWFFormationEnv(ParallelEnv):
     def _perceive(self) -> None:
         """What every UAV knows now (self.perception) and the expert's command on it (self.expert)."""
         sc, n, pos, alive = self.scenario, self.n, self.position, self.alive
-        vel = np.stack([self.speed * np.cos(self.heading), self.speed * np.sin(self.heading)], axis=1)
+        vel = np.empty((n, 2))
+        vel[:, 0] = self.speed * np.cos(self.heading)
+        vel[:, 1] = self.speed * np.sin(self.heading)
         dxy = pos[None, :, :] - pos[:, None, :]  # [i, j] = P_j - P_i
-        d_uu = np.hypot(dxy[..., 0], dxy[..., 1])
-        pair_alive = alive[:, None] & alive[None, :]
+        d_uu = np.sqrt(dxy[..., 0] ** 2 + dxy[..., 1] ** 2)
+        all_alive = bool(alive.all())
+        pair_alive = self._all_pairs if all_alive else alive[:, None] & alive[None, :]
         heard = pair_alive if sc.comm_range is None else pair_alive & (d_uu <= sc.comm_range)
-        np.fill_diagonal(heard, True)
+        others = heard & self._not_self
 
         if sc.anchor == "reference":
-            anchor = np.broadcast_to(self.reference, (n, 2))
-            direction = np.broadcast_to(self.reference_direction, (n, 2))
+            anchor = self.reference
+            direction = np.tile(self.reference_direction, (n, 1))
         else:
-            anchor = centroid_anchor(pos, self.offsets, heard)
+            anchor = centroid_anchor(pos, self.offsets, heard | ~self._not_self)
             to_goal = sc.goal - anchor
             dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
             moving = dist > sc.v_ref * sc.dt
             direction = np.where(moving[:, None], to_goal / np.where(moving, dist, 1.0)[:, None], 0.0)
 
         # neighbours: the k nearest UAVs heard (excluding self)
-        k = sc.neighbours
-        cand = np.where(heard & ~np.eye(n, dtype=bool), d_uu, np.inf)
-        order = np.argsort(cand, axis=1, kind="stable")[:, :k]
-        rows = np.arange(n)[:, None]
+        k, rows = self._k, self._rows
+        cand = np.where(others, d_uu, np.inf)
+        if k < n - 1:  # partition first: a full sort of (N, N) dominates at large N
+            part = np.argpartition(cand, k - 1, axis=1)[:, :k] if k > 0 else np.zeros((n, 0), dtype=np.int64)
+            order = np.take_along_axis(part, np.argsort(cand[rows, part], axis=1, kind="stable"), axis=1)
+        else:
+            order = np.argsort(cand, axis=1, kind="stable")[:, :k]
         nb_mask = np.isfinite(cand[rows, order])
-        nb_rel = np.where(nb_mask[..., None], dxy[rows, order], 0.0)
-        nb_vel = np.where(nb_mask[..., None], vel[order] - vel[:, None, :], 0.0)
+        nb_rel = dxy[rows, order]
+        nb_vel = vel[order] - vel[:, None, :]
+        if not nb_mask.all():
+            nb_rel = np.where(nb_mask[..., None], nb_rel, 0.0)
+            nb_vel = np.where(nb_mask[..., None], nb_vel, 0.0)
 
         # obstacles: true geometry (for rewards, metrics and exact sensing) and rays
         obst = sc.obstacles
@@ -336,8 +358,8 @@ class EWFFormationEnv(ParallelEnv):
         oy = obst[None, :, 1] - pos[:, None, 1]
         centre_dist = np.hypot(ox, oy)
         surface = centre_dist - obst[None, :, 2]
-        self.true_obstacle_distances = np.where(alive[:, None], surface, np.inf)
-        self.true_uav_distances = np.where(pair_alive & ~np.eye(n, dtype=bool), d_uu, np.inf)
+        self.true_obstacle_distances = surface if all_alive else np.where(alive[:, None], surface, np.inf)
+        self.true_uav_distances = np.where(pair_alive & self._not_self, d_uu, np.inf)
 
         ray_dist, ray_hit, ray_normal = self._world.cast_rays(pos, alive, self.ray_angles, self.ray_length)
         self.ray_distances, self.ray_hits = ray_dist, ray_hit

@@ -1,0 +1,64 @@
+"""Throughput of a full ``env.step`` with the EWF expert computed inside (residual mode, zero residual).
+
+    python benchmarks/bench_step.py            # N=5/M=5, N=20/M=20, N=100/M=50, 32 rays
+    python benchmarks/bench_step.py --steps 1000 --repeats 5 --no-cull
+
+Each case flies the expert through a seeded obstacle field (``ewf_env.generators.obstacle_field``)
+from ``reset(seed=0)`` for ``--steps`` steps (resetting if an episode ends; resets are timed too),
+so every repeat does the same work, from open air into the obstacles and out. Prints the median
+over repeats of env-steps/s, agent-steps/s and the ratio to the project's targets
+(4,000 env-steps/s at N=5, 200 at N=100).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from ewf_env import parallel_env
+from ewf_env.generators import obstacle_field
+
+CASES = [(5, 5), (20, 20), (100, 50)]
+TARGETS = {5: 4000.0, 100: 200.0}
+
+
+def bench(n: int, m: int, rays: int, steps: int, cull: bool, repeats: int) -> dict:
+    env = parallel_env(obstacle_field(n, m, seed=0), n_rays=rays)
+    env._world.cull_rays = cull
+    zero = {a: np.zeros(2, np.float32) for a in env.possible_agents}
+    rates = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        env.reset(seed=0)
+        for _ in range(steps):
+            if not env.agents:
+                env.reset()
+            env.step({a: zero[a] for a in env.agents})
+        rates.append(steps / (time.perf_counter() - t0))
+    env.close()
+    rate = float(np.median(rates))
+    return {"n": n, "m": m, "rays": rays, "steps_per_s": rate, "agent_steps_per_s": rate * n,
+            "us_per_step": 1e6 / rate}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--steps", type=int, default=3000, help="steps per repeat (an episode is ~3,000)")
+    parser.add_argument("--repeats", type=int, default=3, help="repeats per case (median reported)")
+    parser.add_argument("--rays", type=int, default=32)
+    parser.add_argument("--no-cull", action="store_true", help="send every ray to pybullet")
+    args = parser.parse_args(argv)
+    print(f"{'N':>4} {'M':>4} {'rays':>5} {'env-steps/s':>12} {'agent-steps/s':>14} {'us/step':>9} {'vs target':>10}")
+    for n, m in CASES:
+        r = bench(n, m, args.rays, args.steps, not args.no_cull, args.repeats)
+        target = TARGETS.get(n)
+        ratio = f"{r['steps_per_s'] / target:.2f}x" if target else "-"
+        print(f"{n:>4} {m:>4} {r['rays']:>5} {r['steps_per_s']:>12,.0f} {r['agent_steps_per_s']:>14,.0f} "
+              f"{r['us_per_step']:>9,.0f} {ratio:>10}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -18,6 +18,10 @@ from .scenario import Scenario, load_scenario
 from .sensing import exact_threats, ray_threats
 from .world import BulletWorld
 
+def _norm(v: np.ndarray) -> np.ndarray:
+    return np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1])
+
+
 REWARD_TERMS = ("formation", "uav_safety", "obstacle_safety", "collision", "progress", "action", "goal")
 
 
@@ -158,7 +162,7 @@ class EWFFormationEnv(ParallelEnv):
         self._world.build(n, sc.uav_radius, sc.altitude, sc.obstacles)
         self._world.push_uavs(self.position, self.alive)
         self._perceive()
-        self._dest_distance = np.hypot(*(self.destinations - self.position).T)
+        self._dest_distance = _norm(self.destinations - self.position)
         obs = self._observe()
         return {a: obs[self._index[a]] for a in self.agents}, {a: {} for a in self.agents}
 
@@ -198,11 +202,11 @@ class EWFFormationEnv(ParallelEnv):
 
         # rewards, from the true geometry
         d_uu, d_uo = self.true_uav_distances, self.true_obstacle_distances
-        form_err = np.hypot(self.perception.to_formation[:, 0], self.perception.to_formation[:, 1])
-        dest = np.hypot(*(self.destinations - self.position).T)
+        form_err = _norm(self.perception.to_formation)
+        dest = _norm(self.destinations - self.position)
         collided = alive & (touch_uu.any(axis=1) | touch_uo.any(axis=1))
-        goal_reached = bool(np.hypot(*(self.position[alive].mean(axis=0) - sc.goal)) <= sc.goal_radius) \
-            if alive.any() else False
+        centre = self.position.mean(axis=0) if alive.all() else self.position[alive].mean(axis=0)
+        goal_reached = bool(alive.any()) and math.dist(centre.tolist(), sc.goal.tolist()) <= sc.goal_radius
         terms = {
             "formation": -sc.w_formation * form_err,
             "uav_safety": -sc.w_uav_safety * np.maximum(0.0, sc.d_safe_uav - d_uu).sum(axis=1),

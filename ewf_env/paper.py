@@ -121,12 +121,15 @@ def summarise(traj: Trajectory) -> dict[str, Any]:
     }
 
 
-def run_paper(**overrides: Any) -> tuple[Trajectory, dict[str, Any]]:
-    """Fly the paper scenario with the observation-only EWF expert and summarise it."""
+def run_paper(seed: int = 0, **overrides: Any) -> tuple[Trajectory, dict[str, Any]]:
+    """Fly the paper scenario with the observation-only EWF expert and summarise it.
+
+    ``seed`` matters only with overrides that add randomness (``start_jitter``, ``heading_jitter``).
+    """
     env = EWFFormationEnv("paper", **overrides)
     expert = EWFExpert(env)
     try:
-        traj = run_episode(env, expert.act, seed=0)
+        traj = run_episode(env, expert.act, seed=seed)
     finally:
         env.close()
     return traj, summarise(traj)

@@ -62,7 +62,7 @@ class Scenario:
     formation_spacing: float = 12.0
     v_half_angle: float = math.pi / 6
     formation_offsets: np.ndarray | None = None  # explicit (N, 2) offsets override the shape
-    look_ahead: float = 40.0  # K (docs/paper_readings.md)
+    look_ahead: float = 20.0  # K (docs/paper_readings.md)
     case22_angle: float = 0.2  # e (docs/paper_readings.md)
     e_g: float = 0.5
     anchor: str = "reference"

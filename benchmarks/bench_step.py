@@ -26,7 +26,7 @@ TARGETS = {5: 4000.0, 100: 200.0}
 
 def bench(n: int, m: int, rays: int, steps: int, cull: bool, repeats: int) -> dict:
     env = parallel_env(obstacle_field(n, m, seed=0), n_rays=rays)
-    env._world.cull_rays = cull
+    env.world.cull_rays = cull
     zero = {a: np.zeros(2, np.float32) for a in env.possible_agents}
     rates = []
     for _ in range(repeats):

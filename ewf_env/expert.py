@@ -23,6 +23,7 @@ class EWFExpert:
 
     def __init__(self, env) -> None:
         base = env.unwrapped if hasattr(env, "unwrapped") else env
+        self._env = base
         self.layout: ObservationLayout = base.layout
         self.params: GuidanceParams = base.guidance
         sc = base.scenario
@@ -39,7 +40,7 @@ class EWFExpert:
         obs = np.atleast_2d(np.asarray(obs, dtype=float))
         heading, speed, _ = self.command(obs)
         if self.mode == "absolute":
-            a = np.stack([heading / np.pi, 2.0 * (speed - self.v_min) / (self.v_max - self.v_min) - 1.0], axis=1)
+            a = self._env.absolute_actions(heading, speed)
         else:
             e = self.layout.slices["expert"]
             env_heading = np.arctan2(obs[:, e.start + 1], obs[:, e.start])

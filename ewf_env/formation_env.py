@@ -3,6 +3,7 @@ cylinder obstacles, with the EWF guidance law as the built-in expert."""
 
 from __future__ import annotations
 
+import copy
 import math
 from typing import Any
 
@@ -12,7 +13,13 @@ from pettingzoo import ParallelEnv
 
 from .guidance.dynamics import step_kinematics, wrap_angle
 from .guidance.expert import ExpertCommand, GuidanceParams, Perception, expert_command
-from .guidance.formation import advance_reference, centroid_anchor, formation_offsets, rotate
+from .guidance.formation import (
+    advance_reference,
+    centroid_anchor,
+    formation_offsets,
+    rotate,
+    structure_direction,
+)
 from .observation import ObservationLayout
 from .scenario import Scenario, load_scenario
 from .sensing import exact_threats, ray_threats
@@ -43,19 +50,41 @@ class EWFFormationEnv(ParallelEnv):
     Actions must be finite, of shape (2,), inside [-1, 1], and given for exactly the live agents;
     anything else raises ``ValueError`` and leaves the env unchanged.
 
-    **Observation**: float32 ``Box`` per agent, layout in ``ewf_env.observation`` (own state,
-    formation and look-ahead vectors, neighbours within communication range, the nearest sensed
-    point of each obstacle seen by the rays, the ray distances, the expert's command and E).
+    **Observation**: float32 ``Box`` per agent of size 15 + 5k + 3m + R (k neighbour slots,
+    m obstacle slots, R rays; 83 for the paper scenario), inertial frame, metres and m/s, in order
+    (slices by name: ``env.layout.slices``; bounds: +-inf except cos/sin, masks, rays and E):
+
+    ==============  =====  ==============================================================
+    position        2      own x, y
+    speed           1      own V
+    heading         2      cos(theta), sin(theta)
+    to_formation    2      P_form - P
+    direction       2      dP_form/dt / V_ref (unit direction of the structure; 0 once parked)
+    to_look_ahead   2      P_form + K dP_form/dt / V_ref - P (Eq. 9, constant K)
+    to_destination  2      own final destination (goal + own slot) - P
+    neighbours      5 k    per slot dx, dy, dvx, dvy relative to self, mask; nearest first, only
+                           UAVs within ``comm_range``; k = ``k_neighbours`` (default min(N-1, 6))
+    obstacles       3 m    per slot dx, dy to the sensed point of one obstacle, mask; nearest first;
+                           m = ``k_obstacles`` (default 4)
+    rays            R      hit distance / ray length; ray r points at inertial angle 2 pi r / R
+    expert          4      the EWF expert's cos(theta_c), sin(theta_c), V_c, E_uav
+    ==============  =====  ==============================================================
+
     Obstacles are unknown: nothing but the rays (or, with ``sensing="exact"``, the exact nearest
-    surface point of obstacles within sensing range) tells a UAV about them. ``state()`` returns the
-    global state (every UAV's x, y, V, cos, sin, alive flag, then the structure anchor and time).
+    surface point of obstacles within sensing range) tells a UAV about them. The expert (Eqs. 29-31)
+    blends over the threats in these slots, so slots must cover every threat within sensing range
+    (they do in the paper scenario; raise ``k_neighbours`` / ``k_obstacles`` for dense swarms).
+    ``state()`` returns the global state (every UAV's x, y, V, cos, sin, alive flag, then the
+    structure anchor and t / max_cycles).
 
     **Reward**: the sum of weighted terms, each reported per agent in
     ``infos[agent]["reward_terms"]``: ``formation`` = -w |P_form - P|; ``uav_safety`` =
     -w sum_j max(0, d_safe_uav - d_ij); ``obstacle_safety`` = -w sum_k max(0, d_safe_obstacle - d_ik)
     (surface distance); ``collision`` = -w if the UAV touched anything (pybullet contact);
-    ``progress`` = w (decrease of the distance to its destination); ``action`` = -w |a|^2;
-    ``goal`` = +w on the step the goal is reached.
+    ``progress`` = w (decrease of the distance to its destination); ``action`` = -w |a|^2 in
+    residual mode (the residual's size) and -w |a - a_expert|^2 in absolute mode (how far the
+    command is from the expert's, in the same normalised units); ``goal`` = +w on the step the goal
+    is reached.
 
     **Start**: the scenario's start positions, headings and speeds, plus uniform jitter drawn from
     the env's generator when the scenario asks for it.
@@ -168,9 +197,7 @@ class EWFFormationEnv(ParallelEnv):
 
     def step(self, actions: dict[str, Any]):
         action = self._validate_actions(actions)
-        if self._world._client is None:  # an unpickled copy: rebuild the world from the state
-            self._world.build(self.n, self.scenario.uav_radius, self.scenario.altitude, self.scenario.obstacles)
-            self._world.push_uavs(self.position, self.alive)
+        self._ensure_world()
         sc, alive = self.scenario, self.alive
         expert = self.expert
         if sc.action_mode == "residual":
@@ -179,14 +206,14 @@ class EWFFormationEnv(ParallelEnv):
                                    wrap_angle(expert.heading + sc.residual_heading_scale * action[:, 0]))
             speed_cmd = np.minimum(np.maximum(expert.speed + sc.residual_speed_scale * action[:, 1], sc.v_min), sc.v_max)
         else:
-            heading_cmd = np.pi * action[:, 0]
-            speed_cmd = sc.v_min + 0.5 * (action[:, 1] + 1.0) * (sc.v_max - sc.v_min)
+            heading_cmd, speed_cmd = self.absolute_commands(action)
 
         new_pos, new_head, new_speed = step_kinematics(
             self.position, self.heading, self.speed, heading_cmd, speed_cmd,
             sc.dt, sc.tau_heading, sc.tau_speed,
         )
-        if alive.all():
+        all_alive = bool(alive.all())
+        if all_alive:
             self.position, self.heading, self.speed = new_pos, new_head, new_speed
         else:  # UAVs that left the episode stay where they were
             self.position = np.where(alive[:, None], new_pos, self.position)
@@ -205,7 +232,7 @@ class EWFFormationEnv(ParallelEnv):
         form_err = _norm(self.perception.to_formation)
         dest = _norm(self.destinations - self.position)
         collided = alive & (touch_uu.any(axis=1) | touch_uo.any(axis=1))
-        centre = self.position.mean(axis=0) if alive.all() else self.position[alive].mean(axis=0)
+        centre = self.position.mean(axis=0) if all_alive else self.position[alive].mean(axis=0)
         goal_reached = bool(alive.any()) and math.dist(centre.tolist(), sc.goal.tolist()) <= sc.goal_radius
         terms = {
             "formation": -sc.w_formation * form_err,
@@ -213,7 +240,7 @@ class EWFFormationEnv(ParallelEnv):
             "obstacle_safety": -sc.w_obstacle_safety * np.maximum(0.0, sc.d_safe_obstacle - d_uo).sum(axis=1),
             "collision": -sc.w_collision * collided,
             "progress": sc.w_progress * (self._dest_distance - dest),
-            "action": -sc.w_action * np.sum(action**2, axis=1),
+            "action": -sc.w_action * np.sum(self._action_deviation(action, expert) ** 2, axis=1),
             "goal": np.full(self.n, sc.w_goal if goal_reached else 0.0),
         }
         self._dest_distance = dest
@@ -255,15 +282,42 @@ class EWFFormationEnv(ParallelEnv):
     def state(self) -> np.ndarray:
         per_uav = np.stack([self.position[:, 0], self.position[:, 1], self.speed,
                             np.cos(self.heading), np.sin(self.heading), self.alive.astype(float)], axis=1)
-        anchor = self.reference if self.scenario.anchor == "reference" else self.position[self.alive].mean(axis=0) \
-            if self.alive.any() else self.reference
-        return np.concatenate([per_uav.ravel(), anchor, [self.t / self.max_cycles]]).astype(np.float32)
+        return np.concatenate([per_uav.ravel(), self.anchor, [self.t / self.max_cycles]]).astype(np.float32)
+
+    @property
+    def anchor(self) -> np.ndarray:
+        """The structure anchor: the reference point, or the mean of the live UAVs' estimates."""
+        return self._anchor
+
+    @property
+    def world(self):
+        """The pybullet world (``ewf_env.world.BulletWorld``) of this env."""
+        return self._world
+
+    # -- the two action modes -------------------------------------------------------------------
+    def absolute_commands(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Absolute mode: normalised actions (N, 2) -> (heading, speed) commands."""
+        sc = self.scenario
+        return np.pi * action[:, 0], sc.v_min + 0.5 * (action[:, 1] + 1.0) * (sc.v_max - sc.v_min)
+
+    def absolute_actions(self, heading: np.ndarray, speed: np.ndarray) -> np.ndarray:
+        """Absolute mode: (heading, speed) commands -> normalised actions (N, 2), the inverse."""
+        sc = self.scenario
+        return np.stack([wrap_angle(heading) / np.pi, 2.0 * (speed - sc.v_min) / (sc.v_max - sc.v_min) - 1.0], axis=1)
+
+    def _action_deviation(self, action: np.ndarray, expert: ExpertCommand) -> np.ndarray:
+        if self.scenario.action_mode == "residual":
+            return action
+        dev = action - self.absolute_actions(expert.heading, expert.speed)
+        dev[:, 0] = wrap_angle(np.pi * dev[:, 0]) / np.pi  # headings +-pi apart are the same
+        return dev
 
     def render(self):
         if self.render_mode is None:
             return None
         from .render import render_frame, show_frame
 
+        self._ensure_world()
         frame = render_frame(self)
         if self.render_mode == "rgb_array":
             return frame
@@ -280,6 +334,19 @@ class EWFFormationEnv(ParallelEnv):
             self._frame_figure = None
 
     # -- internals ------------------------------------------------------------------------------
+    def _ensure_world(self) -> None:
+        """A copied or unpickled env has no pybullet client: rebuild the world from the state."""
+        if self._world._client is None:
+            sc = self.scenario
+            self._world.build(self.n, sc.uav_radius, sc.altitude, sc.obstacles)
+            self._world.push_uavs(self.position, self.alive)
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_world"] = copy.copy(self._world)  # never share a world (or its client) with a copy
+        state["_frame_figure"] = None
+        return state
+
     def _validate_actions(self, actions: dict[str, Any]) -> np.ndarray:
         if self._closed:
             raise RuntimeError("step() after close(): create a new env")
@@ -333,13 +400,13 @@ class EWFFormationEnv(ParallelEnv):
 
         if sc.anchor == "reference":
             anchor = self.reference
-            direction = np.tile(self.reference_direction, (n, 1))
+            direction = np.empty((n, 2))
+            direction[:] = self.reference_direction
+            self._anchor = anchor
         else:
             anchor = centroid_anchor(pos, self.offsets, heard | ~self._not_self)
-            to_goal = sc.goal - anchor
-            dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
-            moving = dist > sc.v_ref * sc.dt
-            direction = np.where(moving[:, None], to_goal / np.where(moving, dist, 1.0)[:, None], 0.0)
+            direction = structure_direction(anchor, sc.goal, sc.v_ref * sc.dt)
+            self._anchor = anchor[alive].mean(axis=0) if alive.any() else self._anchor
 
         # neighbours: the k nearest UAVs heard (excluding self)
         k, rows = self._k, self._rows
@@ -365,7 +432,7 @@ class EWFFormationEnv(ParallelEnv):
         self.true_obstacle_distances = surface if all_alive else np.where(alive[:, None], surface, np.inf)
         self.true_uav_distances = np.where(pair_alive & self._not_self, d_uu, np.inf)
 
-        ray_dist, ray_hit, ray_normal = self._world.cast_rays(pos, alive, self.ray_angles, self.ray_length)
+        ray_dist, ray_hit, ray_normal = self._world.cast_rays(pos, alive, self.ray_angles, self.ray_length, surface)
         self.ray_distances, self.ray_hits = ray_dist, ray_hit
         if sc.sensing == "rays":
             ob_rel, ob_mask = ray_threats(pos, self.ray_angles, ray_dist, ray_hit, ray_normal,

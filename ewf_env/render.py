@@ -64,7 +64,7 @@ def render_frame(env: "EWFFormationEnv", size: tuple[int, int] = FRAME_SIZE) -> 
     width = max(2.5 * (sc.d_sense_obstacle + float(sc.obstacles[:, 2].max(initial=0.0))),
                 4.0 * float(np.ptp(env.position[:, 0])) + 4 * sc.d_sense_uav)
     extent = (width, width * size[1] / size[0])
-    img = env._world.camera_image(centre, extent, size)
+    img = env.world.camera_image(centre, extent, size)
     cv = _Canvas(img, centre, extent)
     for x, y, r in sc.obstacles:
         c = np.array([x, y])

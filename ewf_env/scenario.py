@@ -154,7 +154,7 @@ def _number(sc: Scenario, name: str, lo: float | None = None, hi: float | None =
     v = getattr(sc, name)
     if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
         _fail(name, "a number", v)
-    if integer and int(v) != v:
+    if integer and (not math.isfinite(float(v)) or int(v) != v):
         _fail(name, "an integer", v)
     lo_txt = "(-inf" if lo is None else ("(" if lo_open else "[") + f"{lo:g}"
     hi_txt = "inf)" if hi is None else f"{hi:g}" + (")" if hi_open else "]")
@@ -260,8 +260,13 @@ def _read(source: str | Path) -> dict[str, Any]:
                 f"unknown scenario {str(source)!r}: use one of {scenario_names()}, "
                 "a path to a JSON file, or a dict"
             )
-    with open(path, encoding="utf-8") as fh:
-        return json.load(fh)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return json.load(fh)
+    except FileNotFoundError:
+        raise ScenarioError(f"scenario file {str(path)!r} does not exist") from None
+    except json.JSONDecodeError as err:
+        raise ScenarioError(f"scenario file {str(path)!r} is not valid JSON: {err}") from None
 
 
 def load_scenario(source: str | Path | dict | Scenario = "paper", **overrides: Any) -> Scenario:

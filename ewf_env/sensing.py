@@ -70,34 +70,37 @@ def ray_threats(
     new = np.empty(ui.size, dtype=bool)
     new[0] = True
     new[1:] = (ui[1:] != ui[:-1]) | (oi[1:] != oi[:-1])
-    inverse = np.cumsum(new) - 1
     first = np.nonzero(new)[0]
-    g = first.size
     g_uav = ui[first]
-    ray_dir = np.stack([np.cos(ray_angles[ri]), np.sin(ray_angles[ri])], axis=1)
-    hit_rel = d[:, None] * ray_dir  # hit point - P_UAV
-    rel = hit_rel[first]
+    # columns: hit point - P_UAV (x, y), normal (x, y), h.n, n.n, 1
+    cols = np.empty((ui.size, 7))
+    cols[:, 0] = d * np.cos(ray_angles[ri])
+    cols[:, 1] = d * np.sin(ray_angles[ri])
+    rel = cols[first, 0:2]
     if estimate == "fit":
-        nrm = normal[ui, ri]
-        cnt = np.bincount(inverse, minlength=g).astype(float)
-        h_mean = np.stack([np.bincount(inverse, hit_rel[:, j], g) for j in (0, 1)], axis=1) / cnt[:, None]
-        n_mean = np.stack([np.bincount(inverse, nrm[:, j], g) for j in (0, 1)], axis=1) / cnt[:, None]
-        dh = hit_rel - h_mean[inverse]
-        dn = nrm - n_mean[inverse]
-        num = np.bincount(inverse, np.sum(dh * dn, axis=1), g)
-        den = np.bincount(inverse, np.sum(dn * dn, axis=1), g)
+        cols[:, 2:4] = normal[ui, ri]
+        cols[:, 4] = cols[:, 0] * cols[:, 2] + cols[:, 1] * cols[:, 3]
+        cols[:, 5] = cols[:, 2] ** 2 + cols[:, 3] ** 2
+        cols[:, 6] = 1.0
+        sums = np.add.reduceat(cols, first, axis=0)  # per group, the groups being contiguous
+        cnt = sums[:, 6]
+        h_mean = sums[:, 0:2] / cnt[:, None]
+        n_mean = sums[:, 2:4] / cnt[:, None]
+        # sum (h - h_mean).(n - n_mean) and sum |n - n_mean|^2, expanded
+        num = sums[:, 4] - cnt * np.sum(h_mean * n_mean, axis=1)
+        den = sums[:, 5] - cnt * np.sum(n_mean * n_mean, axis=1)
         ok = den > 1e-8
         rho = np.where(ok, num / np.where(ok, den, 1.0), 0.0)
         ok &= rho > 0.0
         centre = h_mean - rho[:, None] * n_mean  # relative to the UAV
-        dist_c = np.hypot(centre[:, 0], centre[:, 1])
+        dist_c = np.sqrt(centre[:, 0] ** 2 + centre[:, 1] ** 2)
         ok &= dist_c > rho  # the UAV must be outside the fitted circle
-        away = -centre / np.where(ok, dist_c, 1.0)[:, None]
-        fitted = centre + rho[:, None] * away
-        rel = np.where(ok[:, None], fitted, rel)
+        if ok.any():
+            fitted = centre * (1.0 - rho / np.where(ok, dist_c, 1.0))[:, None]
+            rel = np.where(ok[:, None], fitted, rel)
     elif estimate != "nearest_hit":
         raise ValueError(f"threat estimate must be one of {THREAT_ESTIMATES}, got {estimate!r}")
-    return _top_k(g_uav, np.hypot(rel[:, 0], rel[:, 1]), rel, n, k)
+    return _top_k(g_uav, np.sqrt(rel[:, 0] ** 2 + rel[:, 1] ** 2), rel, n, k)
 
 
 def exact_threats(
@@ -109,7 +112,7 @@ def exact_threats(
         return np.zeros((n, k, 2)), np.zeros((n, k), dtype=bool)
     to_c = obstacles[None, :, :2] - position[:, None, :]
     dc = np.hypot(to_c[..., 0], to_c[..., 1])
-    surface = dc - obstacles[None, :, 2]
+    surface = np.maximum(dc - obstacles[None, :, 2], 0.0)  # a UAV inside an obstacle is on its surface
     ui, oi = np.nonzero((surface <= d_sense) & alive[:, None])
     safe = dc[ui, oi] > 1e-9
     unit = np.where(safe[:, None], to_c[ui, oi] / np.where(safe, dc[ui, oi], 1.0)[:, None], [1.0, 0.0])

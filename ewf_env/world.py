@@ -130,42 +130,50 @@ class BulletWorld:
         return uu, uo
 
     def ray_candidates(self, positions: np.ndarray, alive: np.ndarray, angles: np.ndarray,
-                       length: float) -> np.ndarray:
-        """(N, R) mask of the rays that can reach an obstacle surface within ``length``."""
+                       length: float, surface: np.ndarray | None = None) -> np.ndarray:
+        """(N, R) mask of the rays that can reach an obstacle surface within ``length``.
+
+        ``surface`` (N, M), the UAV-to-surface distances, may be passed when already computed.
+        """
         n, r = positions.shape[0], angles.shape[0]
         if not self.cull_rays:
             return np.broadcast_to(alive[:, None], (n, r)).copy()
         mask = np.zeros((n, r), dtype=bool)
         if self.obstacles.shape[0] == 0:
             return mask
-        dx = self.obstacles[None, :, 0] - positions[:, None, 0]
-        dy = self.obstacles[None, :, 1] - positions[:, None, 1]
-        dc = np.hypot(dx, dy)
         rad = self.obstacles[None, :, 2]
-        ui, oi = np.nonzero((dc - rad <= length) & alive[:, None])
+        if surface is None:
+            surface = np.hypot(self.obstacles[None, :, 0] - positions[:, None, 0],
+                               self.obstacles[None, :, 1] - positions[:, None, 1]) - rad
+        ui, oi = np.nonzero((surface <= length) & alive[:, None])
         if ui.size == 0:
             return mask
-        inside = dc[ui, oi] <= rad[0, oi]
-        bearing = np.arctan2(dy[ui, oi], dx[ui, oi])
-        half = np.arcsin(np.minimum(1.0, rad[0, oi] / np.maximum(dc[ui, oi], 1e-12))) + _WINDOW_MARGIN
+        dx = self.obstacles[oi, 0] - positions[ui, 0]
+        dy = self.obstacles[oi, 1] - positions[ui, 1]
+        dc = surface[ui, oi] + rad[0, oi]
+        if ui.size == 0:
+            return mask
+        inside = dc <= rad[0, oi]
+        bearing = np.arctan2(dy, dx)
+        half = np.arcsin(np.minimum(1.0, rad[0, oi] / np.maximum(dc, 1e-12))) + _WINDOW_MARGIN
         diff = np.abs((angles[None, :] - bearing[:, None] + np.pi) % (2 * np.pi) - np.pi)
         hit = (diff <= half[:, None]) | inside[:, None]
         np.logical_or.at(mask, ui, hit)
         return mask
 
     def cast_rays(self, positions: np.ndarray, alive: np.ndarray, angles: np.ndarray,
-                  length: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                  length: float, surface: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Horizontal rays from every UAV at the inertial ``angles`` (one ``rayTestBatch`` call).
 
         Returns (N, R) hit distances (``length`` where nothing is hit), (N, R) obstacle index of
         each hit (-1 for a miss) and (N, R, 2) horizontal surface normals at the hits (0 for a
-        miss). Rays ignore UAV bodies.
+        miss). Rays ignore UAV bodies. ``surface``: see ``ray_candidates``.
         """
         n, r = positions.shape[0], angles.shape[0]
         dist = np.full((n, r), float(length))
         which = np.full((n, r), -1, dtype=np.int64)
         normal = np.zeros((n, r, 2))
-        cast = self.ray_candidates(positions, alive, angles, length)
+        cast = self.ray_candidates(positions, alive, angles, length, surface)
         ui, ri = np.nonzero(cast)
         if ui.size == 0:
             return dist, which, normal

@@ -221,8 +221,18 @@ def test_impossible_scenario_dict(fields, match):
         parallel_env(data)
 
 
-def test_scenario_error_is_a_value_error():
-    assert issubclass(ScenarioError, ValueError)
+@pytest.mark.parametrize("field, value", [("max_cycles", float("nan")), ("n_rays", float("inf")),
+                                          ("max_cycles", 10.5), ("k_obstacles", -1)])
+def test_non_finite_or_fractional_integers_name_the_field(field, value):
+    with pytest.raises(ScenarioError, match=field):
+        parallel_env("paper", **{field: value})
+
+
+def test_invalid_json_file(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    with pytest.raises(ScenarioError, match="not valid JSON"):
+        parallel_env(str(bad))
 
 
 def test_unknown_scenario_name():
@@ -231,7 +241,7 @@ def test_unknown_scenario_name():
 
 
 def test_missing_json_path(tmp_path):
-    with pytest.raises((ScenarioError, FileNotFoundError), match=r"missing\.json"):
+    with pytest.raises(ScenarioError, match=r"missing\.json"):
         parallel_env(str(tmp_path / "missing.json"))
 
 

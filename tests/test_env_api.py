@@ -537,3 +537,31 @@ def test_render_mode_none_returns_none_and_bad_mode_rejected():
     env.close()
     with pytest.raises(ValueError, match="render_mode"):
         parallel_env("paper", render_mode="ansi")
+
+
+def test_absolute_mode_action_term_measures_distance_from_the_expert():
+    env = parallel_env("paper", action_mode="absolute")
+    expert = EWFExpert(env)
+    obs, _ = env.reset(seed=0)
+    for _ in range(50):
+        obs, _, _, _, infos = env.step(expert.act(obs))
+        assert all(abs(i["reward_terms"]["action"]) < 1e-6 for i in infos.values())
+    _, _, _, _, infos = env.step({a: np.array([1.0, 1.0], np.float32) for a in env.agents})
+    assert all(i["reward_terms"]["action"] < -1e-3 for i in infos.values())
+    env.close()
+
+
+def test_shallow_copy_does_not_share_the_pybullet_world():
+    import copy
+
+    env = parallel_env("paper")
+    env.reset(seed=0)
+    twin = copy.copy(env)
+    assert twin.world is not env.world
+    twin.close()
+    env.step({a: np.zeros(2, np.float32) for a in env.agents})  # the original still works
+    deep = copy.deepcopy(env)
+    deep.render_mode = "rgb_array"
+    assert deep.render().dtype == np.uint8  # render rebuilds the world of a copy
+    deep.close()
+    env.close()

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from ewf_env.paper import PAPER_TABLE2, PAPER_TABLE3, main, passing_sides, run_paper
-from ewf_env.rollout import run_episode, zero_residual
+from ewf_env.rollout import Trajectory, run_episode, zero_residual
 from ewf_env import parallel_env
 
 
@@ -48,10 +48,24 @@ def test_observation_expert_flies_the_built_in_expert(paper_run):
 
 
 def test_sides_are_reported_for_every_obstacle_and_uav(paper_run):
-    traj, s = paper_run
+    _, s = paper_run
     assert len(s["sides"]) == 5 and all(len(row) == 5 for row in s["sides"])
     assert all(side in ("left", "right") for row in s["sides"] for side in row)
-    assert passing_sides(traj) == s["sides"]
+
+
+def test_passing_sides_on_a_hand_built_trajectory():
+    # three UAVs fly +x past an obstacle at (50, 0): one above it, one below, one stops short
+    t = np.linspace(0.0, 100.0, 101)
+    pos = np.zeros((101, 3, 2))
+    pos[:, 0] = np.stack([t, np.full_like(t, 30.0)], axis=1)
+    pos[:, 1] = np.stack([t, np.full_like(t, -30.0)], axis=1)
+    pos[:, 2] = np.stack([np.minimum(t, 40.0), np.zeros_like(t)], axis=1)
+    traj = Trajectory(dt=1.0, agents=["a", "b", "c"], obstacles=np.array([[50.0, 0.0, 5.0]]),
+                      goal=np.array([200.0, 0.0]), position=pos, heading=np.zeros((101, 3)),
+                      speed=np.ones((101, 3)), ewf=np.ones((101, 3)), speed_case=np.ones((101, 3)),
+                      formation_position=pos, alive=np.ones((101, 3), dtype=bool))
+    assert passing_sides(traj) == [["left", "right", None]]
+    assert traj.obstacle_centre_distances().min(axis=0)[0] == pytest.approx([30.0, 30.0, 10.0])
 
 
 def test_cli_writes_json_and_figures(tmp_path):

@@ -49,7 +49,7 @@ def random_outside(rng, n, obstacles, margin=1.0):
 
 def test_rays_match_analytic_circles(world):
     rng = np.random.default_rng(0)
-    pos = random_outside(rng, 5, PAPER.obstacles)
+    hits = 0
     for _ in range(20):
         pos = random_outside(rng, 5, PAPER.obstacles)
         world.push_uavs(pos, np.ones(5, bool))
@@ -58,9 +58,12 @@ def test_rays_match_analytic_circles(world):
         grazing = np.abs(dist - ref) > 0.01
         # capsules are exact circles at flight altitude; only near-tangent rays may disagree
         assert grazing.mean() < 0.01
-        assert np.median(np.abs(dist - ref)[hit >= 0]) < 1e-3 if (hit >= 0).any() else True
+        if (hit >= 0).any():
+            assert np.median(np.abs(dist - ref)[hit >= 0]) < 1e-3
         assert np.all((hit >= 0) == (dist < LENGTH))
         assert np.allclose(np.linalg.norm(normal[hit >= 0], axis=1), 1.0, atol=1e-3)
+        hits += int((hit >= 0).sum())
+    assert hits > 100  # the comparison is not vacuous
 
 
 def test_ray_culling_changes_no_reading(world):
@@ -102,16 +105,19 @@ def test_no_obstacle_is_missed_inside_its_sensing_range(obstacle):
 
 def test_fitted_threat_is_the_exact_nearest_point(world):
     rng = np.random.default_rng(2)
+    compared = 0
     for _ in range(20):
         pos = random_outside(rng, 5, PAPER.obstacles)
         dist, hit, normal = world.cast_rays(pos, np.ones(5, bool), ANGLES, LENGTH)
         fit, fit_mask = ray_threats(pos, ANGLES, dist, hit, normal, 4, "fit")
         exact, exact_mask = exact_threats(pos, PAPER.obstacles, np.ones(5, bool), LENGTH - 20.0, 4)
         both = fit_mask & exact_mask
-        # sorted nearest first in both; compare the sets per UAV where both see the same count
+        # sorted nearest first in both; compare per UAV where both see the same obstacles
         for i in range(5):
-            if fit_mask[i].sum() == exact_mask[i].sum():
-                assert np.abs(fit[i][both[i]] - exact[i][both[i]]).max(initial=0.0) < 1e-3
+            if fit_mask[i].sum() == exact_mask[i].sum() and both[i].any():
+                assert np.abs(fit[i][both[i]] - exact[i][both[i]]).max() < 1e-3
+                compared += 1
+    assert compared >= 20
 
 
 def test_nearest_hit_estimate_is_on_a_ray(world):

@@ -30,8 +30,9 @@ def step_kinematics(
     turn, not 358 deg); the new heading is wrapped to [-pi, pi) again. Eq. (3) prints
     x' = V_a cos(theta_a), a typo for the V cos(theta) of Eq. (33), which is what is used.
     """
-    velocity = np.stack([speed * np.cos(heading), speed * np.sin(heading)], axis=1)
-    new_position = position + dt * velocity
+    new_position = np.empty_like(position)
+    new_position[:, 0] = position[:, 0] + dt * speed * np.cos(heading)
+    new_position[:, 1] = position[:, 1] + dt * speed * np.sin(heading)
     new_speed = speed + dt * (speed_cmd - speed) / tau_speed
     new_heading = wrap_angle(heading + dt * wrap_angle(heading_cmd - heading) / tau_heading)
     return new_position, new_heading, new_speed

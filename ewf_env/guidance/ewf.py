@@ -54,10 +54,7 @@ def combine_headings(
         E_uav (N,), Eq. (29).
     """
     e_uav = np.prod(e_threat, axis=1)
-    w = 1.0 - e_threat
-    r_c = np.empty_like(r_form)
-    r_c[:, 0] = e_uav * r_form[:, 0] + np.sum(w * r_ca[..., 0], axis=1)
-    r_c[:, 1] = e_uav * r_form[:, 1] + np.sum(w * r_ca[..., 1], axis=1)
+    r_c = e_uav[:, None] * r_form + np.matmul((1.0 - e_threat)[:, None, :], r_ca)[:, 0, :]
     norm = np.sqrt(r_c[:, 0] ** 2 + r_c[:, 1] ** 2)
     safe = norm > 1e-12
     if not safe.all():

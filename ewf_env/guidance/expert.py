@@ -9,7 +9,6 @@ hears, and the nearest ray hit of each obstacle it has sensed. It never sees the
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 
@@ -36,21 +35,16 @@ class GuidanceParams:
     e_g: float = 0.5  # E at T_g (Eq. 28), see elastic_weighting_factor
     side_rule: str = "relative"  # reading of Eq. (19), see avoidance_heading
 
-    def d_safe_slots(self, k: int, m: int) -> np.ndarray:
-        """Safety range of each threat slot: k UAV slots, then m obstacle slots."""
-        return _slots(self.d_safe_uav, self.d_safe_obstacle, k, m)
-
-    def d_sense_slots(self, k: int, m: int) -> np.ndarray:
-        return _slots(self.d_sense_uav, self.d_sense_obstacle, k, m)
-
-
-@lru_cache(maxsize=64)
-def _slot_values(uav: float, obstacle: float, k: int, m: int) -> tuple[float, ...]:
-    return (uav,) * k + (obstacle,) * m
+    def slot_ranges(self, k: int, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """(d_safe, d_sense) of each threat slot: k UAV slots, then m obstacle slots."""
+        key = (self, k, m)
+        if key not in _SLOT_CACHE:
+            _SLOT_CACHE[key] = (np.array([self.d_safe_uav] * k + [self.d_safe_obstacle] * m),
+                                np.array([self.d_sense_uav] * k + [self.d_sense_obstacle] * m))
+        return _SLOT_CACHE[key]
 
 
-def _slots(uav: float, obstacle: float, k: int, m: int) -> np.ndarray:
-    return np.array(_slot_values(uav, obstacle, k, m))
+_SLOT_CACHE: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
 
 
 @dataclass
@@ -127,6 +121,7 @@ def expert_command(p: Perception, g: GuidanceParams) -> ExpertCommand:
     r_ca, _ = avoidance_heading(p_u_t, goal_rel, goal_abs, g.side_rule, fallback)
 
     mask = np.concatenate([p.neighbour_mask, p.obstacle_mask], axis=1)
-    e_threat = np.where(mask, elastic_weighting_factor(dist, g.d_safe_slots(k, m), g.d_sense_slots(k, m), g.e_g), 1.0)
+    d_safe, d_sense = g.slot_ranges(k, m)
+    e_threat = np.where(mask, elastic_weighting_factor(dist, d_safe, d_sense, g.e_g), 1.0)
     r_c, e_total = combine_headings(r_form, r_ca, e_threat, own_dir)
     return ExpertCommand(heading_angle(r_c), v_c, e_total, case, e_threat)

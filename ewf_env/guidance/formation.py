@@ -48,7 +48,7 @@ def formation_offsets(
         raise ValueError(f"formation_spacing must be > 0, got {spacing}")
     idx = np.arange(n, dtype=float)
     if shape == "v":
-        n_left = (n - 1 + 1) // 2
+        n_left = n // 2  # the left arm takes the odd one out
         n_right = n - 1 - n_left
         back = np.array([-np.cos(v_half_angle), np.sin(v_half_angle)])
         left = [k * spacing * back for k in range(1, n_left + 1)]
@@ -113,6 +113,15 @@ def centroid_anchor(
     return (w @ (positions - offsets)) / count
 
 
+def structure_direction(anchor: np.ndarray, goal: np.ndarray, arrive: float) -> np.ndarray:
+    """theta_r of Eqs. (7)-(8) as unit vectors (..., 2) from each anchor toward the goal; zero once
+    an anchor is within ``arrive`` of the goal (the structure parks there)."""
+    to_goal = goal - anchor
+    dist = np.sqrt(np.sum(to_goal**2, axis=-1, keepdims=True))
+    moving = dist > arrive
+    return np.where(moving, to_goal / np.where(moving, dist, 1.0), 0.0)
+
+
 def advance_reference(
     reference: np.ndarray, goal: np.ndarray, v_ref: float, dt: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -121,12 +130,10 @@ def advance_reference(
     Returns the new point and its velocity divided by V_ref (the unit direction theta_r, or zero
     once the goal is reached: the reference stops on the goal instead of overshooting it).
     """
-    delta = goal - reference
-    dist = float(np.hypot(delta[0], delta[1]))
     step = v_ref * dt
-    if dist <= step:
-        return goal.astype(float).copy(), np.zeros(2)
-    direction = delta / dist
+    direction = structure_direction(reference, goal, step)
+    if not direction.any():
+        return goal.astype(float).copy(), direction
     return reference + step * direction, direction
 
 

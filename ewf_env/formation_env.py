@@ -201,9 +201,10 @@ class EWFFormationEnv(ParallelEnv):
         sc, alive = self.scenario, self.alive
         expert = self.expert
         if sc.action_mode == "residual":
-            # a zero residual must give the expert's heading bit for bit: wrap only what moved
-            heading_cmd = np.where(action[:, 0] == 0.0, expert.heading,
-                                   wrap_angle(expert.heading + sc.residual_heading_scale * action[:, 0]))
+            heading_cmd = expert.heading
+            if action[:, 0].any():  # a zero residual gives the expert's heading bit for bit
+                heading_cmd = np.where(action[:, 0] == 0.0, expert.heading,
+                                       wrap_angle(expert.heading + sc.residual_heading_scale * action[:, 0]))
             speed_cmd = np.minimum(np.maximum(expert.speed + sc.residual_speed_scale * action[:, 1], sc.v_min), sc.v_max)
         else:
             heading_cmd, speed_cmd = self.absolute_commands(action)
@@ -232,7 +233,7 @@ class EWFFormationEnv(ParallelEnv):
         form_err = _norm(self.perception.to_formation)
         dest = _norm(self.destinations - self.position)
         collided = alive & (touch_uu.any(axis=1) | touch_uo.any(axis=1))
-        centre = self.position.mean(axis=0) if all_alive else self.position[alive].mean(axis=0)
+        centre = self.position.sum(axis=0) / self.n if all_alive else self.position[alive].mean(axis=0)
         goal_reached = bool(alive.any()) and math.dist(centre.tolist(), sc.goal.tolist()) <= sc.goal_radius
         terms = {
             "formation": -sc.w_formation * form_err,

@@ -25,6 +25,7 @@ expert                 4     the EWF expert's command: cos(theta_c), sin(theta_c
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from gymnasium import spaces
@@ -82,20 +83,38 @@ class ObservationLayout:
 
     def encode(self, p: Perception, rays: np.ndarray, expert_heading: np.ndarray,
                expert_speed: np.ndarray, expert_e: np.ndarray) -> np.ndarray:
-        """Flatten a Perception (and rays, expert command) into an (N, size) float32 array."""
-        n = p.position.shape[0]
-        nb = np.concatenate(
-            [p.neighbour_rel, p.neighbour_vel, p.neighbour_mask[..., None].astype(float)], axis=2
-        ).reshape(n, -1)
-        ob = np.concatenate([p.obstacle_rel, p.obstacle_mask[..., None].astype(float)], axis=2).reshape(n, -1)
-        out = np.concatenate([
-            p.position, p.speed[:, None], np.cos(p.heading)[:, None], np.sin(p.heading)[:, None],
-            p.to_formation, p.direction, p.to_formation + self.look_ahead * p.direction,
-            p.to_destination, nb, ob, rays,
-            np.cos(expert_heading)[:, None], np.sin(expert_heading)[:, None],
-            expert_speed[:, None], expert_e[:, None],
-        ], axis=1)
-        return out.astype(np.float32)
+        """Write a Perception (and rays, expert command) into an (N, size) float32 array."""
+        n, s = p.position.shape[0], self.slices_cached
+        out = np.empty((n, self.size), dtype=np.float32)
+        out[:, s["position"]] = p.position
+        out[:, s["speed"].start] = p.speed
+        h = s["heading"].start
+        out[:, h] = np.cos(p.heading)
+        out[:, h + 1] = np.sin(p.heading)
+        out[:, s["to_formation"]] = p.to_formation
+        out[:, s["direction"]] = p.direction
+        out[:, s["to_look_ahead"]] = p.to_formation + self.look_ahead * p.direction
+        out[:, s["to_destination"]] = p.to_destination
+        nb = out[:, s["neighbours"]].reshape(n, self.k_neighbours, 5)
+        nb[..., 0:2] = p.neighbour_rel
+        nb[..., 2:4] = p.neighbour_vel
+        nb[..., 4] = p.neighbour_mask
+        out[:, s["neighbours"]] = nb.reshape(n, -1)
+        ob = out[:, s["obstacles"]].reshape(n, self.k_obstacles, 3)
+        ob[..., 0:2] = p.obstacle_rel
+        ob[..., 2] = p.obstacle_mask
+        out[:, s["obstacles"]] = ob.reshape(n, -1)
+        out[:, s["rays"]] = rays
+        e = s["expert"].start
+        out[:, e] = np.cos(expert_heading)
+        out[:, e + 1] = np.sin(expert_heading)
+        out[:, e + 2] = expert_speed
+        out[:, e + 3] = expert_e
+        return out
+
+    @cached_property
+    def slices_cached(self) -> dict[str, slice]:
+        return self.slices
 
     def decode(self, obs: np.ndarray) -> Perception:
         """Read a Perception back from observations (N, size) or (size,); float64 out."""

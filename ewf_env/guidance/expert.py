@@ -104,7 +104,13 @@ def expert_command(p: Perception, g: GuidanceParams) -> ExpertCommand:
         g.v_ref, g.v_min, g.v_max,
     )
 
-    p_u_t = -np.concatenate([p.neighbour_rel, p.obstacle_rel], axis=1)  # (N, k + m, 2)
+    mask = np.concatenate([p.neighbour_mask, p.obstacle_mask], axis=1)
+    p_u_t = np.empty((n, k + m, 2))  # P_U-T of every slot, Eq. (21)
+    p_u_t[:, :k] = p.neighbour_rel
+    p_u_t[:, k:] = p.obstacle_rel
+    np.negative(p_u_t, out=p_u_t)
+    if not mask.all():
+        p_u_t[~mask] = (1.0, 0.0)  # empty slots: any non-degenerate vector, their weight is 0
     dist = np.sqrt(p_u_t[..., 0] ** 2 + p_u_t[..., 1] ** 2)
     goal_rel = np.empty_like(p_u_t)
     goal_rel[:, :k] = p.to_formation[:, None, :]
@@ -120,7 +126,6 @@ def expert_command(p: Perception, g: GuidanceParams) -> ExpertCommand:
         fallback[:, k:] = -own_dir[:, None, :]
     r_ca, _ = avoidance_heading(p_u_t, goal_rel, goal_abs, g.side_rule, fallback)
 
-    mask = np.concatenate([p.neighbour_mask, p.obstacle_mask], axis=1)
     d_safe, d_sense = g.slot_ranges(k, m)
     e_threat = np.where(mask, elastic_weighting_factor(dist, d_safe, d_sense, g.e_g), 1.0)
     r_c, e_total = combine_headings(r_form, r_ca, e_threat, own_dir)

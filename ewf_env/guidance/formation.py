@@ -6,6 +6,8 @@ and 2-D vectors live on a trailing axis of size 2, in the inertial frame (paper 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 FORMATION_SHAPES = ("v", "wedge", "line_abreast", "column", "echelon", "box", "diamond", "circle")
@@ -131,9 +133,11 @@ def advance_reference(
     once the goal is reached: the reference stops on the goal instead of overshooting it).
     """
     step = v_ref * dt
-    direction = structure_direction(reference, goal, step)
-    if not direction.any():
-        return goal.astype(float).copy(), direction
+    dx, dy = float(goal[0] - reference[0]), float(goal[1] - reference[1])
+    dist = math.hypot(dx, dy)
+    if dist <= step:  # as structure_direction, on one point with Python floats (hot path)
+        return np.array(goal, dtype=float), np.zeros(2)
+    direction = np.array([dx / dist, dy / dist])
     return reference + step * direction, direction
 
 

@@ -31,6 +31,8 @@ class Trajectory:
     collisions: list[tuple[int, str, list[str]]] = field(default_factory=list)  # (step, agent, with)
     goal_step: int | None = None
     steps: int = 0
+    d_safe_obstacle: float = 0.0  # surface ranges of the scenario, for drawing
+    d_sense_obstacle: float = 0.0
 
     @property
     def time(self) -> np.ndarray:
@@ -96,6 +98,7 @@ def run_episode(env: EWFFormationEnv, policy: Policy, seed: int | None = None,
         ewf=np.array(cols[3]), speed_case=np.array(cols[4]), formation_position=np.array(cols[5]),
         alive=np.array(cols[6]), rewards={k: np.array(v) for k, v in rewards.items()},
         collisions=collisions, goal_step=goal_step, steps=env.t,
+        d_safe_obstacle=sc.d_safe_obstacle, d_sense_obstacle=sc.d_sense_obstacle,
     )
 
 

@@ -1,0 +1,237 @@
+"""Evaluate policies on the same scenarios: one command, tables, JSON, CSV and figures.
+
+    python -m baselines.evaluate --policies ewf,constant,switch,apf,formation --suite hard \\
+        --split test --episodes 100 --seed 0 --out results/hard
+
+Every policy flies the same episodes: the seeds ``suite_seeds(suite, split, episodes, offset=seed)``
+of the chosen tier (``--suite paper`` is the paper scenario, one episode). Scripted policies fly in
+``action_mode="absolute"``; a trained residual (``--policies residual:path/to/model.zip``) flies in
+residual mode. Episodes run in ``--workers`` processes (default: all cores); results are sorted by
+(policy, seed) before anything is computed from them, so the numbers do not depend on the number
+of workers. Metric definitions: ``baselines.metrics``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from baselines.metrics import MEAN_METRICS, RATE_METRICS, aggregate, episode_metrics
+from ewf_env.formation_env import EWFFormationEnv
+from ewf_env.rollout import Trajectory, run_episode
+
+DEFAULT_POLICIES = "ewf,constant,switch,apf,formation"
+
+
+def scenario_for(suite: str, seed: int) -> Any:
+    if suite == "paper":
+        return "paper"
+    from ewf_env.suite import suite_scenario
+
+    return suite_scenario(suite, seed)
+
+
+def episode_seeds(suite: str, split: str, episodes: int, offset: int) -> list[int]:
+    if suite == "paper":
+        return [0]
+    from ewf_env.suite import suite_seeds
+
+    return list(suite_seeds(suite, split, episodes, offset=offset))
+
+
+def make_env_and_policy(spec: str, scenario: Any) -> tuple[EWFFormationEnv, Any]:
+    """``spec`` is a policy name (see ``baselines.POLICIES``) or ``residual:PATH``."""
+    from baselines import make_policy
+
+    name, _, arg = spec.partition(":")
+    mode = "residual" if name == "residual" else "absolute"
+    env = EWFFormationEnv(scenario, action_mode=mode)
+    policy = make_policy(name, env, path=arg) if name == "residual" else make_policy(name, env)
+    return env, policy
+
+
+def fly(spec: str, suite: str, seed: int) -> tuple[dict[str, Any], Trajectory]:
+    """One episode of one policy: its metrics and its trajectory."""
+    env, policy = make_env_and_policy(spec, scenario_for(suite, seed))
+    try:
+        traj = run_episode(env, policy.act, seed=seed)
+        metrics = episode_metrics(traj, env.scenario)
+    finally:
+        env.close()
+    metrics.update(policy=spec, seed=seed)
+    return metrics, traj
+
+
+def run_one(task: tuple[str, str, int]) -> tuple[str, int, dict[str, Any]]:
+    """Worker entry point: metrics only (trajectories are large; the worst ones are re-flown)."""
+    spec, suite, seed = task
+    return spec, seed, fly(spec, suite, seed)[0]
+
+
+def _badness(m: dict[str, Any]) -> tuple:
+    return (m["collision"], m["violation_depth"], -m["min_uav_obstacle"], -m["min_uav_uav"])
+
+
+def evaluate(policies: list[str], suite: str, split: str, episodes: int, seed: int, workers: int,
+             keep_trajectories: bool = True, progress: bool = True) -> dict[str, Any]:
+    """Run every policy on the same episodes; returns per-episode metrics, summaries and, per
+    policy, the trajectory of its worst episode (collision first, then deepest safety intrusion,
+    then smallest separation), flown again from its seed."""
+    seeds = episode_seeds(suite, split, episodes, seed)
+    tasks = [(p, suite, s) for p in policies for s in seeds]
+    results: list[tuple[str, int, dict]] = []
+    bar = _progress(len(tasks), progress)
+    if workers <= 1:
+        for t in tasks:
+            results.append(run_one(t))
+            bar.update(1)
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            for r in pool.map(run_one, tasks, chunksize=max(1, len(tasks) // (8 * workers))):
+                results.append(r)
+                bar.update(1)
+    bar.close()
+    results.sort(key=lambda r: (policies.index(r[0]), r[1]))
+    per_policy: dict[str, list[dict]] = {p: [] for p in policies}
+    for spec, _, m in results:
+        per_policy[spec].append(m)
+    worst = {}
+    if keep_trajectories:
+        for spec in policies:
+            m = max(per_policy[spec], key=_badness)
+            worst[spec] = (fly(spec, suite, m["seed"])[1], m["seed"])
+    return {
+        "suite": suite, "split": split, "seeds": seeds, "policies": policies,
+        "episodes": [m for spec in policies for m in per_policy[spec]],
+        "summary": {spec: aggregate(per_policy[spec]) for spec in policies},
+        "worst": worst,
+    }
+
+
+class _NoBar:
+    def update(self, n: int) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def _progress(total: int, enabled: bool):
+    if not enabled:
+        return _NoBar()
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return _NoBar()
+    return tqdm(total=total, desc="episodes", unit="ep")
+
+
+def _fmt_rate(d: dict) -> str:
+    lo, hi = d["ci95"]
+    return f"{100 * d['rate']:.0f}% [{100 * lo:.0f}, {100 * hi:.0f}]"
+
+
+def _fmt_mean(d: dict, digits: int = 2) -> str:
+    if not math.isfinite(d["mean"]):
+        return "-"
+    lo, hi = d["ci95"]
+    return f"{d['mean']:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
+
+
+def markdown_table(result: dict[str, Any]) -> str:
+    head = ["policy", "success", "collision", "violation", "goal", "recovered",
+            "min UAV-UAV m (median / worst)", "min UAV-obstacle m (median / worst)",
+            "violation rate", "violation depth m", "formation error m (mean)", "formation error m (final)",
+            "time to goal s", "path length m", "control effort"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for spec, s in result["summary"].items():
+        row = [spec] + [_fmt_rate(s[k]) for k in RATE_METRICS]
+        row += [f"{s['min_uav_uav']['median']:.2f} / {s['min_uav_uav']['worst']:.2f}",
+                f"{s['min_uav_obstacle']['median']:.2f} / {s['min_uav_obstacle']['worst']:.2f}"]
+        row += [_fmt_mean(s["violation_rate"], 3), _fmt_mean(s["violation_depth"]),
+                _fmt_mean(s["formation_error_mean"]), _fmt_mean(s["formation_error_final"]),
+                _fmt_mean(s["time_to_goal"], 1), _fmt_mean(s["path_length"], 0), _fmt_mean(s["control_effort"], 1)]
+        lines.append("| " + " | ".join(row) + " |")
+    n = len(result["seeds"])
+    lines.append("")
+    lines.append(f"{n} episode(s) per policy, suite `{result['suite']}`, split `{result['split']}`; "
+                 "rates with 95 % Wilson intervals, means with 95 % bootstrap intervals.")
+    return "\n".join(lines)
+
+
+def write_outputs(result: dict[str, Any], out: Path) -> list[Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    table = markdown_table(result)
+    (out / "results.md").write_text(table + "\n")
+    data = {k: v for k, v in result.items() if k != "worst"}
+    data["worst_seeds"] = {spec: s for spec, (_, s) in result["worst"].items()}
+    (out / "results.json").write_text(json.dumps(data, indent=2, default=_json_default))
+    keys = list(result["episodes"][0]) if result["episodes"] else []
+    with open(out / "episodes.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys)
+        w.writeheader()
+        w.writerows(result["episodes"])
+    from baselines.plots import bar_chart, trajectories_grid
+
+    paths = [out / "results.md", out / "results.json", out / "episodes.csv"]
+    paths.append(bar_chart(result["summary"], out / "metrics.png"))
+    if result["worst"]:
+        paths.append(trajectories_grid({f"{spec} (seed {s})": t for spec, (t, s) in result["worst"].items()},
+                                       out / "worst_trajectories.png", title="Worst episode of each policy"))
+    return paths
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.bool_):
+        return bool(o)
+    raise TypeError(type(o))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
+    parser.add_argument("--policies", default=DEFAULT_POLICIES,
+                        help=f"comma-separated policy names, or residual:PATH (default {DEFAULT_POLICIES})")
+    parser.add_argument("--suite", default="hard", help="easy, medium, hard or paper")
+    parser.add_argument("--split", default="test", choices=["train", "test"])
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--seed", type=int, default=0, help="offset into the split's seed range")
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    parser.add_argument("--out", type=Path, default=None, help="output folder (default results/SUITE)")
+    parser.add_argument("--paper-figure", action="store_true",
+                        help="also fly the paper scenario with every policy and draw them side by side")
+    parser.add_argument("--no-progress", action="store_true")
+    args = parser.parse_args(argv)
+    policies = [p.strip() for p in args.policies.split(",") if p.strip()]
+    out = args.out or Path("results") / args.suite
+    t0 = time.perf_counter()
+    result = evaluate(policies, args.suite, args.split, args.episodes, args.seed, args.workers,
+                      progress=not args.no_progress)
+    wall = time.perf_counter() - t0
+    for path in write_outputs(result, out):
+        print("wrote", path)
+    if args.paper_figure or args.suite == "paper":
+        from baselines.plots import trajectories_grid
+
+        paper = evaluate(policies, "paper", "test", 1, 0, args.workers, progress=False)
+        path = trajectories_grid({spec: t for spec, (t, _) in paper["worst"].items()},
+                                 out / "paper_trajectories.png", title="Paper scenario, every policy")
+        print("wrote", path)
+    print(markdown_table(result))
+    print(f"wall clock {wall:.1f} s with {args.workers} worker(s)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,6 +1,45 @@
-"""Policies to compare on ewf-env. For now the EWF expert (the paper's law, on observations only);
-constant weighting, mode switching, potential fields and learned residuals are to come."""
+"""Policies to compare on ewf-env, each acting only on observations.
+
+=================  ==========================  ===============================================
+name               class                       heading command (speed: V_c of Eqs. 17-18)
+=================  ==========================  ===============================================
+``ewf``            ``EWFPolicy``               the paper's law, Eqs. 9-32
+``constant``       ``ConstantWeightPolicy``    fixed-weight blend of r_form and r_CA (Refs. 9-10)
+``switch``         ``ModeSwitchPolicy``        pure avoidance while a threat is in range (Ref. 8)
+``formation``      ``FormationOnlyPolicy``     Eqs. 9-18 only, no avoidance (lower bound)
+``apf``            ``PotentialFieldPolicy``    Khatib's attractive + repulsive potentials
+(not listed)       ``ResidualModelPolicy``     a trained SB3 PPO residual (residual mode only)
+=================  ==========================  ===============================================
+
+Every policy is ``Policy(env, **params)`` with ``act({agent: obs}) -> {agent: action}`` and
+``act_batch(obs (N, D)) -> (N, 2) float32``. Run the scripted baselines in an env made with
+``action_mode="absolute"`` (see ``baselines.base`` for why residual mode clips them toward the
+expert):
+
+    env = EWFFormationEnv("paper", action_mode="absolute")
+    policy = make_policy("constant", env, weight=0.5)
+    summary = ewf_env.paper.summarise(ewf_env.rollout.run_episode(env, policy.act, seed=0))
+"""
 
 from ewf_env.expert import EWFExpert
 
-__all__ = ["EWFExpert"]
+from .base import ObservationPolicy, Threats, sense_threats
+from .learned import ResidualModelPolicy
+from .potential_field import PotentialFieldPolicy
+from .registry import POLICIES, make_policy
+from .scripted import ConstantWeightPolicy, EWFPolicy, FormationOnlyPolicy, ModeSwitchPolicy
+
+__all__ = [
+    "POLICIES",
+    "ConstantWeightPolicy",
+    "EWFExpert",
+    "EWFPolicy",
+    "FormationOnlyPolicy",
+    "ModeSwitchPolicy",
+    "ObservationPolicy",
+    "PotentialFieldPolicy",
+    "ResidualModelPolicy",
+    "Threats",
+    "make_policy",
+    "sense_threats",
+]

@@ -90,8 +90,8 @@ class EWFFormationEnv(ParallelEnv):
     the env's generator when the scenario asks for it.
 
     **Episode end**: a UAV that touches an obstacle or another UAV terminates (and leaves
-    ``agents`` in that step); every UAV terminates when the live UAVs' geometric centre is within
-    ``goal_radius`` of the goal; every UAV is truncated after ``max_cycles`` steps.
+    ``agents`` in that step); every UAV terminates when the formation's centre, as the live UAVs
+    place it (mean of P_i - offset_i; P_GC while all fly), is within ``goal_radius`` of the goal; every UAV is truncated after ``max_cycles`` steps.
 
     **Infos** (after each step): ``reward_terms``, ``expert_heading``, ``expert_speed``,
     ``ewf`` (E_uav), ``speed_case`` (1, 21, 22), ``heading_cmd``, ``speed_cmd`` (what was flown),
@@ -233,8 +233,13 @@ class EWFFormationEnv(ParallelEnv):
         form_err = _norm(self.perception.to_formation)
         dest = _norm(self.destinations - self.position)
         collided = alive & (touch_uu.any(axis=1) | touch_uo.any(axis=1))
-        centre = self.position.sum(axis=0) / self.n if all_alive else self.position[alive].mean(axis=0)
-        goal_reached = bool(alive.any()) and math.dist(centre.tolist(), sc.goal.tolist()) <= sc.goal_radius
+        # the structure's centre as the live UAVs place it: P_GC when all fly, and still the
+        # centre of the formation (not of the survivors' slots) once some have left
+        goal_reached = False
+        if alive.any():
+            centre = self.position.sum(axis=0) / self.n if all_alive else \
+                (self.position[alive] - self.offsets[alive]).mean(axis=0)
+            goal_reached = math.dist(centre.tolist(), sc.goal.tolist()) <= sc.goal_radius
         terms = {
             "formation": -sc.w_formation * form_err,
             "uav_safety": -sc.w_uav_safety * np.maximum(0.0, sc.d_safe_uav - d_uu).sum(axis=1),

@@ -76,7 +76,7 @@ def run_episode(env: EWFFormationEnv, policy: Policy, seed: int | None = None,
     goal_step = None
     index = {a: i for i, a in enumerate(env.possible_agents)}
     while env.agents:
-        obs, _, terms, truncs, infos = env.step(policy(obs))
+        obs, _, terms, truncs, infos = env.step(policy({a: obs[a] for a in env.agents}))
         snaps.append(_snapshot(env))
         for name in infos[next(iter(infos))]["reward_terms"]:
             row = np.zeros(env.n)

@@ -1,0 +1,106 @@
+"""A trained residual policy (Stable-Baselines3) behind the same interface as the scripted baselines.
+
+stable_baselines3 is imported inside ``ResidualModelPolicy`` only, so ``baselines`` and ``ewf_env``
+work without it (install the ``train`` extra to load models).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ewf_env.guidance.dynamics import wrap_angle
+
+from .base import ObservationPolicy
+
+VECNORMALIZE_FILE = "vecnormalize.pkl"
+
+
+def _model_file(path: Path) -> Path:
+    if path.is_dir():
+        path = path / "model.zip"
+    if not path.exists() and path.with_suffix(".zip").exists():
+        path = path.with_suffix(".zip")
+    if not path.exists():
+        raise FileNotFoundError(f"no SB3 model at {path}")
+    return path
+
+
+class ResidualModelPolicy(ObservationPolicy):
+    """A PPO model's deterministic residual actions: ``model.predict(normalised obs, deterministic=True)``.
+
+    Args:
+        env: a residual-mode env (``action_mode="residual"``): the model's actions are residuals on
+            the env's EWF expert, so any other mode raises ``ValueError``.
+        path: the model saved by ``PPO.save`` (``.zip`` optional), or a folder holding ``model.zip``.
+        vecnormalize: observation statistics saved by ``VecNormalize.save``. ``"auto"`` (default)
+            loads ``vecnormalize.pkl`` beside the model if it exists; a path loads that file (it
+            must exist); None uses raw observations. Only observations are normalised (with the
+            saved clip); rewards do not enter acting.
+        device: torch device for the model.
+
+    The model's observation and action shapes must match the env's (size of ``env.layout`` and
+    (2,)). Actions are clipped to [-1, 1] and returned as float32.
+    """
+
+    name = "residual"
+
+    def __init__(self, env, path: str | Path, vecnormalize: str | Path | None = "auto", device: str = "cpu") -> None:
+        super().__init__(env)
+        if self.mode != "residual":
+            raise ValueError(f"ResidualModelPolicy needs an env with action_mode='residual', got {self.mode!r}")
+        from stable_baselines3 import PPO
+
+        self.path = _model_file(Path(path))
+        self.model = PPO.load(str(self.path), device=device)
+        obs_shape = tuple(self.model.observation_space.shape or ())
+        act_shape = tuple(self.model.action_space.shape or ())
+        if obs_shape != (self.layout.size,) or act_shape != (2,):
+            raise ValueError(f"model {self.path} has observation shape {obs_shape} and action shape {act_shape}; "
+                             f"this env needs ({self.layout.size},) and (2,)")
+        if vecnormalize == "auto":
+            stats = self.path.parent / VECNORMALIZE_FILE
+            vecnormalize = stats if stats.exists() else None
+        self.normaliser = None if vecnormalize is None else self._load_normaliser(Path(vecnormalize))
+
+    def _load_normaliser(self, stats: Path):
+        from gymnasium import Env
+        from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+        if not stats.exists():
+            raise FileNotFoundError(f"no VecNormalize statistics at {stats}")
+        obs_space, act_space = self.model.observation_space, self.model.action_space
+
+        class _Spaces(Env):
+            observation_space, action_space = obs_space, act_space
+
+        normaliser = VecNormalize.load(str(stats), DummyVecEnv([_Spaces]))
+        normaliser.training = False
+        normaliser.norm_reward = False
+        return normaliser
+
+    def normalise(self, obs: np.ndarray) -> np.ndarray:
+        """Observations (N, size) as the model saw them in training."""
+        obs = np.asarray(obs, dtype=np.float32)
+        return obs if self.normaliser is None else self.normaliser.normalize_obs(obs).astype(np.float32)
+
+    def act_batch(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.atleast_2d(obs)
+        actions, _ = self.model.predict(self.normalise(obs), deterministic=True)
+        return np.clip(np.asarray(actions, dtype=np.float32).reshape(obs.shape[0], 2), -1.0, 1.0)
+
+    def commands(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The (heading, speed) commands the env flies for these observations: expert + residual."""
+        obs = np.atleast_2d(np.asarray(obs, dtype=float))
+        a = self.act_batch(obs).astype(float)
+        e = self.layout.slices["expert"].start
+        heading = wrap_angle(np.arctan2(obs[:, e + 1], obs[:, e]) + self.heading_scale * a[:, 0])
+        speed = np.clip(obs[:, e + 2] + self.speed_scale * a[:, 1], self.v_min, self.v_max)
+        return heading, speed
+
+    def command(self, p):
+        raise NotImplementedError("ResidualModelPolicy acts on raw observations: use act, act_batch or commands")
+
+    def __repr__(self) -> str:
+        return f"ResidualModelPolicy({str(self.path)!r}, normalised={self.normaliser is not None})"

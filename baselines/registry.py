@@ -1,0 +1,30 @@
+"""Scripted baselines by name, for the evaluation harness and the command line."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .base import ObservationPolicy
+from .potential_field import PotentialFieldPolicy
+from .scripted import ConstantWeightPolicy, EWFPolicy, FormationOnlyPolicy, ModeSwitchPolicy
+
+POLICIES: dict[str, type[ObservationPolicy]] = {
+    "ewf": EWFPolicy,
+    "constant": ConstantWeightPolicy,
+    "switch": ModeSwitchPolicy,
+    "formation": FormationOnlyPolicy,
+    "apf": PotentialFieldPolicy,
+}
+
+
+def make_policy(name: str, env, **params: Any) -> ObservationPolicy:
+    """``POLICIES[name](env, **params)``; an unknown name raises ``KeyError`` listing the valid ones.
+
+    The trained residual policy is not listed (it needs a model path and a residual-mode env):
+    build it with ``ResidualModelPolicy(env, path)``.
+    """
+    try:
+        cls = POLICIES[name]
+    except (KeyError, TypeError):
+        raise KeyError(f"unknown policy {name!r}; valid names are {', '.join(POLICIES)}") from None
+    return cls(env, **params)

@@ -224,7 +224,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.paper_figure or args.suite == "paper":
         from baselines.plots import trajectories_grid
 
-        paper = evaluate(policies, "paper", "test", 1, 0, args.workers, progress=False)
+        paper = result if args.suite == "paper" else evaluate(policies, "paper", "test", 1, 0, args.workers,
+                                                              progress=False)
         path = trajectories_grid({spec: t for spec, (t, _) in paper["worst"].items()},
                                  out / "paper_trajectories.png", title="Paper scenario, every policy")
         print("wrote", path)

@@ -72,13 +72,18 @@ def episode_metrics(traj: Trajectory, sc: Scenario, recovery_tolerance: float = 
         "recovered": recovered,
         "min_uav_uav": float(uu.min(initial=np.inf)),
         "min_uav_obstacle": float(surface.min(initial=np.inf)),
-        "formation_error_mean": float(np.nanmean(err)),
-        "formation_error_final": float(np.nanmean(err[-1])),
+        "formation_error_mean": _nanmean(err),
+        "formation_error_final": _nanmean(err[-1]),
         "time_to_goal": traj.goal_step * traj.dt if goal else float("nan"),
         "path_length": float(flown.mean()),
         "control_effort": float(effort.mean()),
         "steps": traj.steps,
     }
+
+
+def _nanmean(values: np.ndarray) -> float:
+    finite = values[np.isfinite(values)]
+    return float(finite.mean()) if finite.size else float("nan")
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:

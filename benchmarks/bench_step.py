@@ -3,6 +3,7 @@
     python benchmarks/bench_step.py            # N=5/M=5, N=20/M=20, N=100/M=50, 32 rays
     python benchmarks/bench_step.py --steps 1000 --repeats 5 --no-cull
     python benchmarks/bench_step.py --mpe        # also PettingZoo MPE simple_spread (pip install mpe2)
+    python benchmarks/bench_step.py --episodes   # also one full expert episode of paper and swarm50
 
 Each case flies the expert through a seeded obstacle field (``ewf_env.generators.obstacle_field``)
 from ``reset(seed=0)`` for ``--steps`` steps (resetting if an episode ends; resets are timed too),
@@ -69,6 +70,21 @@ def bench_mpe(steps: int, repeats: int) -> dict:
     return {"steps_per_s": rate, "agent_steps_per_s": 5 * rate, "us_per_step": 1e6 / rate}
 
 
+def bench_episode(scenario: str) -> dict:
+    """One whole episode of ``scenario`` flown by the built-in expert (zero residual), reset included."""
+    env = parallel_env(scenario)
+    zero = {a: np.zeros(2, np.float32) for a in env.possible_agents}
+    t0 = time.perf_counter()
+    env.reset(seed=0)
+    while env.agents:
+        env.step({a: zero[a] for a in env.agents})
+    wall = time.perf_counter() - t0
+    out = {"scenario": scenario, "n": env.n, "steps": env.t, "wall_s": wall, "sim_s": env.t * env.scenario.dt,
+           "goal": env.goal_reached}
+    env.close()
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=3000, help="steps per repeat (an episode is ~3,000)")
@@ -76,6 +92,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rays", type=int, default=32)
     parser.add_argument("--no-cull", action="store_true", help="send every ray to pybullet")
     parser.add_argument("--mpe", action="store_true", help="also time MPE simple_spread (needs mpe2)")
+    parser.add_argument("--episodes", action="store_true", help="also time full expert episodes (paper, swarm50)")
     args = parser.parse_args(argv)
     print(f"{'N':>4} {'M':>4} {'rays':>5} {'env-steps/s':>12} {'agent-steps/s':>14} {'us/step':>9} {'vs target':>10}")
     for n, m in CASES:
@@ -91,6 +108,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"MPE simple_spread_v3, 5 agents, random continuous actions: {m['steps_per_s']:,.0f} env-steps/s, "
               f"{m['agent_steps_per_s']:,.0f} agent-steps/s; ewf-env N=5 / MPE agent-steps/s = "
               f"{ours / m['agent_steps_per_s']:.2f}")
+    if args.episodes:
+        for name in ("paper", "swarm50"):
+            e = bench_episode(name)
+            print(f"episode {name}: {e['n']} UAVs, {e['steps']} steps ({e['sim_s']:.1f} s simulated, goal "
+                  f"{e['goal']}) in {e['wall_s']:.2f} s wall: {e['steps'] / e['wall_s']:,.0f} env-steps/s, "
+                  f"{e['sim_s'] / e['wall_s']:.0f}x real time", flush=True)
     return 0
 
 

@@ -52,7 +52,7 @@ from typing import Any
 
 import numpy as np
 
-from .guidance.formation import FORMATION_SHAPES, formation_offsets, rotate
+from .guidance.formation import formation_offsets, rotate
 
 TIERS = ("easy", "medium", "hard")
 TIER_INDEX = {t: i for i, t in enumerate(TIERS)}
@@ -124,7 +124,8 @@ COMMON: dict[str, Any] = {
 SPLITS: dict[str, range] = {"train": range(0, 100_000), "test": range(100_000, 101_000)}
 TRIES = 200  # redraws per obstacle before it is dropped
 TIME_MARGIN = 1.5  # max_cycles = TIME_MARGIN * path_length / V_ref / dt
-ROUND = 3  # decimals kept in the JSON (rounding happens before the solvability check)
+ROUND = 3  # decimals kept in the JSON
+MARGIN = 0.01  # m of slack in the generator's checks, more than rounding to ROUND decimals can eat
 
 
 # -- the solvability rule --------------------------------------------------------------------------
@@ -166,7 +167,7 @@ def solvability_violations(scenario: Any) -> list[str]:
     passes every gap with at least uav_radius to spare. (The formation may have to deform or
     queue; the rule promises a way through, not that the rigid formation fits.)
     """
-    from .scenario import load_scenario  # late: scenario.py may import this module's users
+    from .scenario import load_scenario  # late: keeps generation free of the env's imports
 
     sc = load_scenario(scenario)
     out: list[str] = []
@@ -174,8 +175,7 @@ def solvability_violations(scenario: Any) -> list[str]:
     xy, r = obst[:, :2], obst[:, 2]
     gap_min = min_gap(sc.d_safe_obstacle, sc.uav_radius)
     if obst.shape[0] > 1:
-        d = np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
-        gap = d - r[:, None] - r[None, :]
+        gap = surface_gaps(obst)
         i, j = np.nonzero(np.triu(gap < gap_min - 1e-9, 1))
         out += [f"obstacles {a} and {b}: surface gap {gap[a, b]:.2f} m < {gap_min:g} m" for a, b in zip(i, j)]
     starts = sc.start_positions
@@ -207,6 +207,26 @@ def solvability_violations(scenario: Any) -> list[str]:
     return out
 
 
+def formation_width(scenario: Any) -> tuple[float, float]:
+    """(W_lat, W_f) of a scenario: the lateral extent of its formation slots, and the narrowest gap
+    the rigid formation passes without any UAV entering a safety range, W_lat + 2 (d_safe + uav_radius)."""
+    from .scenario import load_scenario
+
+    sc = load_scenario(scenario)
+    local = _local_offsets(sc)
+    w_lat = float(np.ptp(local[:, 1]))
+    return w_lat, w_lat + min_gap(sc.d_safe_obstacle, sc.uav_radius)
+
+
+def surface_gaps(obstacles: Any) -> np.ndarray:
+    """(M, M) surface gaps between obstacles (rows x, y, radius); inf on the diagonal."""
+    obst = np.asarray(obstacles, dtype=float).reshape(-1, 3)
+    d = np.hypot(*(obst[:, None, :2] - obst[None, :, :2]).transpose(2, 0, 1))
+    gap = d - obst[:, 2][:, None] - obst[:, 2][None, :]
+    gap[np.arange(len(obst)), np.arange(len(obst))] = np.inf
+    return gap
+
+
 def is_solvable(scenario: Any) -> bool:
     """True when ``scenario`` satisfies the solvability rule (see :func:`solvability_violations`)."""
     return not solvability_violations(scenario)
@@ -223,11 +243,11 @@ def _fits(x: float, y: float, r: float, placed: list[list[float]], keep_out: np.
           gap: float, sense: float, length: float) -> bool:
     """The rule for one candidate (path frame): gaps to the placed obstacles, clear of the keep-out
     points (starts, slots, goal), between start and goal."""
-    if not 0.0 <= x <= length:
+    if not MARGIN <= x <= length - MARGIN:
         return False
-    if np.any(np.hypot(keep_out[:, 0] - x, keep_out[:, 1] - y) - r < sense + 1e-6):
+    if np.any(np.hypot(keep_out[:, 0] - x, keep_out[:, 1] - y) - r < sense + MARGIN):
         return False
-    return all(math.hypot(x - ox, y - oy) - r - orad >= gap + 1e-6 for ox, oy, orad in placed)
+    return all(math.hypot(x - ox, y - oy) - r - orad >= gap + MARGIN for ox, oy, orad in placed)
 
 
 def generate(
@@ -253,6 +273,7 @@ def generate(
     ``COMMON``).
     """
     f = {**COMMON, **fields}
+    spacing = round(float(spacing), ROUND)  # the value the JSON keeps, used for every slot
     d_safe, sense, u_rad = f["d_safe_obstacle"], f["d_sense_obstacle"], f["uav_radius"]
     gap = min_gap(d_safe, u_rad)
     local = formation_offsets(shape, n_uavs, spacing, f.get("v_half_angle", math.pi / 6))
@@ -301,7 +322,8 @@ def generate(
     obstacles = np.column_stack([xy, obst[:, 2]]).round(ROUND)
     starts = rotate(local, angle).round(ROUND)
     goal = rotate(goal_local, angle).round(ROUND)
-    heading = round(float(math.atan2(goal[1], goal[0])), 6)
+    to_goal = goal - starts.mean(axis=0)  # as the env's reset sees it
+    heading = round(float(math.atan2(to_goal[1], to_goal[0])), 6)
     dropped = 2 * gates + rest - obst.shape[0]
     desc = (f"{name}: {n_uavs} UAVs in a {shape} (spacing {spacing:.1f} m, lateral extent "
             f"{w_lat:.1f} m, width W_f {w_f:.1f} m), path {path_length:.0f} m at "
@@ -317,11 +339,17 @@ def generate(
         "start_headings": heading,
         "start_speeds": f["v_ref"],
         "formation_shape": shape,
-        "formation_spacing": round(float(spacing), ROUND),
+        "formation_spacing": spacing,
         "goal": goal.tolist(),
         "obstacles": obstacles.tolist(),
         **f,
     }
+    if not is_solvable(scenario):  # never seen (MARGIN covers rounding); kept as a guarantee
+        kept: list[list[float]] = []
+        for row in scenario["obstacles"]:
+            if is_solvable({**scenario, "obstacles": kept + [row]}):
+                kept.append(row)
+        scenario["obstacles"] = kept
     return scenario
 
 
@@ -415,9 +443,21 @@ def _write_assets(directory: Path) -> list[Path]:
 def _dump(sc: dict[str, Any], path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w", encoding="utf-8") as fh:
-        json.dump(sc, fh, indent=1)
-        fh.write("\n")
+        fh.write(to_json(sc))
     return path
+
+
+def to_json(sc: dict[str, Any]) -> str:
+    """JSON text of a scenario dict: one field a line, one row a line for (rows, columns) arrays."""
+    lines = []
+    for key, value in sc.items():
+        if isinstance(value, list) and value and all(isinstance(v, list) for v in value):
+            rows = ",\n".join("    " + json.dumps(v) for v in value)
+            text = "[\n" + rows + "\n  ]"
+        else:
+            text = json.dumps(value)
+        lines.append(f"  {json.dumps(key)}: {text}")
+    return "{\n" + ",\n".join(lines) + "\n}\n"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -459,7 +499,7 @@ def _fly_main(args) -> int:
     if args.workers > 1:
         from multiprocessing import get_context
 
-        with get_context("spawn").Pool(args.workers) as pool:
+        with get_context("fork" if sys.platform.startswith("linux") else "spawn").Pool(args.workers) as pool:
             rows = pool.map(_fly_one, jobs, chunksize=1)
     else:
         rows = [_fly_one(j) for j in jobs]

@@ -14,25 +14,17 @@ from __future__ import annotations
 import numpy as np
 
 from ewf_env.guidance.avoidance import heading_angle
-from ewf_env.guidance.expert import Perception, expert_command
+from ewf_env.expert import EWFExpert
+from ewf_env.guidance.expert import Perception
 
 from .base import ObservationPolicy, formation, own_direction, sense_threats, unit_or
 
 AGGREGATES = ("mean", "sum")
 
 
-class EWFPolicy(ObservationPolicy):
-    """The paper's law (Eqs. 9-32): ``expert_command`` on the decoded perception.
-
-    Equivalent to ``ewf_env.EWFExpert``; in absolute mode it flies the trajectory of the env's
-    zero-residual expert (to float32 rounding of the action).
-    """
-
-    name = "ewf"
-
-    def command(self, p: Perception) -> tuple[np.ndarray, np.ndarray]:
-        cmd = expert_command(p, self.params)
-        return cmd.heading, cmd.speed
+class EWFPolicy(EWFExpert):
+    """The paper's law (Eqs. 9-32): ``ewf_env.EWFExpert`` under its baseline name. In absolute mode
+    it flies the trajectory of the env's zero-residual expert (to float32 rounding)."""
 
 
 class FormationOnlyPolicy(ObservationPolicy):

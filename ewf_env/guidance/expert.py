@@ -79,33 +79,33 @@ class ExpertCommand:
     e_threat: np.ndarray  # (N, k + m) E_j then e_k per slot (1 for empty slots)
 
 
-def expert_command(p: Perception, g: GuidanceParams) -> ExpertCommand:
-    """Heading and speed commands of the EWF law (Eqs. 9-32) for every UAV at once.
+@dataclass
+class ThreatSlots:
+    """Every threat slot of every UAV, k neighbour slots then m obstacle slots (axis T = k + m)."""
 
-    UAV threats (the neighbour slots) and obstacle threats (the obstacle slots) go through
-    Eqs. (19)-(25) and (30) together. The goal of Eq. (19) is the UAV's own formation position for
-    a UAV threat and its final destination for an obstacle (Sec. 3.1).
+    p_u_t: np.ndarray  # (N, T, 2) P_UAV - P_Threat (Eq. 21); (1, 0) in empty slots
+    dist: np.ndarray  # (N, T) |P_U-T|: centre distance to a UAV, distance to an obstacle's sensed point
+    r_ca: np.ndarray  # (N, T, 2) avoidance heading vector (Eq. 25)
+    mask: np.ndarray  # (N, T) the slot holds a real threat
+    d_safe: np.ndarray  # (T,) safety range of the slot's kind
+    d_sense: np.ndarray  # (T,) sensing range of the slot's kind
+    fallback: np.ndarray | None  # (N, T, 2) direction used where P_U-T = 0 (None: nowhere)
+    k: int  # number of neighbour slots
 
-    Degenerate geometry (Eq. 25 is 0/0 when P_U-T = 0): a UAV on top of another backs away from
-    where the other is moving (antisymmetric, so the pair separates) or, if their velocities
-    coincide too, turns left of its heading; a UAV on an obstacle's threat point reverses.
 
-    The speed command is the formation law's (Eqs. 17-18): the paper blends headings only
-    (Eq. 31) and attributes the speed fluctuations of Fig. 9 to UAVs entering and leaving the
-    stable region, i.e. to the formation speed cases.
+def threat_slots(p: Perception, g: GuidanceParams, own_dir: np.ndarray) -> ThreatSlots:
+    """Eqs. (19)-(25) for every UAV-threat pair at once.
+
+    The goal of Eq. (19) is the UAV's own formation position for a UAV threat and its final
+    destination for an obstacle (Sec. 3.1). Degenerate geometry (Eq. 25 is 0/0 when P_U-T = 0): a
+    UAV on top of another backs away from where the other is moving (antisymmetric, so the pair
+    separates) or, if their velocities coincide too, turns left of its heading; a UAV on an
+    obstacle's threat point reverses (``own_dir`` is the (N, 2) unit heading).
     """
     n, k = p.neighbour_rel.shape[:2]
     m = p.obstacle_rel.shape[1]
-    cos_h, sin_h = np.cos(p.heading), np.sin(p.heading)
-    own_dir = np.empty((n, 2))
-    own_dir[:, 0], own_dir[:, 1] = cos_h, sin_h
-    r_form, v_c, case = formation_command(
-        p.to_formation, p.direction, p.heading, g.look_ahead, g.case22_angle,
-        g.v_ref, g.v_min, g.v_max,
-    )
-
     mask = np.concatenate([p.neighbour_mask, p.obstacle_mask], axis=1)
-    p_u_t = np.empty((n, k + m, 2))  # P_U-T of every slot, Eq. (21)
+    p_u_t = np.empty((n, k + m, 2))
     p_u_t[:, :k] = p.neighbour_rel
     p_u_t[:, k:] = p.obstacle_rel
     np.negative(p_u_t, out=p_u_t)
@@ -121,12 +121,35 @@ def expert_command(p: Perception, g: GuidanceParams) -> ExpertCommand:
         fallback = np.empty_like(p_u_t)
         rel_vel = -p.neighbour_vel
         speed = np.sqrt(np.sum(rel_vel**2, axis=-1, keepdims=True))
-        left = np.stack([-sin_h, cos_h], axis=1)[:, None, :]
+        left = np.stack([-own_dir[:, 1], own_dir[:, 0]], axis=1)[:, None, :]
         fallback[:, :k] = np.where(speed > _EPS, rel_vel / np.maximum(speed, _EPS), left)
         fallback[:, k:] = -own_dir[:, None, :]
     r_ca, _ = avoidance_heading(p_u_t, goal_rel, goal_abs, g.side_rule, fallback)
-
     d_safe, d_sense = g.slot_ranges(k, m)
-    e_threat = np.where(mask, elastic_weighting_factor(dist, d_safe, d_sense, g.e_g), 1.0)
-    r_c, e_total = combine_headings(r_form, r_ca, e_threat, own_dir)
+    return ThreatSlots(p_u_t, dist, r_ca, mask, d_safe, d_sense, fallback, k)
+
+
+def heading_vectors(heading: np.ndarray) -> np.ndarray:
+    """(N, 2) unit vectors [cos theta, sin theta]."""
+    out = np.empty((heading.shape[0], 2))
+    out[:, 0], out[:, 1] = np.cos(heading), np.sin(heading)
+    return out
+
+
+def expert_command(p: Perception, g: GuidanceParams) -> ExpertCommand:
+    """Heading and speed commands of the EWF law (Eqs. 9-32) for every UAV at once.
+
+    UAV threats (the neighbour slots) and obstacle threats (the obstacle slots) go through
+    Eqs. (19)-(25) and (30) together (``threat_slots``). The speed command is the formation law's
+    (Eqs. 17-18): the paper blends headings only (Eq. 31) and attributes the speed fluctuations of
+    Fig. 9 to UAVs entering and leaving the stable region, i.e. to the formation speed cases.
+    """
+    own_dir = heading_vectors(p.heading)
+    r_form, v_c, case = formation_command(
+        p.to_formation, p.direction, p.heading, g.look_ahead, g.case22_angle,
+        g.v_ref, g.v_min, g.v_max,
+    )
+    t = threat_slots(p, g, own_dir)
+    e_threat = np.where(t.mask, elastic_weighting_factor(t.dist, t.d_safe, t.d_sense, g.e_g), 1.0)
+    r_c, e_total = combine_headings(r_form, t.r_ca, e_threat, own_dir)
     return ExpertCommand(heading_angle(r_c), v_c, e_total, case, e_threat)

@@ -20,6 +20,9 @@ Choices measured on this machine (see docs/design.md):
 
 from __future__ import annotations
 
+import os
+import sys
+
 import numpy as np
 import pybullet
 from pybullet_utils import bullet_client
@@ -27,6 +30,24 @@ from pybullet_utils import bullet_client
 _PARKED_Z = -1.0e4  # where the bodies of UAVs that left the episode are kept, out of everyone's way
 _OBSTACLE_GROUP = 2  # pybullet's default collision group of mass-0 bodies
 _WINDOW_MARGIN = 1e-3  # rad added to each obstacle's angular window, against round-off
+
+
+def _connect_quietly() -> bullet_client.BulletClient:
+    """A DIRECT client, without the "argv[0]=" line pybullet's C code prints on stdout at every
+    connection (it would interleave with a CLI's tables and JSON)."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # stdout replaced (e.g. captured): nothing to hide
+        return bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+    sys.stdout.flush()
+    saved, devnull = os.dup(fd), os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, fd)
+        return bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)
+        os.close(devnull)
 
 
 class BulletWorld:
@@ -57,7 +78,7 @@ class BulletWorld:
         self.obstacles = obstacles.copy()
         self.altitude = altitude
         if self._client is None:
-            self._client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+            self._client = _connect_quietly()
         p = self._client
         if key == self._key:
             for body, (x, y, _) in zip(self.obstacle_ids, obstacles):

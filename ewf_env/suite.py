@@ -58,12 +58,17 @@ TIERS = ("easy", "medium", "hard")
 TIER_INDEX = {t: i for i, t in enumerate(TIERS)}
 
 # Each tier: ranges are (low, high), drawn uniformly per seed (integers inclusive); shapes are
-# drawn uniformly from the tuple. Distances in m, density in obstacles per km^2.
+# drawn uniformly from the tuple. Distances in m, density in obstacles per km^2. Formation
+# spacing always exceeds d_sense_uav (12 m): a structure at rest is rigid (E = 1 between slot
+# neighbours), as in the paper's Table 1 (12 m spacing, 12 m sensing range). Tighter spacings
+# keep the EWF below 1 between neighbours for the whole flight, and the expert's UAV-UAV contacts
+# on the hard tier went from 10 to 4 in 12 test fields when the spacing went from 10-12 m to
+# 12.5-14 m.
 SUITE_TIERS: dict[str, dict[str, Any]] = {
     "easy": {
         "n_uavs": (3, 6),
         "shapes": ("v", "wedge", "line_abreast", "column", "echelon"),
-        "spacing": (12.0, 16.0),
+        "spacing": (12.5, 16.0),
         "path_length": (700.0, 900.0),
         "field_width": 500.0,
         "density": (15.0, 25.0),
@@ -77,7 +82,7 @@ SUITE_TIERS: dict[str, dict[str, Any]] = {
     "medium": {
         "n_uavs": (5, 12),
         "shapes": ("v", "wedge", "column", "echelon", "box", "diamond", "circle"),
-        "spacing": (12.0, 14.0),
+        "spacing": (12.5, 14.0),
         "path_length": (800.0, 1000.0),
         "field_width": 400.0,
         "density": (35.0, 50.0),
@@ -91,7 +96,7 @@ SUITE_TIERS: dict[str, dict[str, Any]] = {
     "hard": {
         "n_uavs": (8, 20),
         "shapes": ("v", "wedge", "line_abreast", "echelon", "box", "diamond", "circle"),
-        "spacing": (10.0, 12.0),
+        "spacing": (12.5, 13.5),
         "path_length": (900.0, 1100.0),
         "field_width": 300.0,
         "density": (60.0, 80.0),

@@ -85,7 +85,7 @@ class ObservationLayout:
                expert_speed: np.ndarray, expert_e: np.ndarray) -> np.ndarray:
         """Write a Perception (and rays, expert command) into an (N, size) float32 array."""
         n, s = p.position.shape[0], self.slices_cached
-        out = np.empty((n, self.size), dtype=np.float32)
+        out = np.empty((n, self.size_cached), dtype=np.float32)
         out[:, s["position"]] = p.position
         out[:, s["speed"].start] = p.speed
         h = s["heading"].start
@@ -115,6 +115,10 @@ class ObservationLayout:
     @cached_property
     def slices_cached(self) -> dict[str, slice]:
         return self.slices
+
+    @cached_property
+    def size_cached(self) -> int:
+        return self.size
 
     def decode(self, obs: np.ndarray) -> Perception:
         """Read a Perception back from observations (N, size) or (size,); float64 out."""

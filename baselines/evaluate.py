@@ -55,8 +55,11 @@ def make_env_and_policy(spec: str, scenario: Any) -> tuple[EWFFormationEnv, Any]
     name, _, arg = spec.partition(":")
     mode = "residual" if name == "residual" else "absolute"
     env = EWFFormationEnv(scenario, action_mode=mode)
-    policy = make_policy(name, env, path=arg) if name == "residual" else make_policy(name, env)
-    return env, policy
+    if name == "residual":
+        from baselines.learned import ResidualModelPolicy
+
+        return env, ResidualModelPolicy(env, arg)
+    return env, make_policy(name, env)
 
 
 def fly(spec: str, suite: str, seed: int) -> tuple[dict[str, Any], Trajectory]:

@@ -6,6 +6,9 @@ work without it (install the ``train`` extra to load models).
 
 from __future__ import annotations
 
+import json
+import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +18,7 @@ from ewf_env.guidance.dynamics import wrap_angle
 from .base import ObservationPolicy
 
 VECNORMALIZE_FILE = "vecnormalize.pkl"
+CONFIG_FILE = "config.json"  # written by train.py beside the model
 
 
 def _model_file(path: Path) -> Path:
@@ -27,8 +31,17 @@ def _model_file(path: Path) -> Path:
     return path
 
 
+def _train_config(folder: Path) -> dict:
+    path = folder / CONFIG_FILE
+    if not path.exists():
+        return {}
+    with open(path, encoding="utf-8") as fh:
+        cfg = json.load(fh)
+    return cfg if isinstance(cfg, dict) else {}
+
+
 class ResidualModelPolicy(ObservationPolicy):
-    """A PPO model's deterministic residual actions: ``model.predict(normalised obs, deterministic=True)``.
+    """A PPO (or SAC) model's deterministic residual actions: ``model.predict(normalised obs, deterministic=True)``.
 
     Args:
         env: a residual-mode env (``action_mode="residual"``): the model's actions are residuals on
@@ -42,6 +55,14 @@ class ResidualModelPolicy(ObservationPolicy):
 
     The model's observation and action shapes must match the env's (size of ``env.layout`` and
     (2,)). Actions are clipped to [-1, 1] and returned as float32.
+
+    ``config.json`` beside the model (written by ``train.py``), if present, gives the algorithm
+    (``"algo"``: ppo or sac; without it PPO) and the residual scales the model was trained with
+    (``resolved.residual_heading_scale`` / ``residual_speed_scale``). When they differ from the
+    env's, actions are rescaled so that the env flies the command the model meant:
+    ``a_env = a_model * trained_scale / env_scale`` (a model trained with scale 0 gives exactly 0,
+    the expert). Where that needs more than [-1, 1] the action is clipped (warned once, at load);
+    an env scale of 0 under a model trained with a non-zero scale raises ``ValueError``.
     """
 
     name = "residual"
@@ -50,10 +71,15 @@ class ResidualModelPolicy(ObservationPolicy):
         super().__init__(env)
         if self.mode != "residual":
             raise ValueError(f"ResidualModelPolicy needs an env with action_mode='residual', got {self.mode!r}")
-        from stable_baselines3 import PPO
+        from stable_baselines3 import PPO, SAC
 
         self.path = _model_file(Path(path))
-        self.model = PPO.load(str(self.path), device=device)
+        self.config = _train_config(self.path.parent)
+        algo = str(self.config.get("algo", "ppo")).lower()
+        if algo not in ("ppo", "sac"):
+            raise ValueError(f"{self.path.parent / CONFIG_FILE}: unknown algo {algo!r}")
+        self.model = (SAC if algo == "sac" else PPO).load(str(self.path), device=device)
+        self.action_gain = self._action_gain()
         obs_shape = tuple(self.model.observation_space.shape or ())
         act_shape = tuple(self.model.action_space.shape or ())
         if obs_shape != (self.layout.size,) or act_shape != (2,):
@@ -63,6 +89,26 @@ class ResidualModelPolicy(ObservationPolicy):
             stats = self.path.parent / VECNORMALIZE_FILE
             vecnormalize = stats if stats.exists() else None
         self.normaliser = None if vecnormalize is None else self._load_normaliser(Path(vecnormalize))
+
+    def _action_gain(self) -> np.ndarray:
+        """Per-component factor from the model's residual units to this env's."""
+        trained = self.config.get("resolved", {})
+        gain = np.ones(2)
+        for c, (key, env_scale) in enumerate((("residual_heading_scale", self.heading_scale),
+                                              ("residual_speed_scale", self.speed_scale))):
+            if key not in trained:
+                continue
+            t = float(trained[key])
+            if math.isclose(t, env_scale, rel_tol=1e-12, abs_tol=0.0):
+                continue
+            if env_scale == 0.0:
+                raise ValueError(f"model {self.path} was trained with {key}={t:g}; this env has {key}=0 "
+                                 "and cannot fly its residual")
+            gain[c] = t / env_scale
+        if np.any(gain > 1.0):
+            warnings.warn(f"model {self.path} was trained with larger residual scales than this env's "
+                          f"(gain {gain.tolist()}): residuals beyond the env's range are clipped", stacklevel=3)
+        return gain
 
     def _load_normaliser(self, stats: Path):
         from gymnasium import Env
@@ -88,7 +134,10 @@ class ResidualModelPolicy(ObservationPolicy):
     def act_batch(self, obs: np.ndarray) -> np.ndarray:
         obs = np.atleast_2d(obs)
         actions, _ = self.model.predict(self.normalise(obs), deterministic=True)
-        return np.clip(np.asarray(actions, dtype=np.float32).reshape(obs.shape[0], 2), -1.0, 1.0)
+        actions = np.clip(np.asarray(actions, dtype=np.float64).reshape(obs.shape[0], 2), -1.0, 1.0)
+        if np.any(self.action_gain != 1.0):
+            actions = np.clip(actions * self.action_gain, -1.0, 1.0)
+        return actions.astype(np.float32)
 
     def commands(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The (heading, speed) commands the env flies for these observations: expert + residual."""

@@ -202,7 +202,7 @@ class EWFFormationEnv(ParallelEnv):
         expert = self.expert
         if sc.action_mode == "residual":
             heading_cmd = expert.heading
-            if action[:, 0].any():  # a zero residual gives the expert's heading bit for bit
+            if sc.residual_heading_scale > 0 and action[:, 0].any():  # else the expert's, bit for bit
                 heading_cmd = np.where(action[:, 0] == 0.0, expert.heading,
                                        wrap_angle(expert.heading + sc.residual_heading_scale * action[:, 0]))
             speed_cmd = np.minimum(np.maximum(expert.speed + sc.residual_speed_scale * action[:, 1], sc.v_min), sc.v_max)

@@ -348,3 +348,23 @@ def test_train_short_run_and_the_harness_loads_it(tmp_path):
     assert train.main(argv[:-4] + ["--timesteps", "1000", "--resume", str(ckpt), "--out", str(out),
                                    "--verbose", "0", "--no-progress-bar"]) == 0
     assert list(out.glob("train_from*.monitor.csv")) and list(out.glob("eval_from*/evaluations.npz"))
+
+
+SHIPPED = Path(__file__).resolve().parent.parent / "assets" / "models" / "ppo_hard_n10_s0" / "model.zip"
+
+
+@pytest.mark.skipif(not SHIPPED.exists(), reason="no shipped model")
+def test_shipped_model_flies_a_hard_field():
+    from baselines.learned import ResidualModelPolicy
+
+    env = EWFFormationEnv("hard_example")
+    policy = ResidualModelPolicy(env, SHIPPED)
+    obs, _ = env.reset(seed=0)
+    for _ in range(200):
+        if not env.agents:
+            break
+        actions = policy.act({a: obs[a] for a in env.agents})
+        assert all(np.all(np.isfinite(a)) and np.all(np.abs(a) <= 1.0) for a in actions.values())
+        obs, *_ = env.step(actions)
+    assert env.t > 0
+    env.close()

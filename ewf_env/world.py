@@ -194,6 +194,8 @@ class BulletWorld:
         dist = np.full((n, r), float(length))
         which = np.full((n, r), -1, dtype=np.int64)
         normal = np.zeros((n, r, 2))
+        if self.cull_rays and surface is not None and not (surface <= length).any():
+            return dist, which, normal  # no obstacle within reach of any UAV: every ray misses
         cast = self.ray_candidates(positions, alive, angles, length, surface)
         ui, ri = np.nonzero(cast)
         if ui.size == 0:

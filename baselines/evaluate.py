@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.metrics import MEAN_METRICS, RATE_METRICS, aggregate, episode_metrics
+from baselines.metrics import RATE_METRICS, aggregate, episode_metrics
 from ewf_env.formation_env import EWFFormationEnv
 from ewf_env.rollout import Trajectory, run_episode
 

@@ -185,8 +185,7 @@ class EWFFormationEnv(ParallelEnv):
         self.offsets = rotate(self._offsets_local, self.structure_heading)
         self.destinations = sc.goal + self.offsets
         self.reference = start_center.copy()
-        dist = float(np.hypot(*to_goal))
-        self.reference_direction = to_goal / dist if dist > 0 else np.zeros(2)
+        self.reference_direction = structure_direction(self.reference, sc.goal, 0.0)
 
         self._world.build(n, sc.uav_radius, sc.altitude, sc.obstacles)
         self._world.push_uavs(self.position, self.alive)

@@ -85,6 +85,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="UAV count(s) of the fields, comma-separated; env k of each process flies the k-th "
                         "count (cyclically), every episode on a new field with that count")
     g.add_argument("--max-cycles", type=int, default=None, help="episode step limit (None: the field's own)")
+    g.add_argument("--reward", default="",
+                   help="reward weights for training and validation, e.g. 'w_obstacle_safety=1,w_collision=200' "
+                        "(any scenario w_* field; unset ones keep the scenario defaults)")
     g.add_argument("--residual-scale", type=float, default=1.0,
                    help="multiplier of the residual scales (pi/4 rad, 2 m/s); 0 = the expert exactly")
     g.add_argument("--envs", type=int, default=4, help="formation envs per process")
@@ -142,6 +145,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         if getattr(args, name) is None:
             setattr(args, name, value)
     args.n_uavs = _counts(args.n_uavs)
+    try:
+        args.reward = _reward_weights(args.reward)
+    except ValueError as exc:
+        parser.error(f"--reward: {exc}")
     args.net_arch = [int(x) for x in str(args.net_arch).replace("[", "").replace("]", "").split(",") if x.strip()]
     if args.out is None:
         args.out = Path("runs") / f"{args.algo}_{args.tier}_s{args.seed}"
@@ -159,6 +166,33 @@ def _config_flag(argv: list[str] | None) -> Path | None:
     return pre.parse_known_args(argv)[0].config
 
 
+def _reward_weights(value: Any) -> dict[str, float]:
+    """'w_a=1,w_b=2' (or a dict from a config file) -> {'w_a': 1.0, 'w_b': 2.0}, names checked."""
+    from ewf_env.scenario import Scenario
+
+    if isinstance(value, dict):
+        pairs = list(value.items())
+    else:
+        pairs = []
+        for item in (v.strip() for v in str(value or "").split(",")):
+            if not item:
+                continue
+            if "=" not in item:
+                raise ValueError(f"{item!r} is not NAME=VALUE")
+            name, num = item.split("=", 1)
+            pairs.append((name.strip(), num))
+    known = sorted(f for f in Scenario.__dataclass_fields__ if f.startswith("w_"))
+    out = {}
+    for name, num in pairs:
+        if name not in known:
+            raise ValueError(f"unknown reward weight {name!r}; allowed: {known}")
+        w = float(num)
+        if not np.isfinite(w) or w < 0:
+            raise ValueError(f"{name} must be a finite number >= 0, got {num!r}")
+        out[name] = w
+    return out
+
+
 def _counts(value: Any) -> list[int]:
     if isinstance(value, (list, tuple)):
         return [int(v) for v in value]
@@ -169,7 +203,7 @@ def _counts(value: Any) -> list[int]:
 # 2. Environments: training fields (new one every episode) and fixed validation fields
 # ------------------------------------------------------------------------------------------------
 def env_overrides(args) -> dict[str, Any]:
-    """Scenario fields every env gets (the residual scales and, if given, max_cycles)."""
+    """Scenario fields every env gets (the residual scales, reward weights and, if given, max_cycles)."""
     from ewf_env.sb3 import DEFAULT_HEADING_SCALE, DEFAULT_SPEED_SCALE
 
     out: dict[str, Any] = {"action_mode": "residual",
@@ -177,6 +211,7 @@ def env_overrides(args) -> dict[str, Any]:
                            "residual_speed_scale": DEFAULT_SPEED_SCALE * args.residual_scale}
     if args.max_cycles is not None:
         out["max_cycles"] = args.max_cycles
+    out.update(args.reward)
     return out
 
 

@@ -255,7 +255,8 @@ class EWFFormationEnv(ParallelEnv):
 
         observations, rewards, terminations, truncations, infos = {}, {}, {}, {}, {}
         names = self.possible_agents
-        term_lists = {k: v.tolist() for k, v in terms.items()}
+        term_names = tuple(terms)
+        per_agent_terms = list(zip(*(v.tolist() for v in terms.values())))  # [i] = agent i's terms
         reward_l, collided_l = reward.tolist(), collided.tolist()
         e_head, e_speed, e_ewf = expert.heading.tolist(), expert.speed.tolist(), expert.e_uav.tolist()
         e_case, h_cmd, v_cmd = expert.case.tolist(), heading_cmd.tolist(), speed_cmd.tolist()
@@ -267,7 +268,7 @@ class EWFFormationEnv(ParallelEnv):
             terminations[a] = collided_l[i] or goal_reached
             truncations[a] = truncated
             infos[a] = {
-                "reward_terms": {k: v[i] for k, v in term_lists.items()},
+                "reward_terms": dict(zip(term_names, per_agent_terms[i])),
                 "expert_heading": e_head[i],
                 "expert_speed": e_speed[i],
                 "ewf": e_ewf[i],
@@ -372,8 +373,8 @@ class EWFFormationEnv(ParallelEnv):
             arr = np.array([actions[a] for a in self.agents], dtype=float)
         except (TypeError, ValueError):
             arr = None
-        if arr is None or arr.shape != (len(self.agents), 2) or not np.isfinite(arr).all() \
-                or np.abs(arr).max() > 1.0 + 1e-6:
+        # one test for all three: NaN fails every comparison, inf fails the bound
+        if arr is None or arr.shape != (len(self.agents), 2) or not (np.abs(arr) <= 1.0 + 1e-6).all():
             for a in self.agents:  # slow path: name the offending agent
                 try:
                     act = np.asarray(actions[a], dtype=float)
@@ -386,8 +387,12 @@ class EWFFormationEnv(ParallelEnv):
                     raise ValueError(f"action of {a} must be finite, got {act.tolist()}")
                 if np.any(np.abs(act) > 1.0 + 1e-6):
                     raise ValueError(f"action of {a} must lie in [-1, 1] (the action space), got {act.tolist()}")
+        np.minimum(arr, 1.0, out=arr)  # the 1e-6 tolerance above, clipped away
+        np.maximum(arr, -1.0, out=arr)
+        if len(self.agents) == self.n:  # agents stay in possible_agents order
+            return arr
         out = np.zeros((self.n, 2))
-        out[[self._index[a] for a in self.agents]] = np.clip(arr, -1.0, 1.0)
+        out[[self._index[a] for a in self.agents]] = arr
         return out
 
     def _perceive(self) -> None:

@@ -95,15 +95,14 @@ class ObservationLayout:
         out[:, s["direction"]] = p.direction
         out[:, s["to_look_ahead"]] = p.to_formation + self.look_ahead * p.direction
         out[:, s["to_destination"]] = p.to_destination
+        # views into out (a row's slice is contiguous, so the reshape never copies)
         nb = out[:, s["neighbours"]].reshape(n, self.k_neighbours, 5)
         nb[..., 0:2] = p.neighbour_rel
         nb[..., 2:4] = p.neighbour_vel
         nb[..., 4] = p.neighbour_mask
-        out[:, s["neighbours"]] = nb.reshape(n, -1)
         ob = out[:, s["obstacles"]].reshape(n, self.k_obstacles, 3)
         ob[..., 0:2] = p.obstacle_rel
         ob[..., 2] = p.obstacle_mask
-        out[:, s["obstacles"]] = ob.reshape(n, -1)
         out[:, s["rays"]] = rays
         e = s["expert"].start
         out[:, e] = np.cos(expert_heading)

@@ -63,6 +63,7 @@ class BulletWorld:
         self._body_to_uav = np.zeros(0, dtype=np.int64)
         self._body_to_obstacle = np.zeros(0, dtype=np.int64)
         self.altitude = 10.0
+        self._empty_scan: tuple | None = None
 
     # -- life cycle -------------------------------------------------------------------------
     @property
@@ -188,14 +189,15 @@ class BulletWorld:
 
         Returns (N, R) hit distances (``length`` where nothing is hit), (N, R) obstacle index of
         each hit (-1 for a miss) and (N, R, 2) horizontal surface normals at the hits (0 for a
-        miss). Rays ignore UAV bodies. ``surface``: see ``ray_candidates``.
+        miss). Rays ignore UAV bodies. ``surface``: see ``ray_candidates``. When no obstacle is in
+        reach the three arrays are a shared, read-only all-miss scan: copy before writing.
         """
         n, r = positions.shape[0], angles.shape[0]
+        if self.cull_rays and surface is not None and not (surface <= length).any():
+            return self._no_hits(n, r, length)  # no obstacle within reach of any UAV: every ray misses
         dist = np.full((n, r), float(length))
         which = np.full((n, r), -1, dtype=np.int64)
         normal = np.zeros((n, r, 2))
-        if self.cull_rays and surface is not None and not (surface <= length).any():
-            return dist, which, normal  # no obstacle within reach of any UAV: every ray misses
         cast = self.ray_candidates(positions, alive, angles, length, surface)
         ui, ri = np.nonzero(cast)
         if ui.size == 0:
@@ -218,6 +220,17 @@ class BulletWorld:
         if hu.size:
             normal[hu, hr] = [results[j][4][:2] for j in np.nonzero(hit)[0]]
         return dist, which, normal
+
+    def _no_hits(self, n: int, r: int, length: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The all-miss scan, built once per shape and read-only (so it can be shared between
+        steps): in open air this saves three allocations per step."""
+        key = (n, r, float(length))
+        if self._empty_scan is None or self._empty_scan[0] != key:
+            arrays = (np.full((n, r), float(length)), np.full((n, r), -1, dtype=np.int64), np.zeros((n, r, 2)))
+            for a in arrays:
+                a.flags.writeable = False
+            self._empty_scan = (key, arrays)
+        return self._empty_scan[1]
 
     def closest_points(self, positions: np.ndarray) -> np.ndarray:
         """pybullet ``getClosestPoints`` distances (N, M) from UAV spheres' centres to obstacle

@@ -305,6 +305,27 @@ def test_train_help(capsys):
         assert flag in text
 
 
+def test_reward_flag_reaches_the_envs_and_names_bad_weights(tmp_path, capsys):
+    train = _train_module()
+    args = train.parse_args(["--reward", "w_obstacle_safety=1.5, w_collision=200", "--out", str(tmp_path)])
+    assert args.reward == {"w_obstacle_safety": 1.5, "w_collision": 200.0}
+    from ewf_env.sb3 import FormationEnvFactory
+
+    env = FormationEnvFactory(**train.env_overrides(args))("hard_example")
+    assert env.scenario.w_obstacle_safety == 1.5 and env.scenario.w_collision == 200.0
+    assert env.scenario.w_uav_safety == EWFFormationEnv("hard_example").scenario.w_uav_safety  # unset: default
+    env.close()
+    # a saved config.json stores the dict; --config reads it back
+    cfg = tmp_path / "cfg.json"
+    cfg.write_text(json.dumps({"reward": {"w_goal": 3}}))
+    assert train.parse_args(["--config", str(cfg)]).reward == {"w_goal": 3.0}
+    for bad, words in (("w_bogus=1", "unknown reward weight 'w_bogus'"), ("w_goal", "not NAME=VALUE"),
+                       ("w_goal=-1", "w_goal must be a finite number >= 0"), ("w_goal=nan", "finite")):
+        with pytest.raises(SystemExit):
+            train.parse_args(["--reward", bad])
+        assert words in capsys.readouterr().err
+
+
 @pytest.mark.filterwarnings("ignore:rich is experimental")  # SB3's progress bar through tqdm.rich
 def test_train_short_run_and_the_harness_loads_it(tmp_path):
     from baselines.learned import ResidualModelPolicy

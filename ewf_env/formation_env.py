@@ -12,7 +12,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from .guidance.dynamics import step_kinematics, wrap_angle
-from .guidance.expert import ExpertCommand, GuidanceParams, Perception, expert_command
+from .guidance.expert import ExpertCommand, GuidanceParams, Perception, expert_command, heading_vectors
 from .guidance.formation import (
     advance_reference,
     centroid_anchor,
@@ -398,9 +398,8 @@ class EWFFormationEnv(ParallelEnv):
     def _perceive(self) -> None:
         """What every UAV knows now (self.perception) and the expert's command on it (self.expert)."""
         sc, n, pos, alive = self.scenario, self.n, self.position, self.alive
-        vel = np.empty((n, 2))
-        vel[:, 0] = self.speed * np.cos(self.heading)
-        vel[:, 1] = self.speed * np.sin(self.heading)
+        own_dir = heading_vectors(self.heading)  # shared by velocities, the expert and encode
+        vel = own_dir * self.speed[:, None]
         dxy = pos[None, :, :] - pos[:, None, :]  # [i, j] = P_j - P_i
         d_uu = np.sqrt(dxy[..., 0] ** 2 + dxy[..., 1] ** 2)
         all_alive = bool(alive.all())
@@ -457,9 +456,10 @@ class EWFFormationEnv(ParallelEnv):
             neighbour_rel=nb_rel, neighbour_vel=nb_vel, neighbour_mask=nb_mask,
             obstacle_rel=ob_rel, obstacle_mask=ob_mask,
         )
-        self.expert: ExpertCommand = expert_command(self.perception, self.guidance)
+        self.expert: ExpertCommand = expert_command(self.perception, self.guidance, own_dir)
+        self._own_dir = own_dir
 
     def _observe(self) -> np.ndarray:
         e = self.expert
         rays = self.ray_distances / self.ray_length
-        return self.layout.encode(self.perception, rays, e.heading, e.speed, e.e_uav)
+        return self.layout.encode(self.perception, rays, e.heading, e.speed, e.e_uav, self._own_dir)

@@ -82,15 +82,20 @@ class ObservationLayout:
         return spaces.Box(low, high, dtype=np.float32)
 
     def encode(self, p: Perception, rays: np.ndarray, expert_heading: np.ndarray,
-               expert_speed: np.ndarray, expert_e: np.ndarray) -> np.ndarray:
-        """Write a Perception (and rays, expert command) into an (N, size) float32 array."""
+               expert_speed: np.ndarray, expert_e: np.ndarray, heading_vector: np.ndarray | None = None) -> np.ndarray:
+        """Write a Perception (and rays, expert command) into an (N, size) float32 array.
+
+        ``heading_vector``: (N, 2) [cos, sin] of ``p.heading`` if the caller already has it."""
         n, s = p.position.shape[0], self.slices_cached
         out = np.empty((n, self.size_cached), dtype=np.float32)
         out[:, s["position"]] = p.position
         out[:, s["speed"].start] = p.speed
         h = s["heading"].start
-        out[:, h] = np.cos(p.heading)
-        out[:, h + 1] = np.sin(p.heading)
+        if heading_vector is None:
+            out[:, h] = np.cos(p.heading)
+            out[:, h + 1] = np.sin(p.heading)
+        else:
+            out[:, h:h + 2] = heading_vector
         out[:, s["to_formation"]] = p.to_formation
         out[:, s["direction"]] = p.direction
         out[:, s["to_look_ahead"]] = p.to_formation + self.look_ahead * p.direction

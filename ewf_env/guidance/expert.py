@@ -17,6 +17,7 @@ from .ewf import combine_headings, elastic_weighting_factor
 from .formation import formation_command
 
 _EPS = 1e-9
+_UNIT_X = np.array([1.0, 0.0])
 
 
 @dataclass(frozen=True)
@@ -109,8 +110,8 @@ def threat_slots(p: Perception, g: GuidanceParams, own_dir: np.ndarray) -> Threa
     p_u_t[:, :k] = p.neighbour_rel
     p_u_t[:, k:] = p.obstacle_rel
     np.negative(p_u_t, out=p_u_t)
-    if not mask.all():
-        p_u_t[~mask] = (1.0, 0.0)  # empty slots: any non-degenerate vector, their weight is 0
+    if not mask.all():  # empty slots: any non-degenerate vector, their weight is 0
+        np.copyto(p_u_t, _UNIT_X, where=~mask[..., None])
     dist = np.sqrt(p_u_t[..., 0] ** 2 + p_u_t[..., 1] ** 2)
     goal_rel = np.empty_like(p_u_t)
     goal_rel[:, :k] = p.to_formation[:, None, :]
@@ -136,7 +137,7 @@ def heading_vectors(heading: np.ndarray) -> np.ndarray:
     return out
 
 
-def expert_command(p: Perception, g: GuidanceParams) -> ExpertCommand:
+def expert_command(p: Perception, g: GuidanceParams, own_dir: np.ndarray | None = None) -> ExpertCommand:
     """Heading and speed commands of the EWF law (Eqs. 9-32) for every UAV at once.
 
     UAV threats (the neighbour slots) and obstacle threats (the obstacle slots) go through
@@ -144,7 +145,8 @@ def expert_command(p: Perception, g: GuidanceParams) -> ExpertCommand:
     (Eqs. 17-18): the paper blends headings only (Eq. 31) and attributes the speed fluctuations of
     Fig. 9 to UAVs entering and leaving the stable region, i.e. to the formation speed cases.
     """
-    own_dir = heading_vectors(p.heading)
+    if own_dir is None:  # the caller may pass heading_vectors(p.heading) it already has
+        own_dir = heading_vectors(p.heading)
     r_form, v_c, case = formation_command(
         p.to_formation, p.direction, p.heading, g.look_ahead, g.case22_angle,
         g.v_ref, g.v_min, g.v_max,

@@ -85,6 +85,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="UAV count(s) of the fields, comma-separated; env k of each process flies the k-th "
                         "count (cyclically), every episode on a new field with that count")
     g.add_argument("--max-cycles", type=int, default=None, help="episode step limit (None: the field's own)")
+    g.add_argument("--action-repeat", type=int, default=1,
+                   help="hold each action for this many 0.02 s env steps (ewf_env.sb3.ActionRepeat); a timestep "
+                        "is then one decision of one UAV; the harness's loader holds the model's actions the same way")
     g.add_argument("--reward", default="",
                    help="reward weights for training and validation, e.g. 'w_obstacle_safety=1,w_collision=200' "
                         "(any scenario w_* field; unset ones keep the scenario defaults)")
@@ -152,7 +155,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args.net_arch = [int(x) for x in str(args.net_arch).replace("[", "").replace("]", "").split(",") if x.strip()]
     if args.out is None:
         args.out = Path("runs") / f"{args.algo}_{args.tier}_s{args.seed}"
-    for name in ("envs", "subproc", "eval_episodes"):
+    for name in ("envs", "subproc", "eval_episodes", "action_repeat"):
         if getattr(args, name) < 1:
             parser.error(f"--{name.replace('_', '-')} must be >= 1")
     if args.residual_scale < 0 or args.residual_scale > 4:
@@ -219,7 +222,7 @@ def make_train_venv(args):
     """``--subproc`` processes x ``--envs`` formation envs, one slot per UAV."""
     from ewf_env.sb3 import AgentVecEnv, FormationEnvFactory, SubprocAgentVecEnv, SuiteFieldSampler
 
-    factory = FormationEnvFactory(**env_overrides(args))
+    factory = FormationEnvFactory(action_repeat=args.action_repeat, **env_overrides(args))
 
     def samplers(process: int) -> list[SuiteFieldSampler]:
         counts = [args.n_uavs[(process * args.envs + k) % len(args.n_uavs)] for k in range(args.envs)]
@@ -243,7 +246,7 @@ def make_eval_venv(args):
     from ewf_env.sb3 import AgentVecEnv, FormationEnvFactory
     from ewf_env.suite import suite_scenario
 
-    factory = FormationEnvFactory(**env_overrides(args))
+    factory = FormationEnvFactory(action_repeat=args.action_repeat, **env_overrides(args))
     return AgentVecEnv([partial(factory, suite_scenario(args.tier, s)) for s in validation_seeds(args)])
 
 
@@ -495,7 +498,10 @@ def main(argv: list[str] | None = None) -> int:
     summary = {"agent_steps": steps, "wall_s": wall, "agent_steps_per_s": steps / wall,
                "eval_s": eval_s, "agent_steps_per_s_excluding_eval": steps / max(wall - eval_s, 1e-9),
                "num_timesteps": model.num_timesteps, "num_envs": venv.num_envs, "subproc": args.subproc,
-               "envs_per_process": args.envs, "best_mean_reward": getattr(evaluator, "best_mean_reward", None)}
+               "envs_per_process": args.envs, "best_mean_reward": getattr(evaluator, "best_mean_reward", None),
+               "action_repeat": args.action_repeat,
+               # 0.02 s UAV-steps simulated (an upper bound with a repeat: an episode may end mid-hold)
+               "simulated_agent_steps_per_s": steps * args.action_repeat / wall}
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
     curve = plot_learning_curve(args.out)
     venv.close()
@@ -503,6 +509,9 @@ def main(argv: list[str] | None = None) -> int:
         eval_env.close()
     print(f"throughput: {summary['agent_steps_per_s']:.0f} agent-steps/s ({steps} agent-steps in {wall:.1f} s; "
           f"{summary['agent_steps_per_s_excluding_eval']:.0f} agent-steps/s excluding {eval_s:.1f} s of evaluation)")
+    if args.action_repeat > 1:
+        print(f"with --action-repeat {args.action_repeat}: a timestep is one decision; "
+              f"<= {summary['simulated_agent_steps_per_s']:.0f} simulated 0.02 s agent-steps/s")
     print(f"saved {args.out / 'model.zip'}, {args.out / 'vecnormalize.pkl'}" + (f", {curve}" if curve else ""))
     return 0
 

@@ -54,7 +54,9 @@ class ResidualModelPolicy(ObservationPolicy):
         device: torch device for the model.
 
     The model's observation and action shapes must match the env's (size of ``env.layout`` and
-    (2,)). Actions are clipped to [-1, 1] and returned as float32.
+    (2,)). Actions are clipped to [-1, 1] and returned as float32. A model trained with
+    ``train.py --action-repeat k`` (``"action_repeat"`` in config.json) gets a new action every
+    k-th step of the env's clock and holds it in between, as in training.
 
     ``config.json`` beside the model (written by ``train.py``), if present, gives the algorithm
     (``"algo"``: ppo or sac; without it PPO) and the residual scales the model was trained with
@@ -89,6 +91,8 @@ class ResidualModelPolicy(ObservationPolicy):
             stats = self.path.parent / VECNORMALIZE_FILE
             vecnormalize = stats if stats.exists() else None
         self.normaliser = None if vecnormalize is None else self._load_normaliser(Path(vecnormalize))
+        self.action_repeat = int(self.config.get("action_repeat", 1))
+        self._held: dict[str, np.ndarray] = {}
 
     def _action_gain(self) -> np.ndarray:
         """Per-component factor from the model's residual units to this env's."""
@@ -130,6 +134,13 @@ class ResidualModelPolicy(ObservationPolicy):
         """Observations (N, size) as the model saw them in training."""
         obs = np.asarray(obs, dtype=np.float32)
         return obs if self.normaliser is None else self.normaliser.normalize_obs(obs).astype(np.float32)
+
+    def act(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """As trained: with ``action_repeat`` k (config.json) a new action every k-th env step
+        (t = 0, k, 2k, ... of the env's clock), held in between, as ``ActionRepeat`` did."""
+        if self.action_repeat == 1 or self.env.t % self.action_repeat == 0 or not set(observations) <= set(self._held):
+            self._held = super().act(observations)
+        return {a: self._held[a] for a in observations}
 
     def act_batch(self, obs: np.ndarray) -> np.ndarray:
         obs = np.atleast_2d(obs)

@@ -389,3 +389,94 @@ def test_shipped_model_flies_a_hard_field():
         obs, *_ = env.step(actions)
     assert env.t > 0
     env.close()
+
+
+# -- action repeat ----------------------------------------------------------------------------------
+def _random_actions(env, rng):
+    return {a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.agents}
+
+
+def test_action_repeat_is_k_env_steps_with_summed_rewards():
+    from ewf_env.sb3 import ActionRepeat
+
+    assert isinstance(FormationEnvFactory()("paper"), EWFFormationEnv)  # repeat 1: the env itself
+    held = FormationEnvFactory(action_repeat=3)("paper")
+    assert isinstance(held, ActionRepeat)
+    ref = EWFFormationEnv("paper")
+    held.reset(seed=4)
+    ref.reset(seed=4)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        act = _random_actions(ref, rng)
+        obs, rew, terms, truncs, infos = held.step(act)
+        total = dict.fromkeys(act, 0.0)
+        term_sum = {a: None for a in act}
+        for _ in range(3):
+            r_obs, r_rew, r_terms, r_truncs, r_infos = ref.step(act)
+            for a in act:
+                total[a] += r_rew[a]
+                t = r_infos[a]["reward_terms"]
+                term_sum[a] = dict(t) if term_sum[a] is None else {k: term_sum[a][k] + v for k, v in t.items()}
+        assert held.unwrapped.t == ref.t
+        for a in act:
+            np.testing.assert_array_equal(obs[a], r_obs[a])
+            assert rew[a] == pytest.approx(total[a], rel=1e-12, abs=1e-12)
+            assert infos[a]["reward_terms"] == pytest.approx(term_sum[a], rel=1e-12, abs=1e-12)
+            assert sum(infos[a]["reward_terms"].values()) == pytest.approx(rew[a], rel=1e-9, abs=1e-9)
+            assert terms[a] == r_terms[a] and truncs[a] == r_truncs[a]
+    with pytest.raises(ValueError, match="action_repeat must be an integer >= 1"):
+        FormationEnvFactory(action_repeat=0)
+
+
+def test_action_repeat_stops_in_the_step_an_agent_leaves():
+    env = FormationEnvFactory(action_repeat=50)(collision_scenario())
+    env.reset(seed=0)
+    obs, rew, terms, truncs, infos = env.step({a: ZERO for a in env.agents})
+    t = env.unwrapped.t
+    assert 1 <= t < 50 and terms["uav_1"] and infos["uav_1"]["collided_with"]  # stopped at the touch
+    assert set(obs) == set(rew) == {"uav_0", "uav_1", "uav_2"} and "uav_1" not in env.agents
+    # the same touch, step by step
+    ref = EWFFormationEnv(collision_scenario())
+    ref.reset(seed=0)
+    steps = 0
+    while "uav_1" in ref.agents:
+        ref.step({a: ZERO for a in ref.agents})
+        steps += 1
+    assert steps == t
+
+
+def test_residual_loader_holds_actions_like_training(tmp_path):
+    from baselines.learned import ResidualModelPolicy
+
+    folder = tmp_path / "held"
+    shutil.copytree(SHIPPED.parent, folder)
+    config = json.loads((folder / "config.json").read_text())
+    config["action_repeat"] = 4
+    (folder / "config.json").write_text(json.dumps(config))
+    env = EWFFormationEnv("hard_example")
+    held, free = ResidualModelPolicy(env, folder), ResidualModelPolicy(env, SHIPPED)
+    assert held.action_repeat == 4 and free.action_repeat == 1
+    obs, _ = env.reset(seed=0)
+    for t in range(9):
+        a_held, a_free = held.act(obs), free.act(obs)
+        if t % 4 == 0:
+            first = a_held
+            assert all(np.array_equal(a_held[a], a_free[a]) for a in obs)  # a decision step: the model's action
+        else:
+            assert all(np.array_equal(a_held[a], first[a]) for a in obs)  # held
+        obs, *_ = env.step(a_held)
+    assert not all(np.array_equal(free.act(obs)[a], first[a]) for a in obs)  # the model would have changed it
+    env.close()
+
+
+@pytest.mark.filterwarnings("ignore:rich is experimental")
+def test_train_with_action_repeat_records_it(tmp_path):
+    out = tmp_path / "rep"
+    argv = ["--tier", "easy", "--n-uavs", "3", "--max-cycles", "60", "--envs", "2", "--timesteps", "300",
+            "--n-steps", "32", "--batch-size", "64", "--n-epochs", "1", "--eval-freq", "0", "--checkpoint-freq", "0",
+            "--action-repeat", "3", "--out", str(out), "--verbose", "0", "--no-progress-bar"]
+    assert _train_module().main(argv) == 0
+    assert json.loads((out / "config.json").read_text())["action_repeat"] == 3
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["action_repeat"] == 3
+    assert summary["simulated_agent_steps_per_s"] == pytest.approx(3 * summary["agent_steps_per_s"])

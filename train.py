@@ -392,7 +392,7 @@ def plot_learning_curve(out: Path) -> Path | None:
         start = _monitor_start(path)
         steps = start + np.cumsum([float(row["l"]) for row in rows])
         ret = np.array([float(row["r"]) for row in rows])
-        w = max(1, min(100, len(ret) // 5))
+        w = max(1, min(1000, len(ret) // 10))  # one row per UAV: ~1,000 rows are ~70 hard fields
         smooth = np.convolve(ret, np.ones(w) / w, mode="valid")
         ax1.plot(steps[w - 1:], smooth, alpha=0.7, label=f"training return ({path.name}, rolling {w})")
         if "is_success" in rows[0]:

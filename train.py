@@ -399,9 +399,11 @@ def plot_learning_curve(out: Path) -> Path | None:
             ok = np.array([row["is_success"] == "True" for row in rows], dtype=float)
             ax2.plot(steps[w - 1:], 100 * np.convolve(ok, np.ones(w) / w, mode="valid"), alpha=0.7,
                      label=f"training success % (rolling {w})")
-    ax1.set_xlabel("agent-steps")
+    repeat = _saved_action_repeat(out)
+    xlabel = "agent-steps" if repeat == 1 else f"agent-decisions (each held {repeat} x 0.02 s)"
+    ax1.set_xlabel(xlabel)
     ax1.set_ylabel("episode return of one UAV")
-    ax2.set_xlabel("agent-steps")
+    ax2.set_xlabel(xlabel)
     ax2.set_ylabel("success (goal, no contact) %")
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
@@ -413,6 +415,13 @@ def plot_learning_curve(out: Path) -> Path | None:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def _saved_action_repeat(out: Path) -> int:
+    try:
+        return int(json.loads((out / "config.json").read_text()).get("action_repeat", 1))
+    except (OSError, ValueError):
+        return 1
 
 
 def _monitor_start(path: Path) -> int:

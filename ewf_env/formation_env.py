@@ -360,7 +360,9 @@ class EWFFormationEnv(ParallelEnv):
             raise RuntimeError("step() with no live agents: call reset() first (or after the episode ended)")
         if not isinstance(actions, dict):
             raise TypeError(f"actions must be a dict {{agent: action}}, got {type(actions).__name__}")
-        if len(actions) != len(self.agents) or any(a not in actions for a in self.agents):
+        # fast path: the dict lists the live agents in order (what every loop here builds)
+        if list(actions) != self.agents and (len(actions) != len(self.agents)
+                                             or any(a not in actions for a in self.agents)):
             unknown = [a for a in actions if a not in self._index]
             if unknown:
                 raise ValueError(f"actions for unknown agent(s) {unknown}; agents are {self.possible_agents}")

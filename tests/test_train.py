@@ -374,12 +374,16 @@ def test_train_short_run_and_the_harness_loads_it(tmp_path):
 SHIPPED = Path(__file__).resolve().parent.parent / "assets" / "models" / "ppo_hard_n10_s0" / "model.zip"
 
 
-@pytest.mark.skipif(not SHIPPED.exists(), reason="no shipped model")
-def test_shipped_model_flies_a_hard_field():
+SHIPPED_MODELS = sorted((ROOT / "assets" / "models").glob("*/model.zip"))
+
+
+@pytest.mark.parametrize("shipped", SHIPPED_MODELS, ids=[p.parent.name for p in SHIPPED_MODELS])
+def test_shipped_model_flies_a_hard_field(shipped):
     from baselines.learned import ResidualModelPolicy
 
     env = EWFFormationEnv("hard_example")
-    policy = ResidualModelPolicy(env, SHIPPED)
+    policy = ResidualModelPolicy(env, shipped)
+    assert policy.normaliser is not None
     obs, _ = env.reset(seed=0)
     for _ in range(200):
         if not env.agents:

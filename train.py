@@ -148,8 +148,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         if getattr(args, name) is None:
             setattr(args, name, value)
     args.n_uavs = _counts(args.n_uavs)
+    from ewf_env.scenario import parse_reward_weights
+
     try:
-        args.reward = _reward_weights(args.reward)
+        args.reward = parse_reward_weights(args.reward)
     except ValueError as exc:
         parser.error(f"--reward: {exc}")
     args.net_arch = [int(x) for x in str(args.net_arch).replace("[", "").replace("]", "").split(",") if x.strip()]
@@ -167,33 +169,6 @@ def _config_flag(argv: list[str] | None) -> Path | None:
     pre = argparse.ArgumentParser(add_help=False)
     pre.add_argument("--config", type=Path, default=None)
     return pre.parse_known_args(argv)[0].config
-
-
-def _reward_weights(value: Any) -> dict[str, float]:
-    """'w_a=1,w_b=2' (or a dict from a config file) -> {'w_a': 1.0, 'w_b': 2.0}, names checked."""
-    from ewf_env.scenario import Scenario
-
-    if isinstance(value, dict):
-        pairs = list(value.items())
-    else:
-        pairs = []
-        for item in (v.strip() for v in str(value or "").split(",")):
-            if not item:
-                continue
-            if "=" not in item:
-                raise ValueError(f"{item!r} is not NAME=VALUE")
-            name, num = item.split("=", 1)
-            pairs.append((name.strip(), num))
-    known = sorted(f for f in Scenario.__dataclass_fields__ if f.startswith("w_"))
-    out = {}
-    for name, num in pairs:
-        if name not in known:
-            raise ValueError(f"unknown reward weight {name!r}; allowed: {known}")
-        w = float(num)
-        if not np.isfinite(w) or w < 0:
-            raise ValueError(f"{name} must be a finite number >= 0, got {num!r}")
-        out[name] = w
-    return out
 
 
 def _counts(value: Any) -> list[int]:
@@ -369,8 +344,10 @@ def plot_learning_curve(out: Path) -> Path | None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    evals = sorted(out.glob("eval*/evaluations.npz"), key=lambda p: _monitor_start(p.parent))
-    monitors = sorted(out.glob("*.monitor.csv"), key=_monitor_start)
+    from ewf_env.runlog import action_repeat, monitor_episodes, rolling_mean, rolling_window, segment_start
+
+    evals = sorted(out.glob("eval*/evaluations.npz"), key=lambda p: segment_start(p.parent))
+    monitors = sorted(out.glob("*.monitor.csv"), key=segment_start)
     if not evals and not monitors:
         return None
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
@@ -383,23 +360,15 @@ def plot_learning_curve(out: Path) -> Path | None:
             ax2.plot(t[-len(data["successes"]):], 100 * np.asarray(data["successes"], dtype=float).mean(axis=1),
                      "o-", label=f"validation success % ({path.parent.name})")
     for path in monitors:
-        import csv
-
-        with open(path, encoding="utf-8") as fh:
-            rows = list(csv.DictReader(line for line in fh if not line.startswith("#")))
-        if not rows:
+        episodes = monitor_episodes(path)
+        if episodes is None:
             continue
-        start = _monitor_start(path)
-        steps = start + np.cumsum([float(row["l"]) for row in rows])
-        ret = np.array([float(row["r"]) for row in rows])
-        w = max(1, min(1000, len(ret) // 10))  # one row per UAV: ~1,000 rows are ~70 hard fields
-        smooth = np.convolve(ret, np.ones(w) / w, mode="valid")
-        ax1.plot(steps[w - 1:], smooth, alpha=0.7, label=f"training return ({path.name}, rolling {w})")
-        if "is_success" in rows[0]:
-            ok = np.array([row["is_success"] == "True" for row in rows], dtype=float)
-            ax2.plot(steps[w - 1:], 100 * np.convolve(ok, np.ones(w) / w, mode="valid"), alpha=0.7,
-                     label=f"training success % (rolling {w})")
-    repeat = _saved_action_repeat(out)
+        steps, ret, ok = episodes["steps"], episodes["returns"], episodes["successes"]
+        w = rolling_window(len(ret))
+        ax1.plot(steps[w - 1:], rolling_mean(ret, w), alpha=0.7, label=f"training return ({path.name}, rolling {w})")
+        if ok is not None:
+            ax2.plot(steps[w - 1:], 100 * rolling_mean(ok, w), alpha=0.7, label=f"training success % (rolling {w})")
+    repeat = action_repeat(out)
     xlabel = "agent-steps" if repeat == 1 else f"agent-decisions (each held {repeat} x 0.02 s)"
     ax1.set_xlabel(xlabel)
     ax1.set_ylabel("episode return of one UAV")
@@ -415,18 +384,6 @@ def plot_learning_curve(out: Path) -> Path | None:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
-
-
-def _saved_action_repeat(out: Path) -> int:
-    try:
-        return int(json.loads((out / "config.json").read_text()).get("action_repeat", 1))
-    except (OSError, ValueError):
-        return 1
-
-
-def _monitor_start(path: Path) -> int:
-    m = re.search(r"from(\d+)", path.name)
-    return int(m.group(1)) if m else 0
 
 
 # ------------------------------------------------------------------------------------------------

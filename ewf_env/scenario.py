@@ -246,6 +246,35 @@ def validate(sc: Scenario) -> Scenario:
     return sc
 
 
+REWARD_WEIGHTS = tuple(name for name in FIELD_NAMES if name.startswith("w_"))
+
+
+def parse_reward_weights(value: str | dict[str, Any] | None) -> dict[str, float]:
+    """Reward weights from ``"w_a=1,w_b=2"`` (or a dict, e.g. from a config file) ->
+    ``{"w_a": 1.0, "w_b": 2.0}``; names must be scenario ``w_*`` fields, values finite and >= 0.
+    Raises ``ValueError`` naming the offending item."""
+    if isinstance(value, dict):
+        pairs = list(value.items())
+    else:
+        pairs = []
+        for item in (v.strip() for v in str(value or "").split(",")):
+            if not item:
+                continue
+            if "=" not in item:
+                raise ValueError(f"{item!r} is not NAME=VALUE")
+            name, num = item.split("=", 1)
+            pairs.append((name.strip(), num))
+    out = {}
+    for name, num in pairs:
+        if name not in REWARD_WEIGHTS:
+            raise ValueError(f"unknown reward weight {name!r}; allowed: {sorted(REWARD_WEIGHTS)}")
+        w = float(num)
+        if not np.isfinite(w) or w < 0:
+            raise ValueError(f"{name} must be a finite number >= 0, got {num!r}")
+        out[name] = w
+    return out
+
+
 def scenario_names() -> list[str]:
     """Names of the scenarios shipped in ``assets/scenarios/``."""
     return sorted(p.stem for p in SCENARIO_DIR.glob("*.json"))

@@ -12,24 +12,21 @@ config.json.
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 from pathlib import Path
 
 import numpy as np
 
+from ewf_env.runlog import action_repeat, monitor_episodes, rolling_mean, rolling_window
+
 
 def load_run(folder: Path) -> dict:
-    cfg = json.loads((folder / "config.json").read_text())
-    repeat = int(cfg.get("action_repeat", 1))
-    with open(folder / "train.monitor.csv", encoding="utf-8") as fh:
-        rows = list(csv.DictReader(line for line in fh if not line.startswith("#")))
-    if not rows:
+    repeat = action_repeat(folder)
+    episodes = monitor_episodes(folder / "train.monitor.csv")
+    if episodes is None:
         raise ValueError(f"{folder}/train.monitor.csv has no episodes")
-    steps = np.cumsum([float(r["l"]) for r in rows]) * repeat
-    ret = np.array([float(r["r"]) for r in rows])
-    ok = np.array([r.get("is_success") == "True" for r in rows], dtype=float)
-    out = {"name": folder.name, "repeat": repeat, "steps": steps, "return": ret, "success": ok}
+    ok = episodes["successes"]
+    out = {"name": folder.name, "repeat": repeat, "steps": episodes["steps"] * repeat,
+           "return": episodes["returns"], "success": np.zeros(len(episodes["returns"])) if ok is None else ok}
     evals = folder / "eval" / "evaluations.npz"
     if evals.exists():
         data = np.load(evals)
@@ -37,10 +34,6 @@ def load_run(folder: Path) -> dict:
             out["eval_steps"] = data["timesteps"][-len(data["successes"]):] * repeat
             out["eval_success"] = 100 * np.asarray(data["successes"], dtype=float).mean(axis=1)
     return out
-
-
-def rolling(x: np.ndarray, w: int) -> np.ndarray:
-    return np.convolve(x, np.ones(w) / w, mode="valid")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -58,10 +51,10 @@ def main(argv: list[str] | None = None) -> int:
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.2))
     for folder in args.runs:
         run = load_run(folder)
-        w = max(1, min(args.window, len(run["return"]) // 10))
+        w = rolling_window(len(run["return"]), args.window)
         label = run["name"] + (f" (repeat {run['repeat']})" if run["repeat"] > 1 else "")
-        line, = ax1.plot(run["steps"][w - 1:], rolling(run["return"], w), label=label)
-        ax2.plot(run["steps"][w - 1:], 100 * rolling(run["success"], w), color=line.get_color(), label=label)
+        line, = ax1.plot(run["steps"][w - 1:], rolling_mean(run["return"], w), label=label)
+        ax2.plot(run["steps"][w - 1:], 100 * rolling_mean(run["success"], w), color=line.get_color(), label=label)
         if "eval_success" in run:
             ax2.plot(run["eval_steps"], run["eval_success"], "o", color=line.get_color(), alpha=0.6)
     ax1.set_ylabel(f"training return of one UAV (rolling {args.window} episodes)")

@@ -15,6 +15,7 @@ import numpy as np
 
 from ewf_env import REWARD_TERMS, parallel_env
 from ewf_env.sb3 import suite_field_seeds
+from ewf_env.scenario import parse_reward_weights
 from ewf_env.suite import TIERS, suite_scenario
 
 
@@ -40,10 +41,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fields", type=int, default=4)
     parser.add_argument("--reward", default="", help="weights as in train.py, e.g. w_obstacle_safety=1")
     args = parser.parse_args(argv)
-    overrides = {}
-    for item in filter(None, (v.strip() for v in args.reward.split(","))):
-        name, value = item.split("=", 1)
-        overrides[name.strip()] = float(value)
+    try:
+        overrides = parse_reward_weights(args.reward)
+    except ValueError as exc:
+        parser.error(f"--reward: {exc}")
     print(f"{'seed':>7} {'N':>3} " + " ".join(f"{t:>16}" for t in REWARD_TERMS))
     for seed in suite_field_seeds(args.tier, args.split, n=args.fields, start=args.start):
         n, sums = episode_terms(suite_scenario(args.tier, seed), overrides)

@@ -80,7 +80,17 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--verbose", type=int, default=1, help="SB3 verbosity")
 
     g = p.add_argument_group("environment")
-    g.add_argument("--tier", choices=["easy", "medium", "hard"], default="hard", help="suite tier of the fields")
+    g.add_argument("--tier", choices=["easy", "medium", "hard", "open"], default="hard", help="suite tier of the fields")
+    g.add_argument("--observation-frame", choices=["inertial", "body"], default="inertial",
+                   help="observation layout (ewf_env.observation): inertial, or body (egocentric, O(1), closest approach)")
+    g.add_argument("--k-neighbours", type=int, default=None,
+                   help="neighbour slots (None: the field's own); slots no UAV fills are masked")
+    g.add_argument("--reward-profile", choices=["default", "safety"], default="default",
+                   help="reward weights' defaults (ewf_env.rewards); --reward overrides single weights")
+    g.add_argument("--residual-gate", choices=["none", "threat"], default="none",
+                   help="threat: the residual is multiplied by (1 - E_uav), acting only where a threat is sensed")
+    g.add_argument("--objective", choices=["env", "heading-offset"], default="env",
+                   help="env: the env's reward; heading-offset: the learnability probe (ewf_env.training.probe)")
     g.add_argument("--n-uavs", default="10",
                    help="UAV count(s) of the fields, comma-separated; env k of each process flies the k-th "
                         "count (cyclically), every episode on a new field with that count")
@@ -120,6 +130,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--vf-coef", type=float, default=0.5, help="value loss weight")
     g.add_argument("--max-grad-norm", type=float, default=0.5, help="gradient clip")
     g.add_argument("--target-kl", type=float, default=None, help="stop an update's epochs past this KL (None: never)")
+    g.add_argument("--critic-warmup", type=int, default=0,
+                   help="PPO: the first this many updates train the critic only (actor frozen)")
     g.add_argument("--buffer-size", type=int, default=300_000, help="SAC replay buffer")
     g.add_argument("--learning-starts", type=int, default=0,
                    help="SAC: uniform random actions before learning (0: random residuals would leave the expert)")
@@ -136,6 +148,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         with open(config_path, encoding="utf-8") as fh:
             cfg = json.load(fh)
         cfg.pop("resolved", None)  # what a saved config.json adds beside the options
+        cfg.pop("observation", None)
         known = {a.dest for a in parser._actions}
         unknown = sorted(set(cfg) - known)
         if unknown:
@@ -186,18 +199,41 @@ def env_overrides(args) -> dict[str, Any]:
 
     out: dict[str, Any] = {"action_mode": "residual",
                            "residual_heading_scale": DEFAULT_HEADING_SCALE * args.residual_scale,
-                           "residual_speed_scale": DEFAULT_SPEED_SCALE * args.residual_scale}
+                           "residual_speed_scale": DEFAULT_SPEED_SCALE * args.residual_scale,
+                           "observation_frame": args.observation_frame, "reward_profile": args.reward_profile,
+                           "residual_gate": args.residual_gate}
+    if args.k_neighbours is not None:
+        out["k_neighbours"] = args.k_neighbours
     if args.max_cycles is not None:
         out["max_cycles"] = args.max_cycles
     out.update(args.reward)
     return out
 
 
+def probe_target(args) -> float | None:
+    from ewf_env.training.probe import PROBE_TARGET
+
+    return PROBE_TARGET if args.objective == "heading-offset" else None
+
+
+OBSERVATION_KEYS = ("observation_frame", "k_neighbours", "k_obstacles", "n_rays", "reward_profile", "residual_gate")
+
+
+def observation_config(args) -> dict[str, Any]:
+    """The scenario fields a model trained here needs in any env it flies (config.json "observation")."""
+    from ewf_env.scenario import load_scenario
+    from ewf_env.suite import suite_scenario
+
+    sc = load_scenario(suite_scenario(args.tier, validation_seeds(args)[0]), **env_overrides(args))
+    return {k: (sc.neighbours if k == "k_neighbours" else getattr(sc, k)) for k in OBSERVATION_KEYS}
+
+
 def make_train_venv(args):
     """``--subproc`` processes x ``--envs`` formation envs, one slot per UAV."""
     from ewf_env.sb3 import AgentVecEnv, FormationEnvFactory, SubprocAgentVecEnv, SuiteFieldSampler
 
-    factory = FormationEnvFactory(action_repeat=args.action_repeat, **env_overrides(args))
+    factory = FormationEnvFactory(action_repeat=args.action_repeat, probe_target=probe_target(args),
+                                  **env_overrides(args))
 
     def samplers(process: int) -> list[SuiteFieldSampler]:
         counts = [args.n_uavs[(process * args.envs + k) % len(args.n_uavs)] for k in range(args.envs)]
@@ -221,7 +257,8 @@ def make_eval_venv(args):
     from ewf_env.sb3 import AgentVecEnv, FormationEnvFactory
     from ewf_env.suite import suite_scenario
 
-    factory = FormationEnvFactory(action_repeat=args.action_repeat, **env_overrides(args))
+    factory = FormationEnvFactory(action_repeat=args.action_repeat, probe_target=probe_target(args),
+                                  **env_overrides(args))
     return AgentVecEnv([partial(factory, suite_scenario(args.tier, s)) for s in validation_seeds(args)])
 
 
@@ -307,6 +344,33 @@ def make_callbacks(args, train_num_envs: int, eval_env, config: dict, eval_dir: 
             (best / "config.json").write_text(json.dumps(config, indent=2) + "\n")
             return True
 
+    class CriticWarmup(BaseCallback):
+        """Freezes the actor (its MLP, action head and log std) for the first ``updates`` PPO
+        updates, so the critic learns the value around the expert before the policy moves."""
+
+        def __init__(self, updates: int) -> None:
+            super().__init__()
+            self.updates, self.seen = updates, 0
+
+        def _actor_params(self):
+            p = self.model.policy
+            return list(p.mlp_extractor.policy_net.parameters()) + list(p.action_net.parameters()) + [p.log_std]
+
+        def _set(self, trainable: bool) -> None:
+            for prm in self._actor_params():
+                prm.requires_grad_(trainable)
+
+        def _on_training_start(self) -> None:
+            self._set(False)
+
+        def _on_rollout_end(self) -> None:  # runs before the update of this rollout
+            self.seen += 1
+            if self.seen > self.updates:
+                self._set(True)
+
+        def _on_step(self) -> bool:
+            return True
+
     class TimedEval(EvalCallback):
         """EvalCallback that also counts the wall time spent evaluating (for the throughput)."""
 
@@ -319,7 +383,11 @@ def make_callbacks(args, train_num_envs: int, eval_env, config: dict, eval_dir: 
             finally:
                 self.seconds += time.perf_counter() - t0
 
-    callbacks = []
+    from ewf_env.training.diagnostics import make_callback
+
+    callbacks = [make_callback()]
+    if args.critic_warmup > 0 and args.algo == "ppo":
+        callbacks.append(CriticWarmup(args.critic_warmup))
     if args.checkpoint_freq > 0:
         callbacks.append(CheckpointCallback(max(args.checkpoint_freq // train_num_envs, 1), str(args.out / "checkpoints"),
                                             name_prefix=args.algo, save_vecnormalize=True,
@@ -395,6 +463,7 @@ def resolved_config(args, train_num_envs: int, val_seeds: list[int]) -> dict[str
     import torch
 
     cfg = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()}
+    cfg["observation"] = observation_config(args)
     cfg["resolved"] = {
         **env_overrides(args),
         "num_envs": train_num_envs,
@@ -423,7 +492,7 @@ def main(argv: list[str] | None = None) -> int:
     resume = resume_files(args.resume) if args.resume is not None else None
     start_steps = 0 if resume is None else saved_timesteps(resume[0])
     monitor_name = "train" if resume is None else f"train_from{start_steps}"
-    venv = VecMonitor(raw, filename=str(args.out / monitor_name), info_keywords=("is_success",))
+    venv = VecMonitor(raw, filename=str(args.out / monitor_name), info_keywords=("is_success", "uav_success"))
     if resume is None:
         venv = VecNormalize(venv, norm_obs=True, norm_reward=args.norm_reward, gamma=args.gamma)
     else:
@@ -450,6 +519,16 @@ def main(argv: list[str] | None = None) -> int:
     callbacks, evaluator = make_callbacks(args, venv.num_envs, eval_env, config,
                                           "eval" if resume is None else f"eval_from{start_steps}")
 
+    from stable_baselines3.common.logger import Logger, make_output_format
+
+    # progress.csv (ewf_env.training.diagnostics reads it) in log/, TensorBoard events in tb/
+    suffix = "" if resume is None else f"_from{start_steps}"
+    formats = [make_output_format("csv", str(args.out / f"log{suffix}")),
+               make_output_format("tensorboard", str(args.out / "tb" / f"{args.algo.upper()}{suffix or '_1'}"))]
+    if args.verbose:
+        formats.append(make_output_format("stdout", str(args.out)))
+    model.set_logger(Logger(folder=str(args.out), output_formats=formats))
+
     # learn
     t0 = time.perf_counter()
     model.learn(total_timesteps=args.timesteps, callback=callbacks, progress_bar=args.progress_bar,
@@ -470,6 +549,9 @@ def main(argv: list[str] | None = None) -> int:
                "simulated_agent_steps_per_s": steps * args.action_repeat / wall}
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
     curve = plot_learning_curve(args.out)
+    from ewf_env.training.diagnostics import plot_diagnostics
+
+    plot_diagnostics(args.out)
     venv.close()
     if eval_env is not None:
         eval_env.close()

@@ -151,13 +151,14 @@ def _fmt_mean(d: dict, digits: int = 2) -> str:
 
 
 def markdown_table(result: dict[str, Any]) -> str:
-    head = ["policy", "success", "collision", "violation", "goal", "recovered",
+    head = ["policy", "success", "UAV success", "collision", "violation", "goal", "recovered",
             "min UAV-UAV m (median / worst)", "min UAV-obstacle m (median / worst)",
             "violation rate", "violation depth m", "formation error m (mean)", "formation error m (final)",
             "time to goal s", "path length m", "control effort"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for spec, s in result["summary"].items():
-        row = [spec] + [_fmt_rate(s[k]) for k in RATE_METRICS]
+        rates = [_fmt_rate(s[k]) for k in RATE_METRICS]
+        row = [spec, rates[0], _fmt_mean(s["uav_success"], 3)] + rates[1:]
         row += [f"{s['min_uav_uav']['median']:.2f} / {s['min_uav_uav']['worst']:.2f}",
                 f"{s['min_uav_obstacle']['median']:.2f} / {s['min_uav_obstacle']['worst']:.2f}"]
         row += [_fmt_mean(s["violation_rate"], 3), _fmt_mean(s["violation_depth"]),

@@ -10,7 +10,10 @@ Definitions (one episode, N UAVs; "live" = still flying):
 - ``goal``: the live UAVs' geometric centre came within ``goal_radius`` of the goal.
 - ``recovered``: at the goal step every live UAV is within ``recovery_tolerance`` (0.5 m) of its
   formation position.
-- ``success``: no collision, no violation, goal and recovered.
+- ``success`` and ``uav_success`` (the fraction of the episode's UAVs that succeed): the one
+  definition of ``ewf_env.outcome``; a UAV succeeds when the goal was reached and it had no contact,
+  never entered a safety range and recovered; the episode succeeds when every UAV does (the same
+  as: no collision, no violation, goal and recovered).
 - ``min_uav_uav`` / ``min_uav_obstacle``: smallest centre-to-centre UAV distance and smallest
   UAV-to-surface obstacle distance over the episode (m; inf when there is no pair).
 - ``formation_error_mean``: mean over steps and live UAVs of |P_form - P| (m), the fixed-slot
@@ -29,12 +32,12 @@ from typing import Any
 
 import numpy as np
 
+from ewf_env.outcome import RECOVERY_TOLERANCE, episode_success, uav_success
 from ewf_env.rollout import Trajectory
 from ewf_env.scenario import Scenario
 
-RECOVERY_TOLERANCE = 0.5
 RATE_METRICS = ("success", "collision", "violation", "goal", "recovered")
-MEAN_METRICS = ("violation_rate", "violation_depth", "formation_error_mean", "formation_error_final",
+MEAN_METRICS = ("uav_success", "violation_rate", "violation_depth", "formation_error_mean", "formation_error_final",
                 "time_to_goal", "path_length", "control_effort")
 SEPARATION_METRICS = ("min_uav_uav", "min_uav_obstacle")
 
@@ -61,8 +64,15 @@ def episode_metrics(traj: Trajectory, sc: Scenario, recovery_tolerance: float = 
     effort = np.where(alive[1:], turn + dv, 0.0).sum(axis=0)
     collision = bool(traj.collisions)
     violation = bool(in_violation.any())
+    contact = np.zeros(alive.shape[1], dtype=bool)
+    index = {a: i for i, a in enumerate(traj.agents)}
+    for _, agent, _ in traj.collisions:
+        contact[index[agent]] = True
+    intrusion = (uu_depth.max(axis=(0, 2), initial=0.0) > 0) | (uo_depth.max(axis=(0, 1), initial=0.0) > 0)
+    per_uav = uav_success(goal, contact, intrusion, err[traj.goal_step] if goal else None, recovery_tolerance)
     return {
-        "success": (not collision) and (not violation) and goal and recovered,
+        "success": episode_success(per_uav),
+        "uav_success": float(per_uav.mean()),
         "collision": collision,
         "collision_step": traj.collisions[0][0] if collision else None,
         "violation": violation,

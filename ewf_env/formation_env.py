@@ -20,7 +20,9 @@ from .guidance.formation import (
     rotate,
     structure_direction,
 )
-from .observation import ObservationLayout
+from .observation import make_layout
+from .outcome import uav_success
+from .rewards import REWARD_TERMS, predicted_approach
 from .scenario import Scenario, load_scenario
 from .sensing import exact_threats, ray_threats
 from .world import BulletWorld
@@ -29,7 +31,6 @@ def _norm(v: np.ndarray) -> np.ndarray:
     return np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1])
 
 
-REWARD_TERMS = ("formation", "uav_safety", "obstacle_safety", "collision", "progress", "action", "goal")
 
 
 class EWFFormationEnv(ParallelEnv):
@@ -129,7 +130,7 @@ class EWFFormationEnv(ParallelEnv):
             d_safe_obstacle=sc.d_safe_obstacle, d_sense_obstacle=sc.d_sense_obstacle,
             e_g=sc.e_g, side_rule=sc.side_rule,
         )
-        self.layout = ObservationLayout(sc.neighbours, sc.k_obstacles, sc.n_rays, sc.v_min, sc.v_max, sc.look_ahead)
+        self.layout = make_layout(sc)
         obs_space = self.layout.space()
         act_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self.observation_spaces = {a: obs_space for a in self.possible_agents}
@@ -191,6 +192,11 @@ class EWFFormationEnv(ParallelEnv):
         self._world.push_uavs(self.position, self.alive)
         self._perceive()
         self._dest_distance = _norm(self.destinations - self.position)
+        self._contact = np.zeros(n, dtype=bool)
+        self._intrusion = (self.true_uav_distances < sc.d_safe_uav).any(axis=1) | \
+            (self.true_obstacle_distances < sc.d_safe_obstacle).any(axis=1)
+        self._inside = self._intrusion.copy()
+        self._goal_error: np.ndarray | None = None
         obs = self._observe()
         return {a: obs[self._index[a]] for a in self.agents}, {a: {} for a in self.agents}
 
@@ -200,11 +206,15 @@ class EWFFormationEnv(ParallelEnv):
         sc, alive = self.scenario, self.alive
         expert = self.expert
         if sc.action_mode == "residual":
+            residual = action
+            if sc.residual_gate == "threat":  # acts only where a threat is sensed (E_uav < 1)
+                residual = action * (1.0 - expert.e_uav)[:, None]
             heading_cmd = expert.heading
-            if sc.residual_heading_scale > 0 and action[:, 0].any():  # else the expert's, bit for bit
-                heading_cmd = np.where(action[:, 0] == 0.0, expert.heading,
-                                       wrap_angle(expert.heading + sc.residual_heading_scale * action[:, 0]))
-            speed_cmd = np.minimum(np.maximum(expert.speed + sc.residual_speed_scale * action[:, 1], sc.v_min), sc.v_max)
+            if sc.residual_heading_scale > 0 and residual[:, 0].any():  # else the expert's, bit for bit
+                heading_cmd = np.where(residual[:, 0] == 0.0, expert.heading,
+                                       wrap_angle(expert.heading + sc.residual_heading_scale * residual[:, 0]))
+            speed_cmd = np.minimum(np.maximum(expert.speed + sc.residual_speed_scale * residual[:, 1], sc.v_min),
+                                   sc.v_max)
         else:
             heading_cmd, speed_cmd = self.absolute_commands(action)
 
@@ -239,10 +249,22 @@ class EWFFormationEnv(ParallelEnv):
             centre = self.position.sum(axis=0) / self.n if all_alive else \
                 (self.position[alive] - self.offsets[alive]).mean(axis=0)
             goal_reached = math.dist(centre.tolist(), sc.goal.tolist()) <= sc.goal_radius
+        uu_depth = np.maximum(0.0, sc.d_safe_uav - d_uu).sum(axis=1)
+        uo_depth = np.maximum(0.0, sc.d_safe_obstacle - d_uo).sum(axis=1)
+        inside = (uu_depth > 0.0) | (uo_depth > 0.0)
+        entered = inside & ~self._inside
+        self._inside = inside
+        self._intrusion |= inside
+        self._contact |= collided
+        if goal_reached:
+            self._goal_error = np.where(alive & ~collided, form_err, np.nan)
         terms = {
             "formation": -sc.w_formation * form_err,
-            "uav_safety": -sc.w_uav_safety * np.maximum(0.0, sc.d_safe_uav - d_uu).sum(axis=1),
-            "obstacle_safety": -sc.w_obstacle_safety * np.maximum(0.0, sc.d_safe_obstacle - d_uo).sum(axis=1),
+            "uav_safety": -sc.w_uav_safety * uu_depth,
+            "obstacle_safety": -sc.w_obstacle_safety * uo_depth,
+            "intrusion": -sc.w_intrusion * inside,
+            "entry": -sc.w_entry * entered,
+            "closest_approach": self._approach_term(),
             "collision": -sc.w_collision * collided,
             "progress": sc.w_progress * (self._dest_distance - dest),
             "action": -sc.w_action * np.sum(self._action_deviation(action, expert) ** 2, axis=1),
@@ -290,6 +312,12 @@ class EWFFormationEnv(ParallelEnv):
                             np.cos(self.heading), np.sin(self.heading), self.alive.astype(float)], axis=1)
         return np.concatenate([per_uav.ravel(), self.anchor, [self.t / self.max_cycles]]).astype(np.float32)
 
+    def uav_success(self) -> np.ndarray:
+        """(N,) bool: which UAVs have succeeded so far in this episode (``ewf_env.outcome``: goal
+        reached, no contact, never inside a safety range, recovered at the goal step); all False
+        until the goal is reached."""
+        return uav_success(self.goal_reached, self._contact, self._intrusion, self._goal_error)
+
     @property
     def anchor(self) -> np.ndarray:
         """The structure anchor: the reference point, or the mean of the live UAVs' estimates."""
@@ -299,6 +327,15 @@ class EWFFormationEnv(ParallelEnv):
     def world(self):
         """The pybullet world (``ewf_env.world.BulletWorld``) of this env."""
         return self._world
+
+    def _approach_term(self) -> np.ndarray:
+        sc = self.scenario
+        if sc.w_closest_approach == 0.0:
+            return np.zeros(self.n)
+        pairs = np.isfinite(self.true_uav_distances)
+        value = predicted_approach(self.position, self._own_dir * self.speed[:, None], pairs, sc.obstacles,
+                                   self.alive, sc.d_safe_uav, sc.d_safe_obstacle)
+        return -sc.w_closest_approach * value
 
     # -- the two action modes -------------------------------------------------------------------
     def absolute_commands(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -427,7 +464,12 @@ class EWFFormationEnv(ParallelEnv):
             order = np.take_along_axis(part, np.argsort(cand[rows, part], axis=1, kind="stable"), axis=1)
         else:
             order = np.argsort(cand, axis=1, kind="stable")[:, :k]
+        pad = k - order.shape[1]  # more slots than UAVs: masked padding
+        if pad > 0:
+            order = np.concatenate([order, np.zeros((n, pad), dtype=order.dtype)], axis=1)
         nb_mask = np.isfinite(cand[rows, order])
+        if pad > 0:
+            nb_mask[:, order.shape[1] - pad:] = False
         nb_rel = dxy[rows, order]
         nb_vel = vel[order] - vel[:, None, :]
         if not nb_mask.all():

@@ -35,12 +35,15 @@ from .guidance.expert import Perception
 
 @dataclass(frozen=True)
 class ObservationLayout:
+    """``observation_frame="inertial"`` (the default): the table of the module docstring."""
+
     k_neighbours: int
     k_obstacles: int
     n_rays: int
     v_min: float
     v_max: float
     look_ahead: float
+    frame = "inertial"
 
     @property
     def fields(self) -> list[tuple[str, int]]:
@@ -138,3 +141,164 @@ class ObservationLayout:
             neighbour_rel=nb[..., 0:2], neighbour_vel=nb[..., 2:4], neighbour_mask=nb[..., 4] > 0.5,
             obstacle_rel=ob[..., 0:2], obstacle_mask=ob[..., 2] > 0.5,
         )
+
+
+@dataclass(frozen=True)
+class BodyObservationLayout:
+    """``observation_frame="body"``: what a shared policy learns from most easily.
+
+    Every vector is in the UAV's own heading frame (x along its velocity, y to its left): the
+    heading is always defined, the residual turns that heading, and the frame makes the
+    observation independent of the field's rotation (the structure direction, the other choice,
+    is zero once the structure parks). No absolute position; every feature is O(1): distances to
+    UAVs divided by ``d_sense_uav``, to obstacles by ``d_sense_obstacle``, formation offsets by
+    ``formation_spacing``, speeds by ``v_ref``, times by ``rewards.CPA_HORIZON``. Per neighbour
+    and obstacle slot it adds the closing speed and the constant-velocity time and distance of
+    closest approach (``rewards.closest_approach``; for an obstacle, to its sensed point), so an
+    encounter shows before it enters the expert's sensing range (neighbours are heard at any
+    distance unless ``comm_range`` is set). The expert acts on the same perception either way:
+    only the encoding differs.
+
+    =====================  ====  ================================================================
+    speed                  1     V / V_ref
+    to_formation           2     P_form - P, body frame, / formation_spacing
+    direction              2     structure direction (unit, 0 once parked), body frame
+    to_look_ahead          2     Eq. 9 look-ahead point - P, body frame, / look_ahead
+    to_destination         2     own destination - P, body frame, scaled to length min(d, 100 m) / 100 m
+    neighbours             8 k   per slot: dx, dy / d_sense_uav, dvx, dvy / V_ref, mask,
+                                 closing speed / V_ref, t* / T, d* / d_sense_uav
+    obstacles              6 m   per slot: dx, dy / d_sense_obstacle, mask, closing speed / V_ref,
+                                 t* / T, d* / d_sense_obstacle
+    rays                   R     hit distance / ray length; ray r at body angle 2 pi r / R
+                                 (linear interpolation of the inertial rays the UAV cast)
+    expert                 4     cos, sin of (theta_expert - theta), V_expert / V_ref, E_uav
+    =====================  ====  ================================================================
+
+    Slots no UAV or obstacle fills are zero with mask 0.
+    """
+
+    k_neighbours: int
+    k_obstacles: int
+    n_rays: int
+    v_ref: float
+    look_ahead: float
+    spacing: float
+    d_sense_uav: float
+    d_sense_obstacle: float
+    frame = "body"
+    destination_scale = 100.0
+
+    @property
+    def fields(self) -> list[tuple[str, int]]:
+        return [("speed", 1), ("to_formation", 2), ("direction", 2), ("to_look_ahead", 2), ("to_destination", 2),
+                ("neighbours", 8 * self.k_neighbours), ("obstacles", 6 * self.k_obstacles), ("rays", self.n_rays),
+                ("expert", 4)]
+
+    @cached_property
+    def slices(self) -> dict[str, slice]:
+        out, start = {}, 0
+        for name, size in self.fields:
+            out[name] = slice(start, start + size)
+            start += size
+        return out
+
+    @cached_property
+    def size(self) -> int:
+        return sum(size for _, size in self.fields)
+
+    def space(self) -> spaces.Box:
+        low = np.full(self.size, -np.inf, dtype=np.float32)
+        high = np.full(self.size, np.inf, dtype=np.float32)
+        s = self.slices
+        low[s["speed"]] = 0.0
+        low[s["direction"]], high[s["direction"]] = -1.0, 1.0
+        low[s["to_destination"]], high[s["to_destination"]] = -1.0, 1.0
+        nb = np.arange(s["neighbours"].start, s["neighbours"].stop)
+        low[nb[4::8]], high[nb[4::8]] = 0.0, 1.0  # mask
+        low[nb[6::8]], high[nb[6::8]] = 0.0, 1.0  # t*
+        low[nb[7::8]] = 0.0
+        ob = np.arange(s["obstacles"].start, s["obstacles"].stop)
+        low[ob[2::6]], high[ob[2::6]] = 0.0, 1.0
+        low[ob[4::6]], high[ob[4::6]] = 0.0, 1.0
+        low[ob[5::6]] = 0.0
+        low[s["rays"]], high[s["rays"]] = 0.0, 1.0
+        e = s["expert"].start
+        low[e:e + 2], high[e:e + 2] = -1.0, 1.0
+        low[e + 2] = 0.0
+        low[e + 3], high[e + 3] = 0.0, 1.0
+        return spaces.Box(low, high, dtype=np.float32)
+
+    def encode(self, p: Perception, rays: np.ndarray, expert_heading: np.ndarray,
+               expert_speed: np.ndarray, expert_e: np.ndarray, heading_vector: np.ndarray | None = None) -> np.ndarray:
+        from .rewards import CPA_HORIZON, closest_approach, closing_speed
+
+        n, s = p.position.shape[0], self.slices
+        hv = heading_vector if heading_vector is not None else np.stack([np.cos(p.heading), np.sin(p.heading)], 1)
+        c, sn = hv[:, 0], hv[:, 1]
+
+        def body(v: np.ndarray) -> np.ndarray:  # inertial (N, ..., 2) -> body frame
+            cc = c.reshape((n,) + (1,) * (v.ndim - 2))
+            ss = sn.reshape((n,) + (1,) * (v.ndim - 2))
+            return np.stack([cc * v[..., 0] + ss * v[..., 1], -ss * v[..., 0] + cc * v[..., 1]], axis=-1)
+
+        out = np.zeros((n, self.size), dtype=np.float32)
+        out[:, s["speed"].start] = p.speed / self.v_ref
+        out[:, s["to_formation"]] = body(p.to_formation) / self.spacing
+        out[:, s["direction"]] = body(p.direction)
+        out[:, s["to_look_ahead"]] = body(p.to_formation + self.look_ahead * p.direction) / self.look_ahead
+        dest = body(p.to_destination)
+        d = np.maximum(np.hypot(dest[:, 0], dest[:, 1]), 1e-9)
+        out[:, s["to_destination"]] = dest * (np.minimum(d, self.destination_scale) / d / self.destination_scale)[:, None]
+
+        nb = out[:, s["neighbours"]].reshape(n, self.k_neighbours, 8)
+        if self.k_neighbours:
+            rel, vel, mask = body(p.neighbour_rel), body(p.neighbour_vel), p.neighbour_mask
+            t, dstar = closest_approach(rel, vel, CPA_HORIZON)
+            feats = np.concatenate([rel / self.d_sense_uav, vel / self.v_ref, np.ones(mask.shape + (1,)),
+                                    (closing_speed(rel, vel) / self.v_ref)[..., None], (t / CPA_HORIZON)[..., None],
+                                    (dstar / self.d_sense_uav)[..., None]], axis=-1)
+            nb[:] = np.where(mask[..., None], feats, 0.0)
+        ob = out[:, s["obstacles"]].reshape(n, self.k_obstacles, 6)
+        if self.k_obstacles:
+            rel, mask = body(p.obstacle_rel), p.obstacle_mask
+            vel = np.zeros_like(rel)
+            vel[..., 0] = -p.speed[:, None]  # a static point seen from the body frame
+            t, dstar = closest_approach(rel, vel, CPA_HORIZON)
+            feats = np.concatenate([rel / self.d_sense_obstacle, np.ones(mask.shape + (1,)),
+                                    (closing_speed(rel, vel) / self.v_ref)[..., None], (t / CPA_HORIZON)[..., None],
+                                    (dstar / self.d_sense_obstacle)[..., None]], axis=-1)
+            ob[:] = np.where(mask[..., None], feats, 0.0)
+        out[:, s["rays"]] = body_rays(rays, p.heading)
+        e = s["expert"].start
+        dh = expert_heading - p.heading
+        out[:, e] = np.cos(dh)
+        out[:, e + 1] = np.sin(dh)
+        out[:, e + 2] = expert_speed / self.v_ref
+        out[:, e + 3] = expert_e
+        return out
+
+    def decode(self, obs: np.ndarray) -> Perception:
+        raise NotImplementedError(
+            "body-frame observations carry no absolute position, so they cannot be decoded into the "
+            "inertial Perception the scripted policies act on: fly scripted policies with "
+            "observation_frame='inertial'")
+
+
+def body_rays(rays: np.ndarray, heading: np.ndarray) -> np.ndarray:
+    """Rays (N, R) cast at inertial angles 2 pi r / R, resampled (linear interpolation around the
+    circle) at body angles theta + 2 pi r / R."""
+    n, r = rays.shape
+    pos = np.mod(heading / (2.0 * np.pi) * r, r)
+    i0 = np.floor(pos).astype(np.int64)
+    f = (pos - i0)[:, None]
+    idx = (i0[:, None] + np.arange(r)[None, :]) % r
+    rows = np.arange(n)[:, None]
+    return (1.0 - f) * rays[rows, idx] + f * rays[rows, (idx + 1) % r]
+
+
+def make_layout(sc) -> ObservationLayout | BodyObservationLayout:
+    """The observation layout of a scenario (``observation_frame``)."""
+    if sc.observation_frame == "body":
+        return BodyObservationLayout(sc.neighbours, sc.k_obstacles, sc.n_rays, sc.v_ref, sc.look_ahead,
+                                     sc.formation_spacing, sc.d_sense_uav, sc.d_sense_obstacle)
+    return ObservationLayout(sc.neighbours, sc.k_obstacles, sc.n_rays, sc.v_min, sc.v_max, sc.look_ahead)

@@ -51,8 +51,9 @@ agent truncated) end every slot with the env's own flags.
 
 **Infos** are the env's per-agent infos plus ``TimeLimit.truncated`` (every step, as
 DummyVecEnv); at an episode end also ``terminal_observation``, ``episode_cut`` and
-``is_success`` (from ``success_fn``; for the formation env: the goal was reached and no UAV of
-the env touched anything; ``EvalCallback`` logs it as ``eval/success_rate``). Rewards are per
+``is_success`` (from ``success_fn``; for the formation env the harness's episode success,
+``ewf_env.outcome``; ``EvalCallback`` logs it as ``eval/success_rate``) and ``uav_success`` (this
+slot's UAV, see ``uav_flags``). Rewards are per
 agent, so VecMonitor's (and ``EvalCallback``'s) episode return is the return of one UAV.
 
 **Seeding** follows DummyVecEnv: ``seed(s)`` stores ``s + i`` per slot; the next ``reset()`` seeds
@@ -80,8 +81,9 @@ from pettingzoo.utils.wrappers import BaseParallelWrapper
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper, VecEnvIndices, VecEnvStepReturn
 
+from .outcome import episode_success
 from .scenario import Scenario
-from .suite import SPLITS, SUITE_TIERS, TIER_INDEX, suite_scenario
+from .suite import SPLITS, TIER_INDEX, TIERS, suite_scenario, tier_n_uavs
 
 __all__ = [
     "ActionRepeat",
@@ -106,7 +108,7 @@ def suite_n_uavs(tier: str, seed: int) -> int:
 
     ``suite_scenario`` draws N first from ``default_rng(SeedSequence([TIER_INDEX[tier], seed]))``;
     this repeats that one draw (a test checks it against ``suite_scenario``)."""
-    lo, hi = SUITE_TIERS[tier]["n_uavs"]
+    lo, hi = tier_n_uavs(tier)
     rng = np.random.default_rng(np.random.SeedSequence([TIER_INDEX[tier], int(seed)]))
     return int(rng.integers(lo, hi + 1))
 
@@ -166,13 +168,13 @@ class SuiteFieldSampler:
 
     def __init__(self, tier: str, split: str = "train", n_uavs: int | Iterable[int] | None = None,
                  start: int | None = None, stop: int | None = None, **overrides: Any) -> None:
-        if tier not in SUITE_TIERS:
-            raise ValueError(f"tier must be one of {list(SUITE_TIERS)}, got {tier!r}")
+        if tier not in TIERS:
+            raise ValueError(f"tier must be one of {list(TIERS)}, got {tier!r}")
         self.tier, self.split = tier, split
         self.counts = _as_counts(n_uavs)
         self.window = _window(split, SPLITS[split].start if start is None else start, stop)
         self.overrides = overrides
-        lo, hi = SUITE_TIERS[tier]["n_uavs"]
+        lo, hi = tier_n_uavs(tier)
         if self.counts is not None and not self.counts & set(range(lo, hi + 1)):
             raise ValueError(f"tier {tier!r} draws {lo}..{hi} UAVs; n_uavs={sorted(self.counts)} never occurs")
         self.last_seed: int | None = None
@@ -261,10 +263,12 @@ class FormationEnvFactory:
     the env in ``ActionRepeat`` (each action held for that many 0.02 s steps). ``overrides`` are further
     scenario fields or ``max_cycles``; they win over the field's own values. Picklable."""
 
-    def __init__(self, residual_scale: float | None = None, action_repeat: int = 1, **overrides: Any) -> None:
+    def __init__(self, residual_scale: float | None = None, action_repeat: int = 1,
+                 probe_target: float | None = None, **overrides: Any) -> None:
         if int(action_repeat) != action_repeat or action_repeat < 1:
             raise ValueError(f"action_repeat must be an integer >= 1, got {action_repeat!r}")
         self.action_repeat = int(action_repeat)
+        self.probe_target = probe_target  # not None: the learnability probe's reward (training.probe)
         if residual_scale is not None:
             if residual_scale < 0:
                 raise ValueError(f"residual_scale must be >= 0, got {residual_scale}")
@@ -279,22 +283,34 @@ class FormationEnvFactory:
         sc = env.scenario
         if sc.action_mode == "residual" and (sc.residual_heading_scale == 0.0 or sc.residual_speed_scale == 0.0):
             env = ZeroScaleResidual(env)
+        if self.probe_target is not None:
+            from .training.probe import HeadingOffsetReward
+
+            env = HeadingOffsetReward(env, self.probe_target)
         return ActionRepeat(env, self.action_repeat) if self.action_repeat > 1 else env
 
     def __repr__(self) -> str:
         repeat = f", action_repeat={self.action_repeat}" if self.action_repeat > 1 else ""
-        return f"FormationEnvFactory({self.overrides}{repeat})"
+        probe = f", probe_target={self.probe_target}" if self.probe_target is not None else ""
+        return f"FormationEnvFactory({self.overrides}{repeat}{probe})"
 
 
 def formation_success(env, terminations: dict[str, bool], infos: dict[str, dict]) -> bool | None:
-    """The suite's success for an episode that just ended: goal reached, no UAV touched anything.
+    """The harness's success (``ewf_env.outcome``) of an episode that just ended: every UAV
+    succeeded (goal, no contact, no safety-range intrusion, formation recovered). None for envs
+    that are not formation envs."""
+    flags = uav_flags(env)
+    return None if flags is None else episode_success(flags)
 
-    With ``AgentVecEnv``'s episode cut, a contact ends the episode in the step it happens, so it
-    is enough to look at the last step. None for envs that are not formation envs."""
+
+def uav_flags(env) -> np.ndarray | None:
+    """(N,) per-UAV success of the formation env's current episode, or None for other envs.
+
+    Under ``AgentVecEnv``'s episode cut a contact ends the episode before the goal, so every UAV
+    of such an episode counts as failed: training's per-UAV success is a lower bound of the
+    harness's (which flies survivors on) whenever a contact happens; episode success is the same."""
     base = getattr(env, "unwrapped", env)
-    if not hasattr(base, "goal_reached"):
-        return None
-    return bool(base.goal_reached) and not any(i.get("collided_with") for i in infos.values())
+    return base.uav_success() if hasattr(base, "uav_success") else None
 
 
 # -- the adapter ------------------------------------------------------------------------------------
@@ -453,6 +469,10 @@ class AgentVecEnv(VecEnv):
                     if success is not None:
                         for j in range(len(agents)):
                             out_infos[lo + j]["is_success"] = success
+                flags = uav_flags(env)
+                if flags is not None:
+                    for j in range(len(agents)):
+                        out_infos[lo + j]["uav_success"] = bool(flags[j])
                 reset_infos = self._start_episode(i, None, None)
                 self.reset_infos[lo:lo + len(reset_infos)] = reset_infos
         return self._obs.copy(), rewards, dones, out_infos

@@ -18,12 +18,15 @@ import numpy as np
 
 from .guidance.avoidance import SIDE_RULES
 from .guidance.formation import FORMATION_SHAPES
+from .rewards import REWARD_PROFILES
 from .sensing import THREAT_ESTIMATES
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "assets" / "scenarios"
 ANCHORS = ("reference", "centroid")
 SENSING_MODES = ("rays", "exact")
 ACTION_MODES = ("residual", "absolute")
+RESIDUAL_GATES = ("none", "threat")
+OBSERVATION_FRAMES = ("inertial", "body")
 MAX_RAYS_PER_CALL = 16384  # pybullet's rayTestBatch limit
 
 
@@ -81,21 +84,28 @@ class Scenario:
     n_rays: int = 32
     ray_length: float | None = None  # None: d_sense_obstacle + the largest obstacle radius
     threat_estimate: str = "fit"  # how ray hits become a threat point, see ewf_env.sensing
-    k_neighbours: int | None = None  # None: min(N - 1, 6)
+    k_neighbours: int | None = None  # None: min(N - 1, 6); slots no UAV fills are masked
     k_obstacles: int = 4
     side_rule: str = "relative"
     # actions
     action_mode: str = "residual"
     residual_heading_scale: float = math.pi / 4
     residual_speed_scale: float = 2.0
-    # reward weights (each term is reported separately in infos)
-    w_formation: float = 0.05
-    w_uav_safety: float = 1.0
-    w_obstacle_safety: float = 0.2
-    w_collision: float = 100.0
-    w_progress: float = 0.5
-    w_action: float = 0.05
-    w_goal: float = 10.0
+    residual_gate: str = "none"  # "threat": the residual is multiplied by (1 - E_uav)
+    # observation
+    observation_frame: str = "inertial"  # "body": egocentric, O(1)-scaled, with closest approach
+    # reward: a profile gives every weight left at None its default (ewf_env.rewards)
+    reward_profile: str = "default"
+    w_formation: float | None = None
+    w_uav_safety: float | None = None
+    w_obstacle_safety: float | None = None
+    w_intrusion: float | None = None
+    w_entry: float | None = None
+    w_closest_approach: float | None = None
+    w_collision: float | None = None
+    w_progress: float | None = None
+    w_action: float | None = None
+    w_goal: float | None = None
 
     @property
     def n_uavs(self) -> int:
@@ -119,11 +129,22 @@ class Scenario:
             return min(self.n_uavs - 1, 6)
         return self.k_neighbours
 
+    @property
+    def profile_weights(self) -> set[str]:
+        """The ``w_*`` fields that took their value from ``reward_profile`` (not set explicitly)."""
+        if "_profile_weights" not in self.__dict__:
+            self.__dict__["_profile_weights"] = set()
+        return self.__dict__["_profile_weights"]
+
     def to_dict(self) -> dict[str, Any]:
+        """Every field; weights that come from the profile as None, so that a changed
+        ``reward_profile`` applies to them when the dict is loaded again."""
         out = {}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
             out[f.name] = v.tolist() if isinstance(v, np.ndarray) else v
+        for name in self.profile_weights:
+            out[name] = None
         return out
 
 
@@ -233,15 +254,21 @@ def validate(sc: Scenario) -> Scenario:
     if sc.ray_length is not None:
         _number(sc, "ray_length", sc.d_sense_obstacle)
     _number(sc, "n_rays", 3, MAX_RAYS_PER_CALL // n, integer=True)
-    if sc.k_neighbours is not None:
-        _number(sc, "k_neighbours", 0, max(n - 1, 0), integer=True)
+    if sc.k_neighbours is not None:  # slots beyond N - 1 are masked padding
+        _number(sc, "k_neighbours", 0, 64, integer=True)
     _number(sc, "k_obstacles", 0, 64, integer=True)
     _choice(sc, "side_rule", SIDE_RULES)
     _choice(sc, "action_mode", ACTION_MODES)
     _number(sc, "residual_heading_scale", 0.0, math.pi)
     _number(sc, "residual_speed_scale", 0.0)
+    _choice(sc, "residual_gate", RESIDUAL_GATES)
+    _choice(sc, "observation_frame", OBSERVATION_FRAMES)
+    _choice(sc, "reward_profile", tuple(REWARD_PROFILES))
     for name in FIELD_NAMES:
         if name.startswith("w_"):
+            if getattr(sc, name) is None:
+                setattr(sc, name, REWARD_PROFILES[sc.reward_profile][name])
+                sc.profile_weights.add(name)
             _number(sc, name, 0.0)
     return sc
 

@@ -1,6 +1,7 @@
 """Per-UAV episode sums of every reward term, for the expert (zero residual) on suite fields.
 
     python scripts/reward_terms.py --tier hard --start 80000 --fields 4 --reward w_obstacle_safety=1,w_action=0.5
+    python scripts/reward_terms.py --tier open --start 95000 --fields 20 --reward-profile safety
 
 Shows which terms a return is made of before choosing weights (``train.py --reward``): each row is
 one field, each column the sum over the episode of one term of ``infos[agent]["reward_terms"]``,
@@ -15,6 +16,7 @@ import numpy as np
 
 from ewf_env import REWARD_TERMS, parallel_env
 from ewf_env.sb3 import suite_field_seeds
+from ewf_env.rewards import REWARD_PROFILES
 from ewf_env.scenario import parse_reward_weights
 from ewf_env.suite import TIERS, suite_scenario
 
@@ -40,17 +42,28 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--start", type=int, default=80_000, help="first seed")
     parser.add_argument("--fields", type=int, default=4)
     parser.add_argument("--reward", default="", help="weights as in train.py, e.g. w_obstacle_safety=1")
+    parser.add_argument("--reward-profile", choices=sorted(REWARD_PROFILES), default="default")
     args = parser.parse_args(argv)
     try:
         overrides = parse_reward_weights(args.reward)
     except ValueError as exc:
         parser.error(f"--reward: {exc}")
+    overrides["reward_profile"] = args.reward_profile
+    mean = dict.fromkeys(REWARD_TERMS, 0.0)
+    count = 0
     print(f"{'seed':>7} {'N':>3} " + " ".join(f"{t:>16}" for t in REWARD_TERMS))
     for seed in suite_field_seeds(args.tier, args.split, n=args.fields, start=args.start):
         n, sums = episode_terms(suite_scenario(args.tier, seed), overrides)
         total = sum(abs(v) for v in sums.values()) or 1.0
         print(f"{seed:>7} {n:>3} " + " ".join(f"{sums[t]:>9.1f} ({100 * abs(sums[t]) / total:>3.0f}%)"
                                               for t in REWARD_TERMS), flush=True)
+        for t in REWARD_TERMS:
+            mean[t] += sums[t]
+        count += 1
+    mean = {t: v / max(count, 1) for t, v in mean.items()}
+    total = sum(abs(v) for v in mean.values()) or 1.0
+    print(f"{'mean':>7} {'':>3} " + " ".join(f"{mean[t]:>9.1f} ({100 * abs(mean[t]) / total:>3.0f}%)"
+                                             for t in REWARD_TERMS))
     return 0
 
 

@@ -73,6 +73,9 @@ def test_splits_are_disjoint_and_seeds_come_from_them():
 
 def test_every_generated_field_loads_and_is_solvable(generated):
     for tier, scenarios in generated.items():
+        if tier == "open":  # its own rules: test_open_tier_follows_the_papers_regime
+            assert all(is_solvable(sc) for sc in scenarios)
+            continue
         spec = SUITE_TIERS[tier]
         for sc in scenarios:
             s = load_scenario(sc)
@@ -94,6 +97,7 @@ def test_every_generated_field_loads_and_is_solvable(generated):
 
 
 def test_uav_counts_shapes_and_directions_cover_the_suite(generated):
+    generated = {t: v for t, v in generated.items() if t in SUITE_TIERS}
     counts = set().union(*(range(t["n_uavs"][0], t["n_uavs"][1] + 1) for t in SUITE_TIERS.values()))
     assert counts == set(range(3, 21))
     assert set().union(*(t["shapes"] for t in SUITE_TIERS.values())) == set(FORMATION_SHAPES)
@@ -192,3 +196,39 @@ def test_command_line_writes_a_scenario(tmp_path, capsys):
     assert "\n" not in line and line.startswith("hard_3:") and "UAVs" in line
     assert json.loads(out.read_text()) == suite_scenario("hard", 3)
     assert load_scenario(out).n_uavs == len(suite_scenario("hard", 3)["start_positions"])
+
+
+def test_open_tier_follows_the_papers_regime(generated):
+    from ewf_env.guidance.formation import rotate
+    from ewf_env.suite import OPEN_TIER
+
+    paper = load_scenario("paper")
+    paper_local = paper.start_positions - paper.start_positions.mean(axis=0)
+    counts = set()
+    for sc in generated["open"]:
+        s = load_scenario(sc)
+        counts.add(s.n_uavs)
+        assert 5 <= s.n_uavs <= 10 and s.formation_shape == "v" and s.formation_spacing == 12.0
+        assert math.isclose(s.v_half_angle, math.pi / 6)
+        assert (s.d_safe_obstacle, s.d_sense_obstacle, s.d_safe_uav, s.d_sense_uav) == (30.0, 80.0, 5.0, 12.0)
+        assert np.all(s.start_speeds == 16.0)
+        centre = s.start_positions.mean(axis=0)
+        to_goal = s.goal - centre
+        assert abs(np.hypot(*to_goal) - 1200.0) < 0.02
+        assert np.allclose(s.start_headings, math.atan2(to_goal[1], to_goal[0]), atol=1e-5)
+        # into the path frame: start centre at the origin, goal along +x
+        angle = math.atan2(to_goal[1], to_goal[0])
+        local = rotate(s.obstacles[:, :2] - centre, -angle)
+        starts = rotate(s.start_positions - centre, -angle)
+        if s.n_uavs == 5:  # Table 1's V and numbering
+            assert np.allclose(starts, paper_local, atol=0.02)
+        assert 3 <= s.n_obstacles <= 8 and np.all(s.obstacles[:, 2] == 20.0)
+        assert np.all((local[:, 0] >= 150 - 0.01) & (local[:, 0] <= 850 + 0.01))
+        assert np.all(np.abs(local[:, 1]) <= 100 + 0.01)
+        d = np.hypot(*(s.obstacles[:, None, :2] - s.obstacles[None, :, :2]).transpose(2, 0, 1))
+        assert d[np.triu_indices(len(d), 1)].min(initial=np.inf) >= OPEN_TIER["min_separation"] - 0.01
+        start_d = np.hypot(*(s.start_positions[:, None, :] - s.obstacles[None, :, :2]).transpose(2, 0, 1))
+        assert start_d.min() >= 120 - 0.01
+        assert np.hypot(*(s.obstacles[:, :2] - s.goal).T).min() >= 150 - 0.01
+        assert s.neighbours == 9  # one observation size for every count (masked padding)
+    assert counts == set(range(5, 11))

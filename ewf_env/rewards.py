@@ -1,0 +1,95 @@
+"""Reward terms and profiles, as pure numpy functions of the true geometry (no pybullet, no env).
+
+Every term is reported on its own in ``infos[agent]["reward_terms"]``; the reward is their sum.
+Each term is ``weight * value`` with the weight a scenario field ``w_<term>``:
+
+=================  ==========================================================================
+formation          -|P_form - P| (m)
+uav_safety         -sum_j max(0, d_safe_uav - d_ij)           depth inside UAV safety ranges (m)
+obstacle_safety    -sum_k max(0, d_safe_obstacle - d_ik)      depth inside obstacle ranges (m, surface)
+intrusion          -1 on every step the UAV is inside any safety range
+entry              -1 on the step the UAV enters a safety range (outside on the step before)
+closest_approach   -sum over UAVs and obstacles of the predicted-approach penalty below
+collision          -1 if the UAV touched anything (pybullet contact)
+progress           decrease of the distance to its destination (m)
+action             -|a|^2 (residual mode) or -|a - a_expert|^2 (absolute mode)
+goal               +1 on the step the goal is reached
+=================  ==========================================================================
+
+**Predicted approach** (constant velocities, ``closest_approach``): for a neighbour or an
+obstacle at relative position r with relative velocity w, the time of closest approach
+t* = clip(-r.w / |w|^2, 0, T) and the distance then, d* = |r + w t*| (minus the radius for an
+obstacle: a surface distance). Its penalty is clip((d_safe + m - d*) / m, 0, 2) (1 - t* / T) with
+margin m = d_safe_uav / 2 (``CPA_MARGIN``) and horizon T = ``CPA_HORIZON``: zero for encounters
+predicted to pass more than m outside the safety range or later than T, growing as the predicted
+pass gets closer and sooner. (With m = d_safe_uav the expert paid it through most of every
+flight, 7-10 m passes included; with m = d_safe_uav / 2 it pays for passes under 7.5 m, which
+the expert's near misses are: its median closest UAV pair on ``open`` fields is 6.7 m.) It is dense where the sparse terms (intrusion, entry, collision) are not, and it sees an
+encounter seconds before the expert's 12 m UAV sensing range reacts to it.
+
+**Profiles** (``reward_profile``) give every weight a default; a ``w_*`` set in the scenario wins.
+``default`` is the reward of ewf-env 0.1 (the three new terms weigh 0). ``safety`` makes safety
+drive the gradient: for the expert on ``open`` fields the formation term is under a third of
+the return's magnitude (``python scripts/reward_terms.py --tier open --reward-profile safety``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+REWARD_TERMS = ("formation", "uav_safety", "obstacle_safety", "intrusion", "entry", "closest_approach",
+                "collision", "progress", "action", "goal")
+CPA_HORIZON = 5.0  # s: encounters predicted further ahead are not penalised
+CPA_MARGIN = 0.5  # x d_safe_uav: how far outside a safety range a predicted pass is penalised
+
+REWARD_PROFILES: dict[str, dict[str, float]] = {
+    "default": {"w_formation": 0.05, "w_uav_safety": 1.0, "w_obstacle_safety": 0.2, "w_intrusion": 0.0,
+                "w_entry": 0.0, "w_closest_approach": 0.0, "w_collision": 100.0, "w_progress": 0.5,
+                "w_action": 0.05, "w_goal": 10.0},
+    "safety": {"w_formation": 0.002, "w_uav_safety": 2.0, "w_obstacle_safety": 1.0, "w_intrusion": 1.0,
+               "w_entry": 50.0, "w_closest_approach": 0.2, "w_collision": 200.0, "w_progress": 0.05,
+               "w_action": 0.2, "w_goal": 10.0},
+}
+
+
+def closest_approach(rel: np.ndarray, vel: np.ndarray, horizon: float = CPA_HORIZON) -> tuple[np.ndarray, np.ndarray]:
+    """(t*, d*) of constant-velocity closest approach for relative positions ``rel`` (..., 2)
+    (other minus self) and relative velocities ``vel`` (..., 2); t* clipped to [0, horizon]."""
+    rx, ry, wx, wy = rel[..., 0], rel[..., 1], vel[..., 0], vel[..., 1]
+    ww = wx * wx + wy * wy
+    t = np.clip(-(rx * wx + ry * wy) / np.where(ww > 1e-12, ww, 1.0), 0.0, horizon)
+    t = np.where(ww > 1e-12, t, 0.0)
+    dx, dy = rx + wx * t, ry + wy * t
+    return t, np.sqrt(dx * dx + dy * dy)
+
+
+def closing_speed(rel: np.ndarray, vel: np.ndarray) -> np.ndarray:
+    """Rate at which the distance shrinks, -d|r|/dt = -r.w / |r| (m/s; > 0 when closing)."""
+    d = np.sqrt(rel[..., 0] ** 2 + rel[..., 1] ** 2)
+    return -(rel[..., 0] * vel[..., 0] + rel[..., 1] * vel[..., 1]) / np.maximum(d, 1e-9)
+
+
+def approach_penalty(d_star: np.ndarray, t_star: np.ndarray, d_safe: float, margin: float,
+                     horizon: float = CPA_HORIZON) -> np.ndarray:
+    """The predicted-approach penalty of each encounter (see the module docstring), >= 0."""
+    return np.clip((d_safe + margin - d_star) / margin, 0.0, 2.0) * (1.0 - t_star / horizon)
+
+
+def predicted_approach(position: np.ndarray, velocity: np.ndarray, pair_mask: np.ndarray, obstacles: np.ndarray,
+                       alive: np.ndarray, d_safe_uav: float, d_safe_obstacle: float,
+                       horizon: float = CPA_HORIZON) -> np.ndarray:
+    """(N,) the ``closest_approach`` value of every UAV (before its weight), from the true
+    positions (N, 2), velocities (N, 2), the live-pair mask (N, N) (False on the diagonal),
+    obstacles (M, 3) and the live mask (N,)."""
+    rel = position[None, :, :] - position[:, None, :]
+    vel = velocity[None, :, :] - velocity[:, None, :]
+    t, d = closest_approach(rel, vel, horizon)
+    margin = CPA_MARGIN * d_safe_uav
+    uav = np.where(pair_mask, approach_penalty(d, t, d_safe_uav, margin, horizon), 0.0).sum(axis=1)
+    if obstacles.shape[0] == 0:
+        return uav
+    orel = obstacles[None, :, :2] - position[:, None, :]
+    ovel = np.broadcast_to(-velocity[:, None, :], orel.shape)
+    t, d = closest_approach(orel, ovel, horizon)
+    obst = approach_penalty(d - obstacles[None, :, 2], t, d_safe_obstacle, margin, horizon).sum(axis=1)
+    return uav + np.where(alive, obst, 0.0)

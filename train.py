@@ -73,6 +73,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--resume", type=Path, default=None,
                    help="continue from a checkpoint .zip (its *_vecnormalize_*.pkl beside it) or a folder with "
                         "model.zip + vecnormalize.pkl")
+    g.add_argument("--time-budget", type=float, default=None,
+                   help="stop after this many minutes of wall clock (the budget of an ablation arm), or at --timesteps")
     g.add_argument("--device", default="cpu", help="torch device")
     g.add_argument("--torch-threads", type=int, default=1,
                    help="torch intra-op threads (the result depends on it; 1 leaves the cores to the envs)")
@@ -173,6 +175,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     for name in ("envs", "subproc", "eval_episodes", "action_repeat"):
         if getattr(args, name) < 1:
             parser.error(f"--{name.replace('_', '-')} must be >= 1")
+    if args.time_budget is not None and not args.time_budget > 0:
+        parser.error("--time-budget must be > 0 minutes")
     if args.residual_scale < 0 or args.residual_scale > 4:
         parser.error("--residual-scale must be in [0, 4] (the heading scale pi/4 * s must stay <= pi)")
     return args
@@ -385,7 +389,19 @@ def make_callbacks(args, train_num_envs: int, eval_env, config: dict, eval_dir: 
 
     from ewf_env.training.diagnostics import make_callback
 
+    class StopOnTime(BaseCallback):
+        """Ends learning once ``minutes`` of wall clock have passed (checked every step)."""
+
+        def __init__(self, minutes: float) -> None:
+            super().__init__()
+            self.deadline = time.perf_counter() + 60.0 * minutes
+
+        def _on_step(self) -> bool:
+            return time.perf_counter() < self.deadline
+
     callbacks = [make_callback()]
+    if args.time_budget is not None:
+        callbacks.append(StopOnTime(args.time_budget))
     if args.critic_warmup > 0 and args.algo == "ppo":
         callbacks.append(CriticWarmup(args.critic_warmup))
     if args.checkpoint_freq > 0:

@@ -53,12 +53,12 @@ def make_env_and_policy(spec: str, scenario: Any) -> tuple[EWFFormationEnv, Any]
     from baselines import make_policy
 
     name, _, arg = spec.partition(":")
-    mode = "residual" if name == "residual" else "absolute"
-    env = EWFFormationEnv(scenario, action_mode=mode)
-    if name == "residual":
-        from baselines.learned import ResidualModelPolicy
+    if name == "residual":  # the env gets the observation fields the model was trained with
+        from baselines.learned import ResidualModelPolicy, model_env
 
+        env = model_env(scenario, arg)
         return env, ResidualModelPolicy(env, arg)
+    env = EWFFormationEnv(scenario, action_mode="absolute")
     return env, make_policy(name, env)
 
 

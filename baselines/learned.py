@@ -31,6 +31,26 @@ def _model_file(path: Path) -> Path:
     return path
 
 
+def model_observation(path: str | Path) -> dict:
+    """The scenario fields a model needs in every env it flies: config.json's ``"observation"``
+    (``observation_frame``, ``k_neighbours``, ``k_obstacles``, ``n_rays``, ``residual_gate``, ...;
+    written by ``train.py``), without ``reward_profile`` (rewards do not enter acting). Models
+    saved before the key existed give {}: they were trained on the default (inertial) layout."""
+    cfg = _train_config(_model_file(Path(path)).parent)
+    obs = cfg.get("observation", {})
+    if not isinstance(obs, dict):
+        raise ValueError(f"{_model_file(Path(path)).parent / CONFIG_FILE}: 'observation' must be a dict")
+    return {k: v for k, v in obs.items() if k != "reward_profile"}
+
+
+def model_env(scenario, path: str | Path, **overrides):
+    """A residual-mode ``EWFFormationEnv`` on ``scenario`` (a name, path, dict or Scenario) with
+    the observation fields the model at ``path`` was trained with; ``overrides`` win over them."""
+    from ewf_env.formation_env import EWFFormationEnv
+
+    return EWFFormationEnv(scenario, **{"action_mode": "residual", **model_observation(path), **overrides})
+
+
 def _train_config(folder: Path) -> dict:
     path = folder / CONFIG_FILE
     if not path.exists():
@@ -80,6 +100,14 @@ class ResidualModelPolicy(ObservationPolicy):
         algo = str(self.config.get("algo", "ppo")).lower()
         if algo not in ("ppo", "sac"):
             raise ValueError(f"{self.path.parent / CONFIG_FILE}: unknown algo {algo!r}")
+        sc = self.env.scenario
+        for key, want in self.config.get("observation", {}).items():
+            if key == "reward_profile":
+                continue
+            have = sc.neighbours if key == "k_neighbours" else getattr(sc, key, None)
+            if have != want:
+                raise ValueError(f"model {self.path} was trained with {key}={want!r}; this env has {key}={have!r}: "
+                                 "build the env with baselines.learned.model_env(scenario, path)")
         self.model = (SAC if algo == "sac" else PPO).load(str(self.path), device=device)
         self.action_gain = self._action_gain()
         obs_shape = tuple(self.model.observation_space.shape or ())
@@ -151,8 +179,12 @@ class ResidualModelPolicy(ObservationPolicy):
         return actions.astype(np.float32)
 
     def commands(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The (heading, speed) commands the env flies for these observations: expert + residual."""
+        """The (heading, speed) commands the env flies for these observations: expert + residual
+        (inertial layout, no gate: the other cases need the env's state, not just observations)."""
         obs = np.atleast_2d(np.asarray(obs, dtype=float))
+        if self.layout.frame != "inertial" or self.env.scenario.residual_gate != "none":
+            raise NotImplementedError("commands() reads inertial observations of an ungated env; "
+                                      "use act() and the env's infos['heading_cmd'] otherwise")
         a = self.act_batch(obs).astype(float)
         e = self.layout.slices["expert"].start
         heading = wrap_angle(np.arctan2(obs[:, e + 1], obs[:, e]) + self.heading_scale * a[:, 0])

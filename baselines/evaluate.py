@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import importlib.util
 import json
 import math
 import os
@@ -78,6 +79,47 @@ def run_one(task: tuple[str, str, int]) -> tuple[str, int, dict[str, Any]]:
     """Worker entry point: metrics only (trajectories are large; the worst ones are re-flown)."""
     spec, suite, seed = task
     return spec, seed, fly(spec, suite, seed)[0]
+
+
+def check_arguments(policies: list[str], suite: str, split: str, episodes: int, seed: int, workers: int,
+                    out: Path | None = None) -> None:
+    """Everything the harness can check before flying anything; ``ValueError`` naming the argument.
+
+    So a bad command writes no partial output: policy names (and that a ``residual:PATH`` model
+    exists and Stable-Baselines3 is installed), suite, seed range, episode and worker counts, and
+    that ``out`` is not a file."""
+    from baselines import POLICIES
+    from ewf_env.suite import TIERS
+
+    if not policies:
+        raise ValueError("--policies: give at least one policy name (e.g. ewf) or residual:PATH")
+    for spec in policies:
+        name, _, arg = spec.partition(":")
+        if name == "residual":
+            if not arg:
+                raise ValueError("--policies: residual needs a model path, residual:PATH")
+            from baselines.learned import _model_file
+
+            try:
+                _model_file(Path(arg))
+            except FileNotFoundError as exc:
+                raise ValueError(f"--policies: {exc}") from None
+            if importlib.util.find_spec("stable_baselines3") is None:
+                raise ValueError("--policies residual:... needs Stable-Baselines3: pip install 'ewf-env[train]'")
+        elif name not in POLICIES:
+            raise ValueError(f"--policies: unknown policy {spec!r}; use {', '.join(POLICIES)} or residual:PATH")
+    if suite != "paper" and suite not in TIERS:
+        raise ValueError(f"--suite must be paper or one of {', '.join(TIERS)}, got {suite!r}")
+    if isinstance(episodes, bool) or episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {episodes}")
+    if isinstance(workers, bool) or workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {workers}")
+    if suite != "paper":
+        from ewf_env.suite import suite_seeds
+
+        suite_seeds(suite, split, episodes, offset=seed)  # raises naming the split's seed range
+    if out is not None and out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} is a file; give a folder")
 
 
 def _badness(m: dict[str, Any]) -> tuple:
@@ -219,6 +261,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     policies = [p.strip() for p in args.policies.split(",") if p.strip()]
     out = args.out or Path("results") / args.suite
+    try:
+        check_arguments(policies, args.suite, args.split, args.episodes, args.seed, args.workers, out)
+    except ValueError as exc:
+        parser.error(str(exc))
     t0 = time.perf_counter()
     result = evaluate(policies, args.suite, args.split, args.episodes, args.seed, args.workers,
                       progress=not args.no_progress)

@@ -45,13 +45,16 @@ class EWFFormationEnv(ParallelEnv):
 
     - ``action_mode="residual"`` (default): theta_c = theta_expert + a_heading * residual_heading_scale,
       V_c = clip(V_expert + a_speed * residual_speed_scale, V_min, V_max). A zero action flies the
-      EWF expert exactly.
+      EWF expert exactly. With ``residual_gate="threat"`` the residual is first multiplied by
+      (1 - E_uav), the expert's EWF of this step: it acts only where a threat is sensed.
     - ``action_mode="absolute"``: theta_c = pi * a_heading, V_c = V_min + (a_speed + 1)/2 (V_max - V_min).
 
     Actions must be finite, of shape (2,), inside [-1, 1], and given for exactly the live agents;
     anything else raises ``ValueError`` and leaves the env unchanged.
 
-    **Observation**: float32 ``Box`` per agent of size 15 + 5k + 3m + R (k neighbour slots,
+    **Observation** (``observation_frame="inertial"``, the default; ``"body"`` is the egocentric,
+    O(1)-scaled layout with closest-approach features of ``ewf_env.observation.BodyObservationLayout``,
+    size 13 + 8k + 6m + R): float32 ``Box`` per agent of size 15 + 5k + 3m + R (k neighbour slots,
     m obstacle slots, R rays; 83 for the paper scenario), inertial frame, metres and m/s, in order
     (slices by name: ``env.layout.slices``; bounds: +-inf except cos/sin, masks, rays and E):
 
@@ -78,7 +81,8 @@ class EWFFormationEnv(ParallelEnv):
     ``state()`` returns the global state (every UAV's x, y, V, cos, sin, alive flag, then the
     structure anchor and t / max_cycles).
 
-    **Reward**: the sum of weighted terms, each reported per agent in
+    **Reward**: ``ewf_env.rewards`` (terms, the ``reward_profile`` that sets their default
+    weights: ``"default"`` or ``"safety"``); in short, the sum of weighted terms, each reported per agent in
     ``infos[agent]["reward_terms"]``: ``formation`` = -w |P_form - P|; ``uav_safety`` =
     -w sum_j max(0, d_safe_uav - d_ij); ``obstacle_safety`` = -w sum_k max(0, d_safe_obstacle - d_ik)
     (surface distance); ``collision`` = -w if the UAV touched anything (pybullet contact);
@@ -93,6 +97,20 @@ class EWFFormationEnv(ParallelEnv):
     **Episode end**: a UAV that touches an obstacle or another UAV terminates (and leaves
     ``agents`` in that step); every UAV terminates when the formation's centre, as the live UAVs
     place it (mean of P_i - offset_i; P_GC while all fly), is within ``goal_radius`` of the goal; every UAV is truncated after ``max_cycles`` steps.
+
+    **Success** (``uav_success()``, ``ewf_env.outcome``, the harness's definition): a UAV
+    succeeds when the goal is reached and it never touched anything, never entered a safety range
+    and is within 0.5 m of its formation position at the goal step; an episode when all do.
+
+    **Version history** (``metadata["name"]``, ``pettingzoo.make("parallel", "ewf/Formation-v0")``):
+
+    - v0 (ewf-env 0.1): the spaces above. Later additions left the default spaces unchanged and so
+      kept v0: the ``body`` observation frame, ``k_neighbours`` beyond N - 1 as masked padding, the
+      reward terms ``intrusion``, ``entry`` and ``closest_approach`` (weight 0 in the default
+      profile, so the default reward is unchanged), the ``safety`` profile, ``residual_gate``.
+      Shipped models record the fields they need (config.json ``"observation"``) and
+      ``baselines.learned.model_env`` builds an env with them; a mismatch raises an error naming
+      the field.
 
     **Infos** (after each step): ``reward_terms``, ``expert_heading``, ``expert_speed``,
     ``ewf`` (E_uav), ``speed_case`` (1, 21, 22), ``heading_cmd``, ``speed_cmd`` (what was flown),

@@ -1,9 +1,12 @@
 """Overlay the learning curves of several train.py runs on one figure.
 
     python scripts/plot_runs.py runs/ppo_hard_mix_a runs/ppo_hard_mix_rep5 --out docs/images/runs.png
+    python scripts/plot_runs.py runs/final_s0 runs/final_s1 runs/final_s2 --mean-of "final, 3 seeds" --out curves.png
 
-Left: rolling mean of the training episodes' per-UAV return; right: rolling training success (goal,
-no contact) and the validation success of each evaluation (markers). The x axis is simulated
+Left: rolling mean of the training episodes' per-UAV return; right: rolling training success
+(``ewf_env.outcome``'s episode success) and the validation success of each evaluation (markers).
+With ``--mean-of LABEL`` the runs are seeds of one configuration: one line, their mean, and a band
+from the lowest to the highest seed, on the steps all of them reached. The x axis is simulated
 0.02 s UAV-steps (timesteps x the run's --action-repeat), so runs with and without held actions
 compare at equal flight time. Reads each run's train.monitor.csv, eval/evaluations.npz and
 config.json.
@@ -41,6 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("runs", nargs="+", type=Path, help="train.py output folders")
     parser.add_argument("--out", type=Path, required=True, help="PNG to write")
     parser.add_argument("--window", type=int, default=1000, help="rolling window in per-UAV episodes")
+    parser.add_argument("--mean-of", default=None, help="the runs are seeds of one configuration: plot mean and range")
     args = parser.parse_args(argv)
 
     import matplotlib
@@ -49,6 +53,19 @@ def main(argv: list[str] | None = None) -> int:
     import matplotlib.pyplot as plt
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.2))
+    if args.mean_of:
+        runs = [load_run(f) for f in args.runs]
+        end = min(r["steps"][-1] for r in runs)
+        grid = np.linspace(0, end, 200)
+        for ax, key, scale in ((ax1, "return", 1.0), (ax2, "success", 100.0)):
+            curves = []
+            for r in runs:
+                w = rolling_window(len(r[key]), args.window)
+                curves.append(np.interp(grid, r["steps"][w - 1:], scale * rolling_mean(r[key], w)))
+            c = np.array(curves)
+            ax.plot(grid, c.mean(axis=0), label=f"{args.mean_of}: mean of {len(runs)}")
+            ax.fill_between(grid, c.min(axis=0), c.max(axis=0), alpha=0.25, label="seed range")
+        args.runs = []
     for folder in args.runs:
         run = load_run(folder)
         w = rolling_window(len(run["return"]), args.window)
@@ -58,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
         if "eval_success" in run:
             ax2.plot(run["eval_steps"], run["eval_success"], "o", color=line.get_color(), alpha=0.6)
     ax1.set_ylabel(f"training return of one UAV (rolling {args.window} episodes)")
-    ax2.set_ylabel("success % (goal, no contact)")
+    ax2.set_ylabel("episode success %")
     ax2.set_title("lines: training (rolling), dots: validation", fontsize=9)
     for ax in (ax1, ax2):
         ax.set_xlabel("simulated 0.02 s UAV-steps")

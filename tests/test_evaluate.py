@@ -24,3 +24,28 @@ def test_cli_writes_table_json_csv_and_figures(tmp_path):
     data = json.loads((tmp_path / "results.json").read_text())
     assert data["summary"]["formation"]["episodes"] == 1
     assert "| formation |" in (tmp_path / "results.md").read_text()
+
+
+def test_cli_checks_its_arguments_before_flying_anything(tmp_path, capsys):
+    import pytest
+
+    a_file = tmp_path / "file.txt"
+    a_file.write_text("x")
+    bad = [
+        (["--episodes", "0"], "--episodes"),
+        (["--workers", "0"], "--workers"),
+        (["--policies", "nosuch"], "unknown policy"),
+        (["--policies", ","], "at least one policy"),
+        (["--policies", "residual:"], "model path"),
+        (["--policies", f"residual:{tmp_path / 'missing.zip'}"], "no SB3 model"),
+        (["--suite", "extreme"], "--suite"),
+        (["--suite", "open", "--split", "test", "--episodes", "10", "--seed", "995"], "seeds"),
+        (["--out", str(a_file)], "is a file"),
+    ]
+    for extra, message in bad:
+        out = tmp_path / "never"
+        argv = ["--suite", "paper", "--policies", "ewf", "--workers", "1", "--no-progress", "--out", str(out)] + extra
+        with pytest.raises(SystemExit):
+            main(argv)
+        assert message in capsys.readouterr().err, extra
+        assert not out.exists()

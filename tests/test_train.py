@@ -381,7 +381,9 @@ SHIPPED_MODELS = sorted((ROOT / "assets" / "models").glob("*/model.zip"))
 def test_shipped_model_flies_a_hard_field(shipped):
     from baselines.learned import ResidualModelPolicy
 
-    env = EWFFormationEnv("hard_example")
+    from baselines.learned import model_env
+
+    env = model_env("hard_example", shipped)  # with the observation fields the model was trained on
     policy = ResidualModelPolicy(env, shipped)
     assert policy.normaliser is not None
     obs, _ = env.reset(seed=0)
@@ -393,6 +395,27 @@ def test_shipped_model_flies_a_hard_field(shipped):
         obs, *_ = env.step(actions)
     assert env.t > 0
     env.close()
+
+
+RECOMMENDED = ROOT / "assets" / "models" / "recommended"
+
+
+def test_recommended_model_flies_the_paper_scenario_keeping_every_safety_range():
+    from baselines.learned import ResidualModelPolicy, model_env, model_observation
+    from baselines.metrics import episode_metrics
+    from ewf_env.rollout import run_episode
+
+    obs_cfg = model_observation(RECOMMENDED)
+    assert {"observation_frame", "k_neighbours", "k_obstacles", "n_rays", "residual_gate"} <= set(obs_cfg)
+    env = model_env("paper", RECOMMENDED)  # 5 UAVs: neighbour slots beyond 4 are padding
+    assert env.scenario.neighbours == obs_cfg["k_neighbours"] > env.n - 1
+    policy = ResidualModelPolicy(env, RECOMMENDED)
+    m = episode_metrics(run_episode(env, policy.act, seed=0), env.scenario)
+    env.close()
+    assert not m["collision"] and not m["violation"] and m["goal"], m
+    # an env built without the model's fields is refused, naming the field
+    with pytest.raises(ValueError, match="observation_frame|k_neighbours|k_obstacles"):
+        ResidualModelPolicy(EWFFormationEnv("paper"), RECOMMENDED)
 
 
 # -- action repeat ----------------------------------------------------------------------------------

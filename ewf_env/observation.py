@@ -33,8 +33,34 @@ from gymnasium import spaces
 from .guidance.expert import Perception
 
 
+class _Fields:
+    """Slices and size of a layout from its ``fields`` (name, size) list, in order."""
+
+    fields: list[tuple[str, int]]
+
+    @property
+    def slices(self) -> dict[str, slice]:
+        out, start = {}, 0
+        for name, size in self.fields:
+            out[name] = slice(start, start + size)
+            start += size
+        return out
+
+    @property
+    def size(self) -> int:
+        return sum(size for _, size in self.fields)
+
+    @cached_property
+    def slices_cached(self) -> dict[str, slice]:
+        return self.slices
+
+    @cached_property
+    def size_cached(self) -> int:
+        return self.size
+
+
 @dataclass(frozen=True)
-class ObservationLayout:
+class ObservationLayout(_Fields):
     """``observation_frame="inertial"`` (the default): the table of the module docstring."""
 
     k_neighbours: int
@@ -52,18 +78,6 @@ class ObservationLayout:
             ("to_look_ahead", 2), ("to_destination", 2), ("neighbours", 5 * self.k_neighbours),
             ("obstacles", 3 * self.k_obstacles), ("rays", self.n_rays), ("expert", 4),
         ]
-
-    @property
-    def slices(self) -> dict[str, slice]:
-        out, start = {}, 0
-        for name, size in self.fields:
-            out[name] = slice(start, start + size)
-            start += size
-        return out
-
-    @property
-    def size(self) -> int:
-        return sum(size for _, size in self.fields)
 
     def space(self) -> spaces.Box:
         low = np.full(self.size, -np.inf, dtype=np.float32)
@@ -119,14 +133,6 @@ class ObservationLayout:
         out[:, e + 3] = expert_e
         return out
 
-    @cached_property
-    def slices_cached(self) -> dict[str, slice]:
-        return self.slices
-
-    @cached_property
-    def size_cached(self) -> int:
-        return self.size
-
     def decode(self, obs: np.ndarray) -> Perception:
         """Read a Perception back from observations (N, size) or (size,); float64 out."""
         o = np.atleast_2d(np.asarray(obs, dtype=float))
@@ -144,7 +150,7 @@ class ObservationLayout:
 
 
 @dataclass(frozen=True)
-class BodyObservationLayout:
+class BodyObservationLayout(_Fields):
     """``observation_frame="body"``: what a shared policy learns from most easily.
 
     Every vector is in the UAV's own heading frame (x along its velocity, y to its left): the
@@ -194,18 +200,6 @@ class BodyObservationLayout:
                 ("neighbours", 8 * self.k_neighbours), ("obstacles", 6 * self.k_obstacles), ("rays", self.n_rays),
                 ("expert", 4)]
 
-    @cached_property
-    def slices(self) -> dict[str, slice]:
-        out, start = {}, 0
-        for name, size in self.fields:
-            out[name] = slice(start, start + size)
-            start += size
-        return out
-
-    @cached_property
-    def size(self) -> int:
-        return sum(size for _, size in self.fields)
-
     def space(self) -> spaces.Box:
         low = np.full(self.size, -np.inf, dtype=np.float32)
         high = np.full(self.size, np.inf, dtype=np.float32)
@@ -232,7 +226,7 @@ class BodyObservationLayout:
                expert_speed: np.ndarray, expert_e: np.ndarray, heading_vector: np.ndarray | None = None) -> np.ndarray:
         from .rewards import CPA_HORIZON, closest_approach, closing_speed
 
-        n, s = p.position.shape[0], self.slices
+        n, s = p.position.shape[0], self.slices_cached
         hv = heading_vector if heading_vector is not None else np.stack([np.cos(p.heading), np.sin(p.heading)], 1)
         c, sn = hv[:, 0], hv[:, 1]
 
@@ -241,7 +235,7 @@ class BodyObservationLayout:
             ss = sn.reshape((n,) + (1,) * (v.ndim - 2))
             return np.stack([cc * v[..., 0] + ss * v[..., 1], -ss * v[..., 0] + cc * v[..., 1]], axis=-1)
 
-        out = np.zeros((n, self.size), dtype=np.float32)
+        out = np.zeros((n, self.size_cached), dtype=np.float32)
         out[:, s["speed"].start] = p.speed / self.v_ref
         out[:, s["to_formation"]] = body(p.to_formation) / self.spacing
         out[:, s["direction"]] = body(p.direction)

@@ -1,4 +1,5 @@
-"""The scenario suite: seeded obstacle fields in three difficulty tiers, with train/test seed ranges.
+"""The scenario suite: seeded obstacle fields in four tiers (easy, medium, hard; open: the paper's
+regime), with train/test seed ranges.
 
     from ewf_env.suite import suite_scenario, suite_seeds
     sc = suite_scenario("hard", 100_000)            # a plain dict, loadable by load_scenario
@@ -56,7 +57,8 @@ from .guidance.formation import formation_offsets, rotate
 
 TIERS = ("easy", "medium", "hard", "open")
 TIER_INDEX = {t: i for i, t in enumerate(TIERS)}
-SWARM_STREAM = 3  # swarm_scenario's seed-sequence key (it was len(TIERS) before "open" existed)
+SWARM_STREAM = 3  # swarm_scenario's seed-sequence key (it was len(TIERS) before "open" existed; it
+# coincides with open's TIER_INDEX, so swarm50 and open seed 0 share a stream: kept, as both are shipped)
 
 # Each tier: ranges are (low, high), drawn uniformly per seed (integers inclusive); shapes are
 # drawn uniformly from the tuple. Distances in m, density in obstacles per km^2. Formation

@@ -36,10 +36,10 @@ def model_observation(path: str | Path) -> dict:
     (``observation_frame``, ``k_neighbours``, ``k_obstacles``, ``n_rays``, ``residual_gate``, ...;
     written by ``train.py``), without ``reward_profile`` (rewards do not enter acting). Models
     saved before the key existed give {}: they were trained on the default (inertial) layout."""
-    cfg = _train_config(_model_file(Path(path)).parent)
-    obs = cfg.get("observation", {})
+    folder = _model_file(Path(path)).parent
+    obs = _train_config(folder).get("observation", {})
     if not isinstance(obs, dict):
-        raise ValueError(f"{_model_file(Path(path)).parent / CONFIG_FILE}: 'observation' must be a dict")
+        raise ValueError(f"{folder / CONFIG_FILE}: 'observation' must be a dict")
     return {k: v for k, v in obs.items() if k != "reward_profile"}
 
 

@@ -211,9 +211,9 @@ class EWFFormationEnv(ParallelEnv):
         self._perceive()
         self._dest_distance = _norm(self.destinations - self.position)
         self._contact = np.zeros(n, dtype=bool)
-        self._intrusion = (self.true_uav_distances < sc.d_safe_uav).any(axis=1) | \
-            (self.true_obstacle_distances < sc.d_safe_obstacle).any(axis=1)
-        self._inside = self._intrusion.copy()
+        uu_depth, uo_depth = self._safety_depths()
+        self._inside = (uu_depth > 0.0) | (uo_depth > 0.0)
+        self._intrusion = self._inside.copy()
         self._goal_error: np.ndarray | None = None
         obs = self._observe()
         return {a: obs[self._index[a]] for a in self.agents}, {a: {} for a in self.agents}
@@ -267,8 +267,7 @@ class EWFFormationEnv(ParallelEnv):
             centre = self.position.sum(axis=0) / self.n if all_alive else \
                 (self.position[alive] - self.offsets[alive]).mean(axis=0)
             goal_reached = math.dist(centre.tolist(), sc.goal.tolist()) <= sc.goal_radius
-        uu_depth = np.maximum(0.0, sc.d_safe_uav - d_uu).sum(axis=1)
-        uo_depth = np.maximum(0.0, sc.d_safe_obstacle - d_uo).sum(axis=1)
+        uu_depth, uo_depth = self._safety_depths()
         inside = (uu_depth > 0.0) | (uo_depth > 0.0)
         entered = inside & ~self._inside
         self._inside = inside
@@ -345,6 +344,12 @@ class EWFFormationEnv(ParallelEnv):
     def world(self):
         """The pybullet world (``ewf_env.world.BulletWorld``) of this env."""
         return self._world
+
+    def _safety_depths(self) -> tuple[np.ndarray, np.ndarray]:
+        """(N,) summed depths inside the UAV and the obstacle safety ranges, from the true geometry."""
+        sc = self.scenario
+        return (np.maximum(0.0, sc.d_safe_uav - self.true_uav_distances).sum(axis=1),
+                np.maximum(0.0, sc.d_safe_obstacle - self.true_obstacle_distances).sum(axis=1))
 
     def _approach_term(self) -> np.ndarray:
         sc = self.scenario
@@ -482,12 +487,10 @@ class EWFFormationEnv(ParallelEnv):
             order = np.take_along_axis(part, np.argsort(cand[rows, part], axis=1, kind="stable"), axis=1)
         else:
             order = np.argsort(cand, axis=1, kind="stable")[:, :k]
-        pad = k - order.shape[1]  # more slots than UAVs: masked padding
+        pad = k - order.shape[1]  # more slots than UAVs: pad with self, whose inf distance masks it
         if pad > 0:
-            order = np.concatenate([order, np.zeros((n, pad), dtype=order.dtype)], axis=1)
+            order = np.concatenate([order, np.broadcast_to(rows, (n, pad))], axis=1)
         nb_mask = np.isfinite(cand[rows, order])
-        if pad > 0:
-            nb_mask[:, order.shape[1] - pad:] = False
         nb_rel = dxy[rows, order]
         nb_vel = vel[order] - vel[:, None, :]
         if not nb_mask.all():

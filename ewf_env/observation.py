@@ -31,6 +31,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .guidance.expert import Perception
+from .rewards import CPA_HORIZON, closest_approach, closing_speed
 
 
 class _Fields:
@@ -224,8 +225,6 @@ class BodyObservationLayout(_Fields):
 
     def encode(self, p: Perception, rays: np.ndarray, expert_heading: np.ndarray,
                expert_speed: np.ndarray, expert_e: np.ndarray, heading_vector: np.ndarray | None = None) -> np.ndarray:
-        from .rewards import CPA_HORIZON, closest_approach, closing_speed
-
         n, s = p.position.shape[0], self.slices_cached
         hv = heading_vector if heading_vector is not None else np.stack([np.cos(p.heading), np.sin(p.heading)], 1)
         c, sn = hv[:, 0], hv[:, 1]

@@ -24,13 +24,14 @@ margin m = d_safe_uav / 2 (``CPA_MARGIN``) and horizon T = ``CPA_HORIZON``: zero
 predicted to pass more than m outside the safety range or later than T, growing as the predicted
 pass gets closer and sooner. (With m = d_safe_uav the expert paid it through most of every
 flight, 7-10 m passes included; with m = d_safe_uav / 2 it pays for passes under 7.5 m, which
-the expert's near misses are: its median closest UAV pair on ``open`` fields is 6.7 m.) It is dense where the sparse terms (intrusion, entry, collision) are not, and it sees an
-encounter seconds before the expert's 12 m UAV sensing range reacts to it.
+the expert's near misses are: its median closest UAV pair on ``open`` fields is 6.7 m.) It is
+dense where the sparse terms (intrusion, entry, collision) are not, and it sees an encounter
+seconds before the expert's 12 m UAV sensing range reacts to it.
 
 **Profiles** (``reward_profile``) give every weight a default; a ``w_*`` set in the scenario wins.
 ``default`` is the reward of ewf-env 0.1 (the three new terms weigh 0). ``safety`` makes safety
-drive the gradient: for the expert on ``open`` fields the formation term is under a third of
-the return's magnitude (``python scripts/reward_terms.py --tier open --reward-profile safety``).
+drive the gradient: for the expert on ``open`` fields the formation term is about a third (32 %)
+of the return's magnitude (``python scripts/reward_terms.py --tier open --reward-profile safety``).
 """
 
 from __future__ import annotations

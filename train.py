@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """Train a residual policy on top of the EWF expert with Stable-Baselines3 (PPO, or SAC).
 
-Every UAV is one sub-environment of an SB3 VecEnv (``ewf_env.sb3.AgentVecEnv``) and all UAVs share
+Every UAV is one sub-environment of an SB3 VecEnv (``ewf_env.training.AgentVecEnv``) and all UAVs share
 one policy. The policy outputs a residual in [-1, 1]^2 that the env adds to the expert's command
 (heading + a_h * scale * pi/4, speed + a_v * scale * 2 m/s); a zero residual is the expert.
 
@@ -15,7 +15,7 @@ Flying the result (model.zip + vecnormalize.pkl + config.json of a run folder):
     from baselines.learned import ResidualModelPolicy
     env = EWFFormationEnv(suite_scenario("hard", 100_000))        # a default residual-mode env
     policy = ResidualModelPolicy(env, "runs/hard")                # rescales to the trained scales
-    trajectory = ewf_env.rollout.run_episode(env, policy.act, seed=0)
+    trajectory = ewf_env.analysis.rollout.run_episode(env, policy.act, seed=0)
 
 Fields: training draws a new suite field of ``--tier`` at every episode from the train split's
 seeds below ``--val-start``; evaluation (EvalCallback) flies ``--eval-episodes`` fixed fields from
@@ -84,11 +84,11 @@ def build_parser() -> argparse.ArgumentParser:
     g = p.add_argument_group("environment")
     g.add_argument("--tier", choices=["easy", "medium", "hard", "open"], default="hard", help="suite tier of the fields")
     g.add_argument("--observation-frame", choices=["inertial", "body"], default="inertial",
-                   help="observation layout (ewf_env.observation): inertial, or body (egocentric, O(1), closest approach)")
+                   help="observation layout (ewf_env.core.observation): inertial, or body (egocentric, O(1), closest approach)")
     g.add_argument("--k-neighbours", type=int, default=None,
                    help="neighbour slots (None: the field's own); slots no UAV fills are masked")
     g.add_argument("--reward-profile", choices=["default", "safety"], default="default",
-                   help="reward weights' defaults (ewf_env.rewards); --reward overrides single weights")
+                   help="reward weights' defaults (ewf_env.core.rewards); --reward overrides single weights")
     g.add_argument("--residual-gate", choices=["none", "threat"], default="none",
                    help="threat: the residual is multiplied by (1 - E_uav), acting only where a threat is sensed")
     g.add_argument("--objective", choices=["env", "heading-offset"], default="env",
@@ -98,7 +98,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "count (cyclically), every episode on a new field with that count")
     g.add_argument("--max-cycles", type=int, default=None, help="episode step limit (None: the field's own)")
     g.add_argument("--action-repeat", type=int, default=1,
-                   help="hold each action for this many 0.02 s env steps (ewf_env.sb3.ActionRepeat); a timestep "
+                   help="hold each action for this many 0.02 s env steps (ewf_env.core.wrappers.ActionRepeat); a timestep "
                         "is then one decision of one UAV; the harness's loader holds the model's actions the same way")
     g.add_argument("--reward", default="",
                    help="reward weights for training and validation, e.g. 'w_obstacle_safety=1,w_collision=200' "
@@ -163,7 +163,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         if getattr(args, name) is None:
             setattr(args, name, value)
     args.n_uavs = _counts(args.n_uavs)
-    from ewf_env.scenario import parse_reward_weights
+    from ewf_env.core.scenario import parse_reward_weights
 
     try:
         args.reward = parse_reward_weights(args.reward)
@@ -199,11 +199,9 @@ def _counts(value: Any) -> list[int]:
 # ------------------------------------------------------------------------------------------------
 def env_overrides(args) -> dict[str, Any]:
     """Scenario fields every env gets (the residual scales, reward weights and, if given, max_cycles)."""
-    from ewf_env.sb3 import DEFAULT_HEADING_SCALE, DEFAULT_SPEED_SCALE
+    from ewf_env.core.scenario import residual_scales
 
-    out: dict[str, Any] = {"action_mode": "residual",
-                           "residual_heading_scale": DEFAULT_HEADING_SCALE * args.residual_scale,
-                           "residual_speed_scale": DEFAULT_SPEED_SCALE * args.residual_scale,
+    out: dict[str, Any] = {"action_mode": "residual", **residual_scales(args.residual_scale),
                            "observation_frame": args.observation_frame, "reward_profile": args.reward_profile,
                            "residual_gate": args.residual_gate}
     if args.k_neighbours is not None:
@@ -225,7 +223,7 @@ OBSERVATION_KEYS = ("observation_frame", "k_neighbours", "k_obstacles", "n_rays"
 
 def observation_config(args) -> dict[str, Any]:
     """The scenario fields a model trained here needs in any env it flies (config.json "observation")."""
-    from ewf_env.scenario import load_scenario
+    from ewf_env.core.scenario import load_scenario
     from ewf_env.suite import suite_scenario
 
     sc = load_scenario(suite_scenario(args.tier, validation_seeds(args)[0]), **env_overrides(args))
@@ -234,7 +232,9 @@ def observation_config(args) -> dict[str, Any]:
 
 def make_train_venv(args):
     """``--subproc`` processes x ``--envs`` formation envs, one slot per UAV."""
-    from ewf_env.sb3 import AgentVecEnv, FormationEnvFactory, SubprocAgentVecEnv, SuiteFieldSampler
+    from ewf_env.core.wrappers import FormationEnvFactory
+    from ewf_env.suite import SuiteFieldSampler
+    from ewf_env.training import AgentVecEnv, SubprocAgentVecEnv
 
     factory = FormationEnvFactory(action_repeat=args.action_repeat, probe_target=probe_target(args),
                                   **env_overrides(args))
@@ -251,14 +251,15 @@ def make_train_venv(args):
 
 
 def validation_seeds(args) -> list[int]:
-    from ewf_env.sb3 import suite_field_seeds
+    from ewf_env.suite import suite_field_seeds
 
     return suite_field_seeds(args.tier, "train", n_uavs=args.n_uavs, n=args.eval_episodes, start=args.val_start)
 
 
 def make_eval_venv(args):
     """One env per validation field, each always that field: every evaluation flies the same episodes."""
-    from ewf_env.sb3 import AgentVecEnv, FormationEnvFactory
+    from ewf_env.core.wrappers import FormationEnvFactory
+    from ewf_env.training import AgentVecEnv
     from ewf_env.suite import suite_scenario
 
     factory = FormationEnvFactory(action_repeat=args.action_repeat, probe_target=probe_target(args),
@@ -428,7 +429,7 @@ def plot_learning_curve(out: Path) -> Path | None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ewf_env.runlog import action_repeat, monitor_episodes, rolling_mean, rolling_window, segment_start
+    from ewf_env.training.runlog import action_repeat, monitor_episodes, rolling_mean, rolling_window, segment_start
 
     evals = sorted(out.glob("eval*/evaluations.npz"), key=lambda p: segment_start(p.parent))
     monitors = sorted(out.glob("*.monitor.csv"), key=segment_start)

@@ -18,10 +18,10 @@ expert):
 
     env = EWFFormationEnv("paper", action_mode="absolute")
     policy = make_policy("constant", env, weight=0.5)
-    summary = ewf_env.paper.summarise(ewf_env.rollout.run_episode(env, policy.act, seed=0))
+    summary = ewf_env.analysis.paper.summarise(ewf_env.analysis.rollout.run_episode(env, policy.act, seed=0))
 """
 
-from ewf_env.expert import EWFExpert
+from ewf_env.core.expert import EWFExpert
 
 from .base import ObservationPolicy, Threats, sense_threats
 from .learned import ResidualModelPolicy

@@ -1,7 +1,7 @@
-"""What the baselines share beyond ``ewf_env.policy.ObservationPolicy``: the threat geometry of the
+"""What the baselines share beyond ``ewf_env.core.policy.ObservationPolicy``: the threat geometry of the
 EWF law (``ewf_env.guidance.expert.threat_slots``) with the views a blending rule needs.
 
-Run baselines with ``action_mode="absolute"`` (see ``ewf_env.policy``):
+Run baselines with ``action_mode="absolute"`` (see ``ewf_env.core.policy``):
 
     env = EWFFormationEnv("paper", action_mode="absolute")
     policy = ConstantWeightPolicy(env, weight=0.5)
@@ -16,7 +16,7 @@ import numpy as np
 
 from ewf_env.guidance.expert import GuidanceParams, Perception, ThreatSlots, heading_vectors, threat_slots
 from ewf_env.guidance.formation import formation_command
-from ewf_env.policy import ObservationPolicy
+from ewf_env.core.policy import ObservationPolicy
 
 __all__ = ["ObservationPolicy", "Threats", "formation", "own_direction", "sense_threats", "unit_or"]
 

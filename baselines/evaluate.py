@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 
 from baselines.metrics import RATE_METRICS, aggregate, episode_metrics
-from ewf_env.formation_env import EWFFormationEnv
-from ewf_env.rollout import Trajectory, run_episode
+from ewf_env.core.formation_env import EWFFormationEnv
+from ewf_env.analysis.rollout import Trajectory, run_episode
 
 DEFAULT_POLICIES = "ewf,constant,switch,apf,formation"
 

@@ -46,7 +46,7 @@ def model_observation(path: str | Path) -> dict:
 def model_env(scenario, path: str | Path, **overrides):
     """A residual-mode ``EWFFormationEnv`` on ``scenario`` (a name, path, dict or Scenario) with
     the observation fields the model at ``path`` was trained with; ``overrides`` win over them."""
-    from ewf_env.formation_env import EWFFormationEnv
+    from ewf_env.core.formation_env import EWFFormationEnv
 
     return EWFFormationEnv(scenario, **{"action_mode": "residual", **model_observation(path), **overrides})
 

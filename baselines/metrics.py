@@ -11,7 +11,7 @@ Definitions (one episode, N UAVs; "live" = still flying):
 - ``recovered``: at the goal step every live UAV is within ``recovery_tolerance`` (0.5 m) of its
   formation position.
 - ``success`` and ``uav_success`` (the fraction of the episode's UAVs that succeed): the one
-  definition of ``ewf_env.outcome``; a UAV succeeds when the goal was reached and it had no contact,
+  definition of ``ewf_env.core.outcome``; a UAV succeeds when the goal was reached and it had no contact,
   never entered a safety range and recovered; the episode succeeds when every UAV does (the same
   as: no collision, no violation, goal and recovered).
 - ``min_uav_uav`` / ``min_uav_obstacle``: smallest centre-to-centre UAV distance and smallest
@@ -32,9 +32,9 @@ from typing import Any
 
 import numpy as np
 
-from ewf_env.outcome import RECOVERY_TOLERANCE, episode_success, uav_success
-from ewf_env.rollout import Trajectory
-from ewf_env.scenario import Scenario
+from ewf_env.core.outcome import RECOVERY_TOLERANCE, episode_success, uav_success
+from ewf_env.analysis.rollout import Trajectory
+from ewf_env.core.scenario import Scenario
 
 RATE_METRICS = ("success", "collision", "violation", "goal", "recovered")
 MEAN_METRICS = ("uav_success", "violation_rate", "violation_depth", "formation_error_mean", "formation_error_final",

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ewf_env.figures import (
+from ewf_env.analysis.figures import (
     draw_obstacles,
     flying_mask,
     mark_collisions,
@@ -18,7 +18,7 @@ from ewf_env.figures import (
     plan_limits,
     uav_colour,
 )
-from ewf_env.rollout import Trajectory
+from ewf_env.analysis.rollout import Trajectory
 
 BARS = [("success", "success rate", True), ("collision", "collision rate", True),
         ("violation", "safety-range violation rate", True), ("formation_error_mean", "mean formation error (m)", False),

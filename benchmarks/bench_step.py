@@ -5,7 +5,7 @@
     python benchmarks/bench_step.py --mpe        # also PettingZoo MPE simple_spread (pip install mpe2)
     python benchmarks/bench_step.py --episodes   # also one full expert episode of paper and swarm50
 
-Each case flies the expert through a seeded obstacle field (``ewf_env.generators.obstacle_field``)
+Each case flies the expert through a seeded obstacle field (``bench_field``: the suite's generator)
 from ``reset(seed=0)`` for ``--steps`` steps (resetting if an episode ends; resets are timed too),
 so every repeat does the same work, from open air into the obstacles and out. Prints the median
 over repeats of env-steps/s, agent-steps/s and the ratio to the project's targets
@@ -20,14 +20,37 @@ import time
 import numpy as np
 
 from ewf_env import parallel_env
-from ewf_env.generators import obstacle_field
+from ewf_env.suite import generate
 
 CASES = [(5, 5), (20, 20), (100, 50)]
 TARGETS = {5: 4000.0, 100: 200.0}
 
 
+def bench_field(n: int, m: int, seed: int = 0) -> dict:
+    """N UAVs in a box flying +x past up to M cylinders of radius 8-20 m (the suite's generator,
+    its solvability rule; safety 15 m, sensing 40 m), in a field that grows with M."""
+    rng = np.random.default_rng(seed)
+    length, width = max(600.0, 25.0 * m), max(300.0, 12.0 * m)
+    return generate(rng, n, "box", 12.0, length + 300.0, width, m, (8.0, 20.0),
+                    name=f"bench_n{n}_m{m}_s{seed}", d_safe_obstacle=15.0, d_sense_obstacle=40.0)
+
+
+def mpe_simple_spread():
+    """mpe2's simple_spread module: ``simple_spread_v4`` since mpe2 1.2.0, ``_v3`` before."""
+    try:
+        import mpe2
+    except ImportError:
+        raise SystemExit("--mpe needs mpe2: pip install 'ewf-env[peers]' (or pip install mpe2)") from None
+    for name in ("simple_spread_v4", "simple_spread_v3"):
+        try:
+            return name, __import__(f"mpe2.{name}", fromlist=["parallel_env"])
+        except ImportError:
+            continue
+    raise SystemExit(f"mpe2 {getattr(mpe2, '__version__', '?')} has neither simple_spread_v4 nor _v3")
+
+
 def bench(n: int, m: int, rays: int, steps: int, cull: bool, repeats: int) -> dict:
-    env = parallel_env(obstacle_field(n, m, seed=0), n_rays=rays)
+    env = parallel_env(bench_field(n, m, seed=0), n_rays=rays)
     env.world.cull_rays = cull
     zero = {a: np.zeros(2, np.float32) for a in env.possible_agents}
     rates = []
@@ -45,12 +68,10 @@ def bench(n: int, m: int, rays: int, steps: int, cull: bool, repeats: int) -> di
             "us_per_step": 1e6 / rate}
 
 
-def bench_mpe(steps: int, repeats: int) -> dict:
-    """MPE ``simple_spread_v3`` (package mpe2), 5 agents, continuous random actions sampled from a
+def bench_mpe(module, steps: int, repeats: int) -> dict:
+    """MPE simple_spread (package mpe2), 5 agents, continuous random actions sampled from a
     seeded generator beforehand, parallel API, reset every 25 steps (its default max_cycles)."""
-    from mpe2 import simple_spread_v3
-
-    env = simple_spread_v3.parallel_env(N=5, continuous_actions=True)
+    env = module.parallel_env(N=5, continuous_actions=True)
     env.reset(seed=0)
     agents = list(env.possible_agents)
     space = env.action_space(agents[0])
@@ -94,6 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--mpe", action="store_true", help="also time MPE simple_spread (needs mpe2)")
     parser.add_argument("--episodes", action="store_true", help="also time full expert episodes (paper, swarm50)")
     args = parser.parse_args(argv)
+    mpe = mpe_simple_spread() if args.mpe else None  # checked before anything is timed
     print(f"{'N':>4} {'M':>4} {'rays':>5} {'env-steps/s':>12} {'agent-steps/s':>14} {'us/step':>9} {'vs target':>10}")
     for n, m in CASES:
         r = bench(n, m, args.rays, args.steps, not args.no_cull, args.repeats)
@@ -103,9 +125,9 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['us_per_step']:>9,.0f} {ratio:>10}", flush=True)
         if n == 5:
             ours = r["agent_steps_per_s"]
-    if args.mpe:
-        m = bench_mpe(args.steps, args.repeats)
-        print(f"MPE simple_spread_v3, 5 agents, random continuous actions: {m['steps_per_s']:,.0f} env-steps/s, "
+    if mpe is not None:
+        m = bench_mpe(mpe[1], args.steps, args.repeats)
+        print(f"MPE {mpe[0]}, 5 agents, random continuous actions: {m['steps_per_s']:,.0f} env-steps/s, "
               f"{m['agent_steps_per_s']:,.0f} agent-steps/s; ewf-env N=5 / MPE agent-steps/s = "
               f"{ours / m['agent_steps_per_s']:.2f}")
     if args.episodes:

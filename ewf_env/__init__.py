@@ -4,62 +4,76 @@
     env = parallel_env(scenario="paper")           # a PettingZoo ParallelEnv
     obs, infos = env.reset(seed=0)
 
-``env()`` gives the AEC version (order-enforced), ``raw_env()`` the unwrapped AEC version, and
-``pettingzoo.make("parallel", "ewf/Formation-v0")`` goes through PettingZoo's registry.
+``env()`` gives the AEC view (order-enforced), ``raw_env()`` the unwrapped AEC view. After
+``import ewf_env``: ``pettingzoo.make("parallel", "ewf/Formation-v0")`` (and ``"aec"``) and
+``gymnasium.make("ewf/SingleUAV-v0")`` (one UAV learns, the others fly the expert).
+
+Layers (each imports only the ones above it; ``tests/test_layout.py`` checks):
+
+- ``ewf_env.guidance``: the paper's law, numpy only;
+- ``ewf_env.core``: scenario, pybullet world, sensing, observation, rewards, the env and its views;
+- ``ewf_env.suite``: seeded tiers of obstacle fields, train/test splits;
+- ``ewf_env.analysis``: rollouts, the paper reproduction, figures, readings;
+- ``ewf_env.training``: the Stable-Baselines3 adapter and train.py's library part.
+
+The names below are imported on first use, so ``import ewf_env.guidance`` needs numpy alone.
 """
 
 from __future__ import annotations
 
+import importlib
 from typing import Any
-
-from pettingzoo.utils import OrderEnforcingWrapper, parallel_to_aec
-
-from .formation_env import REWARD_TERMS, EWFFormationEnv
-from .expert import EWFExpert
-from .scenario import Scenario, ScenarioError, load_scenario, scenario_names
 
 __version__ = "0.1.0"
 
+_PUBLIC = {
+    "parallel_env": "ewf_env.core.make",
+    "env": "ewf_env.core.make",
+    "raw_env": "ewf_env.core.make",
+    "EWFFormationEnv": "ewf_env.core.formation_env",
+    "REWARD_TERMS": "ewf_env.core.rewards",
+    "EWFExpert": "ewf_env.core.expert",
+    "Scenario": "ewf_env.core.scenario",
+    "ScenarioError": "ewf_env.core.scenario",
+    "load_scenario": "ewf_env.core.scenario",
+    "scenario_names": "ewf_env.core.scenario",
+    "SingleUAVEnv": "ewf_env.core.single_agent",
+}
 
-def parallel_env(scenario: Any = "paper", **kwargs: Any) -> EWFFormationEnv:
-    """The native ParallelEnv; ``kwargs`` are ``render_mode``, ``max_cycles`` or scenario fields."""
-    return EWFFormationEnv(scenario, **kwargs)
+
+def __getattr__(name: str) -> Any:
+    if name in _PUBLIC:
+        value = getattr(importlib.import_module(_PUBLIC[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'ewf_env' has no attribute {name!r}")
 
 
-def raw_env(scenario: Any = "paper", **kwargs: Any):
-    """The AEC view of ``parallel_env`` without the order-enforcing wrapper."""
-    return parallel_to_aec(parallel_env(scenario, **kwargs))
-
-
-def env(scenario: Any = "paper", **kwargs: Any):
-    """The AEC view of ``parallel_env``, order-enforced, as PettingZoo's own ``env()`` functions."""
-    return OrderEnforcingWrapper(raw_env(scenario, **kwargs))
+def __dir__() -> list[str]:
+    return sorted(list(globals()) + list(_PUBLIC))
 
 
 def _register() -> None:
+    """The PettingZoo and Gymnasium ids; skipped where those packages are not installed."""
+    try:
+        import gymnasium
+    except ImportError:
+        pass
+    else:
+        if "ewf/SingleUAV-v0" not in gymnasium.registry:
+            gymnasium.register("ewf/SingleUAV-v0", entry_point="ewf_env.core.single_agent:SingleUAVEnv")
     try:
         import pettingzoo
         from pettingzoo import register
-    except ImportError:  # PettingZoo < 1.27 has no registry
+    except ImportError:  # not installed, or PettingZoo < 1.27 (no registry)
         return
     try:
         pettingzoo.spec("parallel", "ewf/Formation-v0")
     except Exception:
-        register("parallel", "ewf/Formation-v0", entry_point="ewf_env:parallel_env")
-        register("aec", "ewf/Formation-v0", entry_point="ewf_env:env")
+        register("parallel", "ewf/Formation-v0", entry_point="ewf_env.core.make:parallel_env")
+        register("aec", "ewf/Formation-v0", entry_point="ewf_env.core.make:env")
 
 
 _register()
 
-__all__ = [
-    "EWFExpert",
-    "EWFFormationEnv",
-    "REWARD_TERMS",
-    "Scenario",
-    "ScenarioError",
-    "env",
-    "load_scenario",
-    "parallel_env",
-    "raw_env",
-    "scenario_names",
-]
+__all__ = sorted(_PUBLIC)

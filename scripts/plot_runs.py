@@ -4,7 +4,7 @@
     python scripts/plot_runs.py runs/final_s0 runs/final_s1 runs/final_s2 --mean-of "final, 3 seeds" --out curves.png
 
 Left: rolling mean of the training episodes' per-UAV return; right: rolling training success
-(``ewf_env.outcome``'s episode success) and the validation success of each evaluation (markers).
+(``ewf_env.core.outcome``'s episode success) and the validation success of each evaluation (markers).
 With ``--mean-of LABEL`` the runs are seeds of one configuration: one line, their mean, and a band
 from the lowest to the highest seed, on the steps all of them reached. The x axis is simulated
 0.02 s UAV-steps (timesteps x the run's --action-repeat), so runs with and without held actions
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ewf_env.runlog import action_repeat, monitor_episodes, rolling_mean, rolling_window
+from ewf_env.training.runlog import action_repeat, monitor_episodes, rolling_mean, rolling_window
 
 
 def load_run(folder: Path) -> dict:

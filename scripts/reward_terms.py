@@ -15,9 +15,9 @@ import argparse
 import numpy as np
 
 from ewf_env import REWARD_TERMS, parallel_env
-from ewf_env.sb3 import suite_field_seeds
-from ewf_env.rewards import REWARD_PROFILES
-from ewf_env.scenario import parse_reward_weights
+from ewf_env.suite import suite_field_seeds
+from ewf_env.core.rewards import REWARD_PROFILES
+from ewf_env.core.scenario import parse_reward_weights
 from ewf_env.suite import TIERS, suite_scenario
 
 

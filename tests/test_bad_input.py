@@ -3,6 +3,7 @@ unchanged; degenerate (but legal) geometry never produces NaN."""
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -52,6 +53,14 @@ BAD_ACTIONS = [
     ("scalar", lambda e: with_action(e, "uav_0", np.float32(0.5)), ValueError, r"uav_0.*shape \(2,\).*\(\)"),
     ("python-scalar", lambda e: with_action(e, "uav_0", 0.5), ValueError, r"uav_0.*shape"),
     ("none", lambda e: with_action(e, "uav_1", None), ValueError, r"uav_1"),
+    ("complex", lambda e: with_action(e, "uav_1", np.array([0.5 + 0.1j, 0.0])), ValueError, r"uav_1.*real"),
+    ("complex-list", lambda e: with_action(e, "uav_1", [0.5j, 0.0]), ValueError, r"uav_1.*real"),
+    ("numeric-strings", lambda e: with_action(e, "uav_1", ["0.5", "0.1"]), ValueError, r"uav_1.*real"),
+    ("bytes", lambda e: with_action(e, "uav_1", b"\x00\x01"), ValueError, r"uav_1.*real"),
+    ("bool-array", lambda e: with_action(e, "uav_1", np.array([True, False])), ValueError, r"uav_1.*real"),
+    ("bool-in-list", lambda e: with_action(e, "uav_1", [True, 0.5]), ValueError, r"uav_1.*real"),
+    ("object-array", lambda e: with_action(e, "uav_1", np.array([0.5, None], dtype=object)), ValueError,
+     r"uav_1.*real"),
     ("out-of-range", lambda e: with_action(e, "uav_2", np.array([1.5, 0.0], np.float32)), ValueError,
      r"uav_2.*\[-1, 1\]"),
     ("out-of-range-neg", lambda e: with_action(e, "uav_2", np.array([0.0, -1.01], np.float32)), ValueError,
@@ -102,7 +111,8 @@ def test_string_action_names_the_agent():
     env.close()
 
 
-def test_action_for_finished_agent_rejected():
+def test_action_for_finished_agent_ignored():
+    # TorchRL's PettingZooWrapper (use_mask=True) sends an action for every agent of its group
     env = parallel_env(dict(start_positions=[[0.0, 0.0], [10.0, 0.0], [0.0, 500.0]],
                             start_headings=[0.0, math.pi, 0.0], obstacles=[], goal=[5000.0, 0.0],
                             action_mode="absolute"))
@@ -112,12 +122,19 @@ def test_action_for_finished_agent_rejected():
     while len(env.agents) == 3:
         env.step({a: fly[a] for a in env.agents})
     assert env.agents == ["uav_2"]
+    twin = copy.deepcopy(env)
+    bad = {**fly, "uav_2": np.array([2.0, 0.0], np.float32)}
     before = env.state().copy()
-    with pytest.raises(ValueError, match=r"uav_0.*no longer live"):
-        env.step(fly)
+    with pytest.raises(ValueError, match=r"uav_2"):  # the live agent's action is still checked
+        env.step(bad)
     assert np.array_equal(env.state(), before)
-    env.step({"uav_2": fly["uav_2"]})
+    with pytest.raises(ValueError, match=r"unknown agent.*uav_7"):  # and unknown names rejected
+        env.step({**fly, "uav_7": fly["uav_2"]})
+    obs, *_ = env.step(fly)  # finished agents' actions ignored: as if only uav_2's were given
+    obs_twin, *_ = twin.step({"uav_2": fly["uav_2"]})
+    assert list(obs) == ["uav_2"] and np.array_equal(obs["uav_2"], obs_twin["uav_2"])
     env.close()
+    twin.close()
 
 
 def test_tolerance_on_bounds_is_tiny():

@@ -24,8 +24,8 @@ from baselines import (
 from baselines.potential_field import khatib_gain
 from ewf_env import EWFFormationEnv
 from ewf_env.guidance.expert import Perception, expert_command
-from ewf_env.paper import summarise
-from ewf_env.rollout import run_episode, zero_residual
+from ewf_env.analysis.paper import summarise
+from ewf_env.analysis.rollout import run_episode, zero_residual
 
 HAS_SB3 = importlib.util.find_spec("stable_baselines3") is not None
 

@@ -378,8 +378,8 @@ def test_head_on_collision_terminates_both(third):
         assert not te["uav_2"]
     assert env.agents == ["uav_2"]
     assert np.array_equal(env.position[:2], x_dead)  # dead UAVs stay put
-    with pytest.raises(ValueError, match="uav_0"):
-        env.step({"uav_0": fly["uav_0"], "uav_2": fly["uav_2"]})
+    obs, *_ = env.step({"uav_0": fly["uav_0"], "uav_2": fly["uav_2"]})  # a finished agent's action: ignored
+    assert set(obs) == {"uav_2"} and np.array_equal(env.position[:2], x_dead)
     env.close()
 
 

@@ -24,7 +24,7 @@ from ewf_env.guidance.formation import (
     formation_offsets,
     geometric_center,
 )
-from ewf_env.scenario import load_scenario
+from ewf_env.core.scenario import load_scenario
 
 PAPER = GuidanceParams(look_ahead=20.0, case22_angle=0.1, v_ref=16.0, v_min=12.0, v_max=20.0,
                        d_safe_uav=5.0, d_sense_uav=12.0, d_safe_obstacle=30.0, d_sense_obstacle=80.0)

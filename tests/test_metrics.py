@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from baselines.metrics import aggregate, episode_metrics, mean_interval, wilson_interval
-from ewf_env.rollout import Trajectory
-from ewf_env.scenario import load_scenario
+from ewf_env.analysis.rollout import Trajectory
+from ewf_env.core.scenario import load_scenario
 
 SC = load_scenario(dict(start_positions=[[0, 20], [0, -12]], obstacles=[[50, 0, 5]], goal=[100, 0],
                         d_safe_uav=5.0, d_sense_uav=12.0, d_safe_obstacle=10.0, d_sense_obstacle=30.0))

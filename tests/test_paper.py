@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from ewf_env.paper import PAPER_TABLE2, PAPER_TABLE3, main, passing_sides, run_paper
-from ewf_env.rollout import Trajectory, run_episode, zero_residual
+from ewf_env.analysis.paper import PAPER_TABLE2, PAPER_TABLE3, main, passing_sides, run_paper
+from ewf_env.analysis.rollout import Trajectory, run_episode, zero_residual
 from ewf_env import parallel_env
 
 

@@ -12,7 +12,7 @@ import pytest
 
 from ewf_env import load_scenario, parallel_env
 from ewf_env.guidance.formation import FORMATION_SHAPES
-from ewf_env.scenario import SCENARIO_DIR
+from ewf_env.core.scenario import SCENARIO_DIR
 from ewf_env.suite import (
     SPLITS,
     SUITE_TIERS,
@@ -20,7 +20,6 @@ from ewf_env.suite import (
     fly_expert,
     formation_width,
     is_solvable,
-    main,
     min_gap,
     solvability_violations,
     suite_scenario,
@@ -28,6 +27,7 @@ from ewf_env.suite import (
     surface_gaps,
     swarm_scenario,
 )
+from ewf_env.suite.cli import main
 
 SEEDS = range(30)
 

@@ -18,18 +18,10 @@ pytest.importorskip("stable_baselines3")
 from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize  # noqa: E402
 
-from ewf_env.formation_env import EWFFormationEnv  # noqa: E402
-from ewf_env.sb3 import (  # noqa: E402
-    AgentVecEnv,
-    FormationEnvFactory,
-    SubprocAgentVecEnv,
-    SuiteFieldSampler,
-    ZeroScaleResidual,
-    suite_field_seeds,
-    suite_fields,
-    suite_n_uavs,
-)
-from ewf_env.suite import suite_scenario  # noqa: E402
+from ewf_env.core.formation_env import EWFFormationEnv  # noqa: E402
+from ewf_env.core.wrappers import FormationEnvFactory, ZeroScaleResidual  # noqa: E402
+from ewf_env.suite import SuiteFieldSampler, suite_field_seeds, suite_fields, suite_n_uavs, suite_scenario  # noqa: E402
+from ewf_env.training import AgentVecEnv, SubprocAgentVecEnv  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 ZERO = np.zeros(2, dtype=np.float32)
@@ -256,13 +248,13 @@ def test_single_agent_view_passes_check_env_and_is_registered():
     import gymnasium
     from stable_baselines3.common.env_checker import check_env
 
-    from ewf_env.single_agent import SingleUAVEnv
+    from ewf_env.core.single_agent import SingleUAVEnv
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         check_env(SingleUAVEnv(suite_fields("easy", "train", 3, n=1)[0], max_cycles=30))
         check_env(SingleUAVEnv(scenario_fn=easy_sampler(), learner=2, max_cycles=30))
-    env = gymnasium.make("ewf_env.single_agent:ewf/SingleUAV-v0", scenario="paper", max_cycles=20)
+    env = gymnasium.make("ewf_env.core.single_agent:ewf/SingleUAV-v0", scenario="paper", max_cycles=20)
     obs, _ = env.reset(seed=0)
     assert obs.shape == (81,) and obs.dtype == np.float32
     steps, done = 0, False
@@ -309,7 +301,6 @@ def test_reward_flag_reaches_the_envs_and_names_bad_weights(tmp_path, capsys):
     train = _train_module()
     args = train.parse_args(["--reward", "w_obstacle_safety=1.5, w_collision=200", "--out", str(tmp_path)])
     assert args.reward == {"w_obstacle_safety": 1.5, "w_collision": 200.0}
-    from ewf_env.sb3 import FormationEnvFactory
 
     env = FormationEnvFactory(**train.env_overrides(args))("hard_example")
     assert env.scenario.w_obstacle_safety == 1.5 and env.scenario.w_collision == 200.0
@@ -329,7 +320,7 @@ def test_reward_flag_reaches_the_envs_and_names_bad_weights(tmp_path, capsys):
 @pytest.mark.filterwarnings("ignore:rich is experimental")  # SB3's progress bar through tqdm.rich
 def test_train_short_run_and_the_harness_loads_it(tmp_path):
     from baselines.learned import ResidualModelPolicy
-    from ewf_env.rollout import run_episode
+    from ewf_env.analysis.rollout import run_episode
 
     out = tmp_path / "run"
     train = _train_module()
@@ -403,7 +394,7 @@ RECOMMENDED = ROOT / "assets" / "models" / "recommended"
 def test_recommended_model_flies_the_paper_scenario_keeping_every_safety_range():
     from baselines.learned import ResidualModelPolicy, model_env, model_observation
     from baselines.metrics import episode_metrics
-    from ewf_env.rollout import run_episode
+    from ewf_env.analysis.rollout import run_episode
 
     obs_cfg = model_observation(RECOMMENDED)
     assert {"observation_frame", "k_neighbours", "k_obstacles", "n_rays", "residual_gate"} <= set(obs_cfg)
@@ -424,7 +415,7 @@ def _random_actions(env, rng):
 
 
 def test_action_repeat_is_k_env_steps_with_summed_rewards():
-    from ewf_env.sb3 import ActionRepeat
+    from ewf_env.core.wrappers import ActionRepeat
 
     assert isinstance(FormationEnvFactory()("paper"), EWFFormationEnv)  # repeat 1: the env itself
     held = FormationEnvFactory(action_repeat=3)("paper")

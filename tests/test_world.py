@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from ewf_env import parallel_env
-from ewf_env.scenario import load_scenario
-from ewf_env.sensing import exact_threats, ray_threats
-from ewf_env.world import BulletWorld
+from ewf_env.core.scenario import load_scenario
+from ewf_env.core.sensing import exact_threats, ray_threats
+from ewf_env.core.world import BulletWorld
 
 PAPER = load_scenario("paper")
 ANGLES = 2 * np.pi * np.arange(PAPER.n_rays) / PAPER.n_rays

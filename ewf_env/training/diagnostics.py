@@ -5,8 +5,8 @@
 
 - ``terms/<name>``: the mean per-UAV episode sum of every reward term, over the episodes that
   ended in the rollout (which term the return is made of, and which one moves);
-- ``success/episode`` and ``success/uav``: ``ewf_env.outcome``'s success of those episodes, per
-  episode and per UAV (per-UAV under the adapter's episode cut, see ``ewf_env.sb3.uav_flags``);
+- ``success/episode`` and ``success/uav``: ``ewf_env.core.outcome``'s success of those episodes, per
+  episode and per UAV (per-UAV under the adapter's episode cut, see ``ewf_env.training.vec_env.uav_flags``);
 - ``residual/heading_mean``, ``residual/speed_mean`` and ``residual/abs_mean``: the actions the
   policy took (clipped to the action space), i.e. where the residual is going.
 

@@ -53,6 +53,33 @@ REWARD_PROFILES: dict[str, dict[str, float]] = {
 }
 
 
+def safety_depths(d_uu: np.ndarray, d_uo: np.ndarray, d_safe_uav: float, d_safe_obstacle: float
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """(N,) summed depths inside the UAV safety ranges (centre distances d_uu (N, N), inf for no
+    pair) and the obstacle safety ranges (surface distances d_uo (N, M))."""
+    return (np.maximum(0.0, d_safe_uav - d_uu).sum(axis=1), np.maximum(0.0, d_safe_obstacle - d_uo).sum(axis=1))
+
+
+def reward_terms(sc, formation_error: np.ndarray, uav_depth: np.ndarray, obstacle_depth: np.ndarray,
+                 inside: np.ndarray, entered: np.ndarray, approach: np.ndarray | None, collided: np.ndarray,
+                 progress: np.ndarray, action_deviation: np.ndarray, goal_reached: bool) -> dict[str, np.ndarray]:
+    """Every term of the table above, (N,) each, weighted by the scenario's ``w_<term>`` fields;
+    ``approach`` is the unweighted ``predicted_approach`` (None when its weight is 0)."""
+    n = formation_error.shape[0]
+    return {
+        "formation": -sc.w_formation * formation_error,
+        "uav_safety": -sc.w_uav_safety * uav_depth,
+        "obstacle_safety": -sc.w_obstacle_safety * obstacle_depth,
+        "intrusion": -sc.w_intrusion * inside,
+        "entry": -sc.w_entry * entered,
+        "closest_approach": np.zeros(n) if approach is None else -sc.w_closest_approach * approach,
+        "collision": -sc.w_collision * collided,
+        "progress": sc.w_progress * progress,
+        "action": -sc.w_action * np.sum(action_deviation ** 2, axis=1),
+        "goal": np.full(n, sc.w_goal if goal_reached else 0.0),
+    }
+
+
 def closest_approach(rel: np.ndarray, vel: np.ndarray, horizon: float = CPA_HORIZON) -> tuple[np.ndarray, np.ndarray]:
     """(t*, d*) of constant-velocity closest approach for relative positions ``rel`` (..., 2)
     (other minus self) and relative velocities ``vel`` (..., 2); t* clipped to [0, horizon]."""

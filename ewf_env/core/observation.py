@@ -30,7 +30,7 @@ from functools import cached_property
 import numpy as np
 from gymnasium import spaces
 
-from .guidance.expert import Perception
+from ..guidance.expert import Perception
 from .rewards import CPA_HORIZON, closest_approach, closing_speed
 
 

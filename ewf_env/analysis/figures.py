@@ -1,6 +1,6 @@
 """The paper's simulation figures (Sec. 5.2, Figs. 7-11) drawn from one recorded :class:`Trajectory`.
 
-    from ewf_env.figures import paper_figures
+    from ewf_env.analysis.figures import paper_figures
     paths = paper_figures(traj, Path("results/paper"))
 
 writes ``fig7_trajectories.png`` (trajectories over the obstacles with their safety and sensing

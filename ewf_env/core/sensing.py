@@ -118,3 +118,20 @@ def exact_threats(
     unit = np.where(safe[:, None], to_c[ui, oi] / np.where(safe, dc[ui, oi], 1.0)[:, None], [1.0, 0.0])
     rel = surface[ui, oi][:, None] * unit
     return _top_k(ui, surface[ui, oi], rel, n, k)
+
+
+def nearest_neighbours(distances: np.ndarray, k: int) -> np.ndarray:
+    """(N, k) indices of each UAV's k nearest others by ``distances`` (N, N), inf for a UAV not
+    heard (and on the diagonal), nearest first (stable: ties keep index order). With more slots
+    than others heard, the extra slots hold an inf entry (the UAV itself when k > N - 1), so a
+    mask ``isfinite(distances[rows, order])`` marks them as padding."""
+    n = distances.shape[0]
+    rows = np.arange(n)[:, None]
+    if k < n - 1:  # partition first: a full sort of (N, N) dominates at large N
+        part = np.argpartition(distances, k - 1, axis=1)[:, :k] if k > 0 else np.zeros((n, 0), dtype=np.int64)
+        return np.take_along_axis(part, np.argsort(distances[rows, part], axis=1, kind="stable"), axis=1)
+    order = np.argsort(distances, axis=1, kind="stable")[:, :k]
+    pad = k - order.shape[1]
+    if pad > 0:
+        order = np.concatenate([order, np.broadcast_to(rows, (n, pad))], axis=1)
+    return order

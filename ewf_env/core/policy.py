@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .guidance.dynamics import wrap_angle
-from .guidance.expert import GuidanceParams, Perception
+from ..guidance.dynamics import wrap_angle
+from ..guidance.expert import GuidanceParams, Perception
 from .observation import ObservationLayout
 
 

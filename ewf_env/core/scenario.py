@@ -1,0 +1,367 @@
+"""Scenarios are data: one flat, validated record of everything an episode needs.
+
+A scenario comes from a name shipped in ``assets/scenarios/`` (package data ``ewf_env.assets``,
+read with ``importlib.resources``; ``"paper"`` is the paper's Table 1), a JSON
+file path, a plain dict or a ``Scenario``; keyword overrides replace single fields. Every field is
+checked, and a bad value raises ``ScenarioError`` naming the field and the allowed range.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.resources
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..guidance.avoidance import SIDE_RULES
+from ..guidance.formation import FORMATION_SHAPES
+from .rewards import REWARD_PROFILES
+from .sensing import THREAT_ESTIMATES
+
+SCENARIO_DIR = Path(str(importlib.resources.files("ewf_env.assets") / "scenarios"))  # a folder, installed or not
+ANCHORS = ("reference", "centroid")
+SENSING_MODES = ("rays", "exact")
+ACTION_MODES = ("residual", "absolute")
+RESIDUAL_GATES = ("none", "threat")
+OBSERVATION_FRAMES = ("inertial", "body")
+MAX_RAYS_PER_CALL = 16384  # pybullet's rayTestBatch limit
+
+
+class ScenarioError(ValueError):
+    """A scenario field is missing, unknown or outside its allowed range."""
+
+
+@dataclass
+class Scenario:
+    """Every parameter of an episode. Distances in m, speeds in m/s, angles in rad, times in s.
+
+    Obstacle ranges are measured from the UAV centre to the obstacle *surface*; UAV ranges are
+    centre to centre. The ``paper`` scenario picks obstacle radii and ranges so that the paper's
+    centre-distance ranges (50 m / 100 m) hold: radius 20 m, safety 30 m, sensing 80 m.
+    """
+
+    name: str = "custom"
+    # time
+    dt: float = 0.02
+    max_cycles: int = 4000
+    # UAVs (Table 1)
+    start_positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    start_headings: np.ndarray | float = 0.0
+    start_speeds: np.ndarray | float = 16.0
+    start_jitter: float = 0.0  # uniform +- jitter (m) on start positions, drawn from the env's seed
+    heading_jitter: float = 0.0  # uniform +- jitter (rad) on start headings
+    v_min: float = 12.0
+    v_max: float = 20.0
+    v_ref: float = 16.0
+    tau_speed: float = 0.2
+    tau_heading: float = 0.2
+    uav_radius: float = 1.0  # contact sphere
+    altitude: float = 10.0
+    # formation (Sec. 2)
+    formation_shape: str = "v"
+    formation_spacing: float = 12.0
+    v_half_angle: float = math.pi / 6
+    formation_offsets: np.ndarray | None = None  # explicit (N, 2) offsets override the shape
+    look_ahead: float = 20.0  # K (docs/paper_readings.md)
+    case22_angle: float = 0.2  # e (docs/paper_readings.md)
+    e_g: float = 0.5
+    anchor: str = "reference"
+    goal: np.ndarray = field(default_factory=lambda: np.array([900.0, 0.0]))
+    goal_radius: float = 10.0
+    # ranges (Table 1)
+    d_safe_uav: float = 5.0
+    d_sense_uav: float = 12.0
+    d_safe_obstacle: float = 30.0
+    d_sense_obstacle: float = 80.0
+    comm_range: float | None = None  # None: every UAV hears every other
+    # obstacles: rows of (x, y, radius)
+    obstacles: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    # sensing
+    sensing: str = "rays"
+    n_rays: int = 32
+    ray_length: float | None = None  # None: d_sense_obstacle + the largest obstacle radius
+    threat_estimate: str = "fit"  # how ray hits become a threat point, see ewf_env.core.sensing
+    k_neighbours: int | None = None  # None: min(N - 1, 6); slots no UAV fills are masked
+    k_obstacles: int = 4
+    side_rule: str = "relative"
+    # actions
+    action_mode: str = "residual"
+    residual_heading_scale: float = math.pi / 4
+    residual_speed_scale: float = 2.0
+    residual_gate: str = "none"  # "threat": the residual is multiplied by (1 - E_uav)
+    # observation
+    observation_frame: str = "inertial"  # "body": egocentric, O(1)-scaled, with closest approach
+    # reward: a profile gives every weight left at None its default (ewf_env.core.rewards)
+    reward_profile: str = "default"
+    w_formation: float | None = None
+    w_uav_safety: float | None = None
+    w_obstacle_safety: float | None = None
+    w_intrusion: float | None = None
+    w_entry: float | None = None
+    w_closest_approach: float | None = None
+    w_collision: float | None = None
+    w_progress: float | None = None
+    w_action: float | None = None
+    w_goal: float | None = None
+
+    @property
+    def n_uavs(self) -> int:
+        return int(self.start_positions.shape[0])
+
+    @property
+    def n_obstacles(self) -> int:
+        return int(self.obstacles.shape[0])
+
+    @property
+    def rays_reach(self) -> float:
+        """Ray length. Sensing range plus the largest radius, so that an obstacle whose surface
+        just enters the sensing range is hit by more than its one head-on ray."""
+        if self.ray_length is not None:
+            return self.ray_length
+        return self.d_sense_obstacle + float(self.obstacles[:, 2].max(initial=0.0))
+
+    @property
+    def neighbours(self) -> int:
+        if self.k_neighbours is None:
+            return min(self.n_uavs - 1, 6)
+        return self.k_neighbours
+
+    @property
+    def profile_weights(self) -> set[str]:
+        """The ``w_*`` fields that took their value from ``reward_profile`` (not set explicitly)."""
+        if "_profile_weights" not in self.__dict__:
+            self.__dict__["_profile_weights"] = set()
+        return self.__dict__["_profile_weights"]
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every field; weights that come from the profile as None, so that a changed
+        ``reward_profile`` applies to them when the dict is loaded again."""
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = v.tolist() if isinstance(v, np.ndarray) else v
+        for name in self.profile_weights:
+            out[name] = None
+        return out
+
+
+FIELD_NAMES = tuple(f.name for f in dataclasses.fields(Scenario))
+
+
+def _fail(name: str, allowed: str, value: Any) -> None:
+    raise ScenarioError(f"scenario field {name!r} must be {allowed}, got {value!r}")
+
+
+def _array(name: str, value: Any, shape: tuple[int | None, ...]) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        _fail(name, f"a numeric array of shape {shape}", value)
+    if arr.ndim == 1 and len(shape) == 2 and arr.size == 0:
+        arr = arr.reshape(0, shape[1])
+    ok = arr.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, arr.shape))
+    if not ok:
+        _fail(name, f"an array of shape {shape} (None = any)", arr.shape)
+    if not np.all(np.isfinite(arr)):
+        _fail(name, "finite (no NaN or inf)", value)
+    return arr
+
+
+def _number(sc: Scenario, name: str, lo: float | None = None, hi: float | None = None,
+            lo_open: bool = False, hi_open: bool = False, integer: bool = False) -> None:
+    v = getattr(sc, name)
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+        _fail(name, "a number", v)
+    if integer and (not math.isfinite(float(v)) or int(v) != v):
+        _fail(name, "an integer", v)
+    lo_txt = "(-inf" if lo is None else ("(" if lo_open else "[") + f"{lo:g}"
+    hi_txt = "inf)" if hi is None else f"{hi:g}" + (")" if hi_open else "]")
+    allowed = f"in {lo_txt}, {hi_txt}"
+    bad = not math.isfinite(float(v))
+    bad |= lo is not None and (v <= lo if lo_open else v < lo)
+    bad |= hi is not None and (v >= hi if hi_open else v > hi)
+    if bad:
+        _fail(name, allowed, v)
+    setattr(sc, name, int(v) if integer else float(v))
+
+
+def _choice(sc: Scenario, name: str, options: tuple[str, ...]) -> None:
+    v = getattr(sc, name)
+    if v not in options:
+        _fail(name, f"one of {options}", v)
+
+
+def validate(sc: Scenario) -> Scenario:
+    """Check every field in place (coercing lists to arrays) and return the scenario."""
+    if not isinstance(sc.name, str):
+        _fail("name", "a string", sc.name)
+    _number(sc, "dt", 0.0, 1.0, lo_open=True)
+    _number(sc, "max_cycles", 1, None, integer=True)
+    sc.start_positions = _array("start_positions", sc.start_positions, (None, 2))
+    n = sc.n_uavs
+    if n < 1:
+        _fail("start_positions", "at least one UAV position", sc.start_positions.tolist())
+    for name in ("start_headings", "start_speeds"):
+        arr = _array(name, np.atleast_1d(getattr(sc, name)), (None,))
+        if arr.size not in (1, n):
+            _fail(name, f"a scalar or {n} values (one per UAV)", getattr(sc, name))
+        setattr(sc, name, np.broadcast_to(arr, (n,)).astype(float))
+    _number(sc, "start_jitter", 0.0)
+    _number(sc, "heading_jitter", 0.0, math.pi)
+    _number(sc, "v_min", 0.0, lo_open=True)
+    _number(sc, "v_max", 0.0, lo_open=True)
+    if sc.v_min > sc.v_max:
+        _fail("v_min", f"<= v_max ({sc.v_max:g})", sc.v_min)
+    _number(sc, "v_ref", sc.v_min, sc.v_max)
+    if np.any(sc.start_speeds < 0):
+        _fail("start_speeds", ">= 0", sc.start_speeds.tolist())
+    _number(sc, "tau_speed", 0.0, lo_open=True)
+    _number(sc, "tau_heading", 0.0, lo_open=True)
+    if sc.dt > min(sc.tau_speed, sc.tau_heading):
+        _fail("dt", f"<= min(tau_speed, tau_heading) = {min(sc.tau_speed, sc.tau_heading):g} "
+              "(the Euler step of Eq. 33 overshoots otherwise)", sc.dt)
+    _number(sc, "uav_radius", 0.0, lo_open=True)
+    _number(sc, "altitude", 0.0, lo_open=True)
+    _choice(sc, "formation_shape", FORMATION_SHAPES)
+    _number(sc, "formation_spacing", 0.0, lo_open=True)
+    _number(sc, "v_half_angle", 0.0, math.pi / 2, lo_open=True, hi_open=True)
+    if sc.formation_offsets is not None:
+        sc.formation_offsets = _array("formation_offsets", sc.formation_offsets, (n, 2))
+    _number(sc, "look_ahead", 0.0, lo_open=True)
+    _number(sc, "case22_angle", 0.0, math.pi / 4, lo_open=True)
+    _number(sc, "e_g", 0.0, 1.0)
+    _choice(sc, "anchor", ANCHORS)
+    sc.goal = _array("goal", sc.goal, (2,))
+    _number(sc, "goal_radius", 0.0, lo_open=True)
+    _number(sc, "d_safe_uav", 0.0, lo_open=True)
+    _number(sc, "d_sense_uav", 0.0, lo_open=True)
+    if sc.d_safe_uav >= sc.d_sense_uav:
+        _fail("d_safe_uav", f"< d_sense_uav ({sc.d_sense_uav:g})", sc.d_safe_uav)
+    _number(sc, "d_safe_obstacle", 0.0, lo_open=True)
+    _number(sc, "d_sense_obstacle", 0.0, lo_open=True)
+    if sc.d_safe_obstacle >= sc.d_sense_obstacle:
+        _fail("d_safe_obstacle", f"< d_sense_obstacle ({sc.d_sense_obstacle:g})", sc.d_safe_obstacle)
+    if sc.comm_range is not None:
+        _number(sc, "comm_range", 0.0, lo_open=True)
+    sc.obstacles = _array("obstacles", sc.obstacles, (None, 3))
+    if np.any(sc.obstacles[:, 2] <= 0):
+        _fail("obstacles", "rows (x, y, radius) with radius > 0", sc.obstacles.tolist())
+    _choice(sc, "sensing", SENSING_MODES)
+    _choice(sc, "threat_estimate", THREAT_ESTIMATES)
+    if sc.ray_length is not None:
+        _number(sc, "ray_length", sc.d_sense_obstacle)
+    _number(sc, "n_rays", 3, MAX_RAYS_PER_CALL // n, integer=True)
+    if sc.k_neighbours is not None:  # slots beyond N - 1 are masked padding
+        _number(sc, "k_neighbours", 0, 64, integer=True)
+    _number(sc, "k_obstacles", 0, 64, integer=True)
+    _choice(sc, "side_rule", SIDE_RULES)
+    _choice(sc, "action_mode", ACTION_MODES)
+    _number(sc, "residual_heading_scale", 0.0, math.pi)
+    _number(sc, "residual_speed_scale", 0.0)
+    _choice(sc, "residual_gate", RESIDUAL_GATES)
+    _choice(sc, "observation_frame", OBSERVATION_FRAMES)
+    _choice(sc, "reward_profile", tuple(REWARD_PROFILES))
+    for name in FIELD_NAMES:
+        if name.startswith("w_"):
+            if getattr(sc, name) is None:
+                setattr(sc, name, REWARD_PROFILES[sc.reward_profile][name])
+                sc.profile_weights.add(name)
+            _number(sc, name, 0.0)
+    return sc
+
+
+REWARD_WEIGHTS = tuple(name for name in FIELD_NAMES if name.startswith("w_"))
+
+
+def parse_reward_weights(value: str | dict[str, Any] | None) -> dict[str, float]:
+    """Reward weights from ``"w_a=1,w_b=2"`` (or a dict, e.g. from a config file) ->
+    ``{"w_a": 1.0, "w_b": 2.0}``; names must be scenario ``w_*`` fields, values finite and >= 0.
+    Raises ``ValueError`` naming the offending item."""
+    if isinstance(value, dict):
+        pairs = list(value.items())
+    else:
+        pairs = []
+        for item in (v.strip() for v in str(value or "").split(",")):
+            if not item:
+                continue
+            if "=" not in item:
+                raise ValueError(f"{item!r} is not NAME=VALUE")
+            name, num = item.split("=", 1)
+            pairs.append((name.strip(), num))
+    out = {}
+    for name, num in pairs:
+        if name not in REWARD_WEIGHTS:
+            raise ValueError(f"unknown reward weight {name!r}; allowed: {sorted(REWARD_WEIGHTS)}")
+        w = float(num)
+        if not np.isfinite(w) or w < 0:
+            raise ValueError(f"{name} must be a finite number >= 0, got {num!r}")
+        out[name] = w
+    return out
+
+
+def scenario_names() -> list[str]:
+    """Names of the scenarios shipped in ``assets/scenarios/``."""
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.json"))
+
+
+def _read(source: str | Path) -> dict[str, Any]:
+    path = Path(source)
+    if not path.suffix and not path.exists():
+        path = SCENARIO_DIR / f"{source}.json"
+        if not path.exists():
+            raise ScenarioError(
+                f"unknown scenario {str(source)!r}: use one of {scenario_names()}, "
+                "a path to a JSON file, or a dict"
+            )
+    if path.is_dir():
+        raise ScenarioError(f"scenario path {str(path)!r} is a directory, not a JSON file")
+    try:
+        with open(path, encoding="utf-8") as fh:
+            data = json.load(fh)
+    except FileNotFoundError:
+        raise ScenarioError(f"scenario file {str(path)!r} does not exist") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise ScenarioError(f"scenario file {str(path)!r} is not valid JSON: {err}") from None
+    except OSError as err:
+        raise ScenarioError(f"scenario file {str(path)!r} cannot be read: {err}") from None
+    if not isinstance(data, dict):
+        raise ScenarioError(f"scenario file {str(path)!r} holds a JSON {type(data).__name__}, "
+                            "not an object of scenario fields")
+    return data
+
+
+def load_scenario(source: str | Path | dict | Scenario = "paper", **overrides: Any) -> Scenario:
+    """Build and validate a scenario from a name, a JSON path, a dict or a Scenario, plus overrides."""
+    if isinstance(source, Scenario):
+        data = source.to_dict()
+    elif isinstance(source, dict):
+        data = dict(source)
+    elif isinstance(source, (str, Path)):
+        data = _read(source)
+    else:
+        raise ScenarioError(f"scenario must be a name, a path, a dict or a Scenario, got {type(source)}")
+    data.pop("description", None)
+    data.update(overrides)
+    unknown = sorted(set(data) - set(FIELD_NAMES))
+    if unknown:
+        raise ScenarioError(f"unknown scenario field(s) {unknown}; known fields: {list(FIELD_NAMES)}")
+    if "start_positions" not in data:
+        raise ScenarioError("scenario field 'start_positions' is required: (N, 2) start positions")
+    return validate(Scenario(**data))
+
+
+def residual_scales(scale: float | None) -> dict[str, float]:
+    """The scenario fields that multiply the default residual scales (pi/4 rad, 2 m/s) by
+    ``scale`` (0: the learner's residual is ignored and the expert flies); {} for None."""
+    if scale is None:
+        return {}
+    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not 0.0 <= scale <= 4.0:
+        raise ScenarioError(f"residual_scale must be a number in [0, 4] (4: a heading residual of up to pi), "
+                            f"got {scale!r}")
+    return {"residual_heading_scale": Scenario.residual_heading_scale * scale,
+            "residual_speed_scale": Scenario.residual_speed_scale * scale}

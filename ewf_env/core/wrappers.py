@@ -1,0 +1,101 @@
+"""PettingZoo wrappers of the formation env and the factory that builds one env configuration
+for every field (no Stable-Baselines3 here)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from pettingzoo.utils.wrappers import BaseParallelWrapper
+
+from .scenario import residual_scales
+
+
+class ZeroScaleResidual(BaseParallelWrapper):
+    """Zeroes the action components whose residual scale is 0, so the env flies the expert bit for bit.
+
+    With ``residual_heading_scale=0`` the env computes ``wrap_angle(theta_expert + 0 * a)`` for a
+    non-zero action, which differs from ``theta_expert`` in the last bit (``wrap_angle`` is not
+    idempotent in floating point) and the trajectories drift apart; a zero action takes the env's
+    exact path. The reward's ``action`` term then sees the zeroed action too."""
+
+    def __init__(self, env) -> None:
+        super().__init__(env)
+        sc = env.unwrapped.scenario
+        self._keep = np.array([sc.residual_heading_scale != 0.0, sc.residual_speed_scale != 0.0])
+
+    def step(self, actions):
+        return self.env.step({a: np.where(self._keep, act, 0.0).astype(np.float32) for a, act in actions.items()})
+
+
+class ActionRepeat(BaseParallelWrapper):
+    """Holds every action for ``repeat`` env steps: one ``step`` of the wrapper is up to ``repeat``
+    steps of the env with the same actions (the expert's command, which a residual is added to,
+    is recomputed at every inner step).
+
+    Returns the last inner step's observations, flags and infos, each agent's reward summed over
+    the inner steps, and ``infos[agent]["reward_terms"]`` summed the same way. It stops early as
+    soon as an agent leaves (collision, goal, time limit), so an agent is never stepped after it
+    has left and every returned agent was live in every inner step. Why: at 50 Hz behind a 0.2 s
+    heading lag one action barely changes the return, and PPO's gradient drowns in the noise;
+    held for 0.1 s (``repeat=5``) it acts like the guidance command it is. ``repeat=1`` is the env."""
+
+    def __init__(self, env, repeat: int) -> None:
+        if int(repeat) != repeat or repeat < 1:
+            raise ValueError(f"action repeat must be an integer >= 1, got {repeat!r}")
+        super().__init__(env)
+        self.repeat = int(repeat)
+
+    def step(self, actions):
+        total: dict[str, float] = {}
+        terms_sum: dict[str, dict[str, float]] = {}
+        for _ in range(self.repeat):
+            live = len(self.env.agents)
+            obs, rew, terms, truncs, infos = self.env.step({a: actions[a] for a in self.env.agents})
+            for a, r in rew.items():
+                total[a] = total.get(a, 0.0) + r
+                step_terms = infos[a].get("reward_terms")
+                if step_terms is not None:
+                    acc = terms_sum.setdefault(a, dict.fromkeys(step_terms, 0.0))
+                    for k, v in step_terms.items():
+                        acc[k] += v
+            if len(self.env.agents) < live:
+                break
+        for a, acc in terms_sum.items():
+            infos[a]["reward_terms"] = acc
+        return obs, total, terms, truncs, infos
+
+
+class FormationEnvFactory:
+    """``factory(scenario) -> EWFFormationEnv``: one env configuration for every field.
+
+    ``residual_scale`` multiplies the default residual scales (pi/4 rad, 2 m/s): 0 flies the
+    expert exactly (through ``ZeroScaleResidual``), 1 the defaults. ``action_repeat`` > 1 wraps
+    the env in ``ActionRepeat`` (each action held for that many 0.02 s steps). ``overrides`` are further
+    scenario fields or ``max_cycles``; they win over the field's own values. Picklable."""
+
+    def __init__(self, residual_scale: float | None = None, action_repeat: int = 1,
+                 probe_target: float | None = None, **overrides: Any) -> None:
+        if int(action_repeat) != action_repeat or action_repeat < 1:
+            raise ValueError(f"action_repeat must be an integer >= 1, got {action_repeat!r}")
+        self.action_repeat = int(action_repeat)
+        self.probe_target = probe_target  # not None: the learnability probe's reward (training.probe)
+        self.overrides = {**residual_scales(residual_scale), **overrides}
+
+    def __call__(self, scenario: Any = "paper"):
+        from .formation_env import EWFFormationEnv
+
+        env = EWFFormationEnv(scenario, **self.overrides)
+        sc = env.scenario
+        if sc.action_mode == "residual" and (sc.residual_heading_scale == 0.0 or sc.residual_speed_scale == 0.0):
+            env = ZeroScaleResidual(env)
+        if self.probe_target is not None:
+            from ..training.probe import HeadingOffsetReward
+
+            env = HeadingOffsetReward(env, self.probe_target)
+        return ActionRepeat(env, self.action_repeat) if self.action_repeat > 1 else env
+
+    def __repr__(self) -> str:
+        repeat = f", action_repeat={self.action_repeat}" if self.action_repeat > 1 else ""
+        probe = f", probe_target={self.probe_target}" if self.probe_target is not None else ""
+        return f"FormationEnvFactory({self.overrides}{repeat}{probe})"

@@ -115,7 +115,14 @@ class EWFFormationEnv(ParallelEnv):
 
     **Infos** (after each step): ``reward_terms``, ``expert_heading``, ``expert_speed``,
     ``ewf`` (E_uav), ``speed_case`` (1, 21, 22), ``heading_cmd``, ``speed_cmd`` (what was flown),
-    ``formation_error`` (m), ``collided_with`` (names).
+    ``formation_error`` (m), ``collided_with`` (names). ``reset`` returns the same keys (reward
+    terms 0, the expert's commands, no contact). With ``numeric_infos=True`` every value is a
+    number (``reward_<term>`` for each term, ``collided`` 0/1 for ``collided_with``), which clients
+    that turn infos into tensors need: TorchRL's ``PettingZooWrapper``, for example.
+
+    **Agents that leave** (a contact, the goal, ``max_cycles``) are gone from ``agents``; an action
+    dict may still hold actions for them (libraries with a fixed agent group send one for every
+    agent): those are ignored, while unknown names are rejected.
     """
 
     metadata = {
@@ -130,8 +137,10 @@ class EWFFormationEnv(ParallelEnv):
         scenario: str | dict | Scenario = "paper",
         render_mode: str | None = None,
         max_cycles: int | None = None,
+        numeric_infos: bool = False,
         **overrides: Any,
     ) -> None:
+        self.numeric_infos = bool(numeric_infos)
         if max_cycles is not None:
             overrides["max_cycles"] = max_cycles
         self.scenario = sc = load_scenario(scenario, **overrides)
@@ -179,7 +188,7 @@ class EWFFormationEnv(ParallelEnv):
         return self.action_spaces[self._check_agent(agent)]
 
     def _check_agent(self, agent: str) -> str:
-        if agent not in self._index:
+        if not isinstance(agent, str) or agent not in self._index:  # unhashable names too (a list)
             raise KeyError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
         return agent
 
@@ -218,7 +227,10 @@ class EWFFormationEnv(ParallelEnv):
         self._intrusion = self._inside.copy()
         self._goal_error: np.ndarray | None = None
         obs = self._observe()
-        return {a: obs[self._index[a]] for a in self.agents}, {a: {} for a in self.agents}
+        e = self.expert
+        infos = self._infos(self.agents, dict.fromkeys(REWARD_TERMS, np.zeros(n)), e.heading, e.speed,
+                            _norm(self.perception.to_formation), np.zeros(n, dtype=bool), None, None)
+        return {a: obs[self._index[a]] for a in self.agents}, infos
 
     def step(self, actions: dict[str, Any]):
         if self._closed:
@@ -289,21 +301,35 @@ class EWFFormationEnv(ParallelEnv):
         reward = sum(terms.values())
         truncated = self.t >= self.max_cycles
 
-        observations, rewards, terminations, truncations, infos = {}, {}, {}, {}, {}
-        names = self.possible_agents
-        term_names = tuple(terms)
-        per_agent_terms = list(zip(*(v.tolist() for v in terms.values())))  # [i] = agent i's terms
+        observations, rewards, terminations, truncations = {}, {}, {}, {}
         reward_l, collided_l = reward.tolist(), collided.tolist()
-        e_head, e_speed, e_ewf = expert.heading.tolist(), expert.speed.tolist(), expert.e_uav.tolist()
-        e_case, h_cmd, v_cmd = expert.case.tolist(), heading_cmd.tolist(), speed_cmd.tolist()
-        err_l = form_err.tolist()
         for a in self.agents:
             i = self._index[a]
             observations[a] = obs[i]
             rewards[a] = reward_l[i]
             terminations[a] = collided_l[i] or goal_reached
             truncations[a] = truncated
-            infos[a] = {
+        infos = self._infos(self.agents, terms, heading_cmd, speed_cmd, form_err, collided, touch_uu, touch_uo)
+        self.alive = alive & ~collided
+        self.agents = [a for a in self.agents if not (terminations[a] or truncations[a])]
+        if self.render_mode == "human":
+            self.render()
+        return observations, rewards, terminations, truncations, infos
+
+    def _infos(self, agents: list[str], terms: dict[str, np.ndarray], heading_cmd: np.ndarray,
+               speed_cmd: np.ndarray, form_err: np.ndarray, collided: np.ndarray,
+               touch_uu: np.ndarray | None, touch_uo: np.ndarray | None) -> dict[str, dict[str, Any]]:
+        """Per-agent infos; reset gives the same keys (zero reward terms, the expert's commands)."""
+        expert, names = self.expert, self.possible_agents
+        term_names = tuple(terms)
+        per_agent_terms = list(zip(*(v.tolist() for v in terms.values())))  # [i] = agent i's terms
+        e_head, e_speed, e_ewf = expert.heading.tolist(), expert.speed.tolist(), expert.e_uav.tolist()
+        e_case, h_cmd, v_cmd = expert.case.tolist(), heading_cmd.tolist(), speed_cmd.tolist()
+        err_l, collided_l = form_err.tolist(), collided.tolist()
+        infos = {}
+        for a in agents:
+            i = self._index[a]
+            info: dict[str, Any] = {
                 "reward_terms": dict(zip(term_names, per_agent_terms[i])),
                 "expert_heading": e_head[i],
                 "expert_speed": e_speed[i],
@@ -315,13 +341,15 @@ class EWFFormationEnv(ParallelEnv):
                 "collided_with": [names[j] for j in np.nonzero(touch_uu[i])[0]]
                 + [f"obstacle_{m}" for m in np.nonzero(touch_uo[i])[0]] if collided_l[i] else [],
             }
-        self.alive = alive & ~collided
-        self.agents = [a for a in self.agents if not (terminations[a] or truncations[a])]
-        if self.render_mode == "human":
-            self.render()
-        return observations, rewards, terminations, truncations, infos
+            if self.numeric_infos:  # numbers only, for clients that turn infos into tensors (TorchRL)
+                info.update({f"reward_{k}": v for k, v in info.pop("reward_terms").items()})
+                info["collided"] = float(bool(info.pop("collided_with")))
+            infos[a] = info
+        return infos
 
     def state(self) -> np.ndarray:
+        if not hasattr(self, "position"):
+            raise RuntimeError("state() before reset(): call reset() first")
         per_uav = np.stack([self.position[:, 0], self.position[:, 1], self.speed,
                             np.cos(self.heading), np.sin(self.heading), self.alive.astype(float)], axis=1)
         return np.concatenate([per_uav.ravel(), self.anchor, [self.t / self.max_cycles]]).astype(np.float32)
@@ -352,8 +380,12 @@ class EWFFormationEnv(ParallelEnv):
         return absolute_actions(heading, speed, self.scenario.v_min, self.scenario.v_max)
 
     def render(self):
+        if self._closed:  # never reopen a pybullet client on a closed env
+            raise RuntimeError("render() after close(): create a new env")
         if self.render_mode is None:
             return None
+        if not hasattr(self, "position"):
+            raise RuntimeError("render() before reset(): call reset() first")
         from .render import render_frame, show_frame
 
         self._ensure_world()

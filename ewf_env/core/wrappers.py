@@ -8,7 +8,10 @@ from typing import Any
 import numpy as np
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
+from ..guidance.dynamics import wrap_angle
 from .scenario import residual_scales
+
+PROBE_TARGET = 0.5  # the heading residual (action units) the learnability probe pays for
 
 
 class ZeroScaleResidual(BaseParallelWrapper):
@@ -66,6 +69,30 @@ class ActionRepeat(BaseParallelWrapper):
         return obs, total, terms, truncs, infos
 
 
+class HeadingOffsetReward(BaseParallelWrapper):
+    """The learnability probe (``ewf_env.training.probe``): reward = -|heading residual flown -
+    target|, the optimum known and independent of the state; the env's own
+    reward terms stay in ``infos`` for reference, under ``"reward_terms"``."""
+
+    def __init__(self, env, target: float = PROBE_TARGET) -> None:
+        super().__init__(env)
+        if not -1.0 <= target <= 1.0:
+            raise ValueError(f"probe target must lie in [-1, 1] (the action range), got {target}")
+        sc = env.unwrapped.scenario
+        if sc.action_mode != "residual" or sc.residual_heading_scale == 0.0:
+            raise ValueError("the heading-offset probe needs action_mode='residual' and residual_heading_scale > 0")
+        self.target = float(target)
+        self._scale = sc.residual_heading_scale
+
+    def step(self, actions):
+        obs, _, terms, truncs, infos = self.env.step(actions)
+        rewards = {}
+        for a, info in infos.items():
+            delta = float(wrap_angle(np.float64(info["heading_cmd"] - info["expert_heading"]))) / self._scale
+            rewards[a] = -abs(delta - self.target)
+        return obs, rewards, terms, truncs, infos
+
+
 class FormationEnvFactory:
     """``factory(scenario) -> EWFFormationEnv``: one env configuration for every field.
 
@@ -90,8 +117,6 @@ class FormationEnvFactory:
         if sc.action_mode == "residual" and (sc.residual_heading_scale == 0.0 or sc.residual_speed_scale == 0.0):
             env = ZeroScaleResidual(env)
         if self.probe_target is not None:
-            from ..training.probe import HeadingOffsetReward
-
             env = HeadingOffsetReward(env, self.probe_target)
         return ActionRepeat(env, self.action_repeat) if self.action_repeat > 1 else env
 

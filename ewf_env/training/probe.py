@@ -7,37 +7,12 @@ independent of the state: a heading residual of exactly ``target`` (any speed re
 The residual starts at ~0 (return about -|target| per step), so a pipeline that learns shows the
 return rising toward 0 and the mean heading action moving toward ``target``; one that does not
 has a bug that no tuning of the real reward would fix (``train.py --objective heading-offset``,
-``tests/test_learnability.py``).
+``tests/test_learnability.py``). The wrapper lives with the env's other wrappers
+(``ewf_env.core.wrappers``), so that building envs never imports training code.
 """
 
 from __future__ import annotations
 
-import numpy as np
-from pettingzoo.utils.wrappers import BaseParallelWrapper
+from ..core.wrappers import PROBE_TARGET, HeadingOffsetReward
 
-from ..guidance.dynamics import wrap_angle
-
-PROBE_TARGET = 0.5  # the heading residual (action units) the probe pays for
-
-
-class HeadingOffsetReward(BaseParallelWrapper):
-    """Reward = -|heading residual flown - target| (see the module docstring); the env's own
-    reward terms stay in ``infos`` for reference, under ``"reward_terms"``."""
-
-    def __init__(self, env, target: float = PROBE_TARGET) -> None:
-        super().__init__(env)
-        if not -1.0 <= target <= 1.0:
-            raise ValueError(f"probe target must lie in [-1, 1] (the action range), got {target}")
-        sc = env.unwrapped.scenario
-        if sc.action_mode != "residual" or sc.residual_heading_scale == 0.0:
-            raise ValueError("the heading-offset probe needs action_mode='residual' and residual_heading_scale > 0")
-        self.target = float(target)
-        self._scale = sc.residual_heading_scale
-
-    def step(self, actions):
-        obs, _, terms, truncs, infos = self.env.step(actions)
-        rewards = {}
-        for a, info in infos.items():
-            delta = float(wrap_angle(np.float64(info["heading_cmd"] - info["expert_heading"]))) / self._scale
-            rewards[a] = -abs(delta - self.target)
-        return obs, rewards, terms, truncs, infos
+__all__ = ["PROBE_TARGET", "HeadingOffsetReward"]

@@ -317,7 +317,7 @@ INFO_KEYS = {"reward_terms", "expert_heading", "expert_speed", "ewf", "speed_cas
 def test_reward_terms_keys_and_sum():
     env = parallel_env("paper", **JITTER, max_cycles=600)
     obs, infos = env.reset(seed=9)
-    assert infos == {a: {} for a in env.possible_agents}
+    assert all(set(i) == INFO_KEYS and not any(i["reward_terms"].values()) for i in infos.values())
     rng = np.random.default_rng(9)
     nonzero = set()
     while env.agents:
@@ -565,3 +565,30 @@ def test_shallow_copy_does_not_share_the_pybullet_world():
     assert deep.render().dtype == np.uint8  # render rebuilds the world of a copy
     deep.close()
     env.close()
+
+
+@pytest.mark.parametrize("frame", ["inertial", "body"])
+def test_observation_bounds_are_finite_and_hold(frame):
+    from ewf_env.suite import suite_scenario
+
+    for sc in ("paper", suite_scenario("hard", 7)):
+        env = parallel_env(sc, observation_frame=frame, max_cycles=1500)
+        space = env.observation_space("uav_0")
+        assert np.isfinite(space.low).all() and np.isfinite(space.high).all()
+        obs, _ = env.reset(seed=0)
+        rng = np.random.default_rng(0)
+        while env.agents:
+            assert all(space.contains(o) for o in obs.values())
+            obs, *_ = env.step(random_actions(env, rng))
+        env.close()
+
+
+def test_api_test_does_not_warn_about_infinite_bounds():
+    import warnings
+
+    from pettingzoo.test import parallel_api_test
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        parallel_api_test(parallel_env("paper", max_cycles=30), num_cycles=30)
+    assert not [w for w in caught if "infinity" in str(w.message)]

@@ -228,7 +228,7 @@ class EWFFormationEnv(ParallelEnv):
         self._goal_error: np.ndarray | None = None
         obs = self._observe()
         e = self.expert
-        infos = self._infos(self.agents, dict.fromkeys(REWARD_TERMS, np.zeros(n)), e.heading, e.speed,
+        infos = self._infos(self.agents, e, dict.fromkeys(REWARD_TERMS, np.zeros(n)), e.heading, e.speed,
                             _norm(self.perception.to_formation), np.zeros(n, dtype=bool), None, None)
         return {a: obs[self._index[a]] for a in self.agents}, infos
 
@@ -309,18 +309,19 @@ class EWFFormationEnv(ParallelEnv):
             rewards[a] = reward_l[i]
             terminations[a] = collided_l[i] or goal_reached
             truncations[a] = truncated
-        infos = self._infos(self.agents, terms, heading_cmd, speed_cmd, form_err, collided, touch_uu, touch_uo)
+        infos = self._infos(self.agents, expert, terms, heading_cmd, speed_cmd, form_err, collided, touch_uu, touch_uo)
         self.alive = alive & ~collided
         self.agents = [a for a in self.agents if not (terminations[a] or truncations[a])]
         if self.render_mode == "human":
             self.render()
         return observations, rewards, terminations, truncations, infos
 
-    def _infos(self, agents: list[str], terms: dict[str, np.ndarray], heading_cmd: np.ndarray,
+    def _infos(self, agents: list[str], expert: ExpertCommand, terms: dict[str, np.ndarray], heading_cmd: np.ndarray,
                speed_cmd: np.ndarray, form_err: np.ndarray, collided: np.ndarray,
                touch_uu: np.ndarray | None, touch_uo: np.ndarray | None) -> dict[str, dict[str, Any]]:
-        """Per-agent infos; reset gives the same keys (zero reward terms, the expert's commands)."""
-        expert, names = self.expert, self.possible_agents
+        """Per-agent infos of the step that flew ``expert``'s command (plus the residual); reset gives
+        the same keys (zero reward terms, the expert's commands)."""
+        names = self.possible_agents
         term_names = tuple(terms)
         per_agent_terms = list(zip(*(v.tolist() for v in terms.values())))  # [i] = agent i's terms
         e_head, e_speed, e_ewf = expert.heading.tolist(), expert.speed.tolist(), expert.e_uav.tolist()

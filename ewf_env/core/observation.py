@@ -24,6 +24,7 @@ expert                 4     the EWF expert's command: cos(theta_c), sin(theta_c
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -32,6 +33,44 @@ from gymnasium import spaces
 
 from ..guidance.expert import Perception
 from .rewards import CPA_HORIZON, closest_approach, closing_speed
+
+
+@dataclass(frozen=True)
+class ObservationBounds:
+    """Bounds that hold for every observation of one scenario (``observation_bounds``), in m and
+    m/s: ``position`` (|x|, |y| of any UAV), ``speed`` (any UAV's V), ``offset`` (|component| of
+    a vector from a UAV to a formation point or destination), ``separation`` (|component| of a
+    UAV-UAV vector) and ``obstacle`` (|component| of a UAV-to-sensed-point vector)."""
+
+    position: float = math.inf
+    speed: float = math.inf
+    offset: float = math.inf
+    separation: float = math.inf
+    obstacle: float = math.inf
+
+
+def observation_bounds(sc) -> ObservationBounds:
+    """Bounds from the scenario alone. A UAV moves at most V_hi dt per step for ``max_cycles``
+    steps from its (jittered) start, V_hi = max(v_max, start speeds) (the lag only approaches the
+    commanded speed, which lies in [v_min, v_max]); the structure's points stay between the
+    starts and the goal; an obstacle is sensed within the ray length (or d_sense_obstacle plus
+    its radius with exact sensing)."""
+    pts = [sc.start_positions, sc.goal[None, :]]
+    if sc.obstacles.shape[0]:
+        pts.append(sc.obstacles[:, :2])
+    v_hi = max(sc.v_max, float(np.max(sc.start_speeds)))
+    travel = v_hi * sc.dt * sc.max_cycles + sc.start_jitter
+    position = float(np.abs(np.vstack(pts)).max()) + travel
+    slots = sc.formation_spacing * sc.n_uavs if sc.formation_offsets is None else \
+        2.0 * float(np.abs(sc.formation_offsets).max())
+    sensed = max(sc.rays_reach, sc.d_sense_obstacle + float(sc.obstacles[:, 2].max(initial=0.0)))
+    # why 1.01: a float32 margin, so that a value exactly at the bound is inside the Box
+    return ObservationBounds(position=1.01 * position, speed=1.01 * v_hi, offset=1.01 * (2.0 * position + slots),
+                             separation=1.01 * 2.0 * position, obstacle=1.01 * sensed)
+
+
+def _sym(low: np.ndarray, high: np.ndarray, index, bound: float) -> None:
+    low[index], high[index] = -bound, bound
 
 
 class _Fields:
@@ -70,6 +109,7 @@ class ObservationLayout(_Fields):
     v_min: float
     v_max: float
     look_ahead: float
+    bounds: ObservationBounds | None = None  # None: unbounded (inf) where no bound is structural
     frame = "inertial"
 
     @property
@@ -81,16 +121,24 @@ class ObservationLayout(_Fields):
         ]
 
     def space(self) -> spaces.Box:
+        b = self.bounds or ObservationBounds()
         low = np.full(self.size, -np.inf, dtype=np.float32)
         high = np.full(self.size, np.inf, dtype=np.float32)
         s = self.slices
-        low[s["speed"]] = 0.0
+        _sym(low, high, s["position"], b.position)
+        low[s["speed"]], high[s["speed"]] = 0.0, b.speed
         for name in ("heading", "direction"):
             low[s[name]], high[s[name]] = -1.0, 1.0
+        _sym(low, high, s["to_formation"], b.offset)
+        _sym(low, high, s["to_look_ahead"], b.offset + self.look_ahead)
+        _sym(low, high, s["to_destination"], b.offset)
         nb = np.arange(s["neighbours"].start, s["neighbours"].stop)
+        _sym(low, high, np.concatenate([nb[0::5], nb[1::5]]), b.separation)
+        _sym(low, high, np.concatenate([nb[2::5], nb[3::5]]), 2.0 * b.speed)
         mask_idx = nb[4::5]
         low[mask_idx], high[mask_idx] = 0.0, 1.0
         ob = np.arange(s["obstacles"].start, s["obstacles"].stop)
+        _sym(low, high, np.concatenate([ob[0::3], ob[1::3]]), b.obstacle)
         low[ob[2::3]], high[ob[2::3]] = 0.0, 1.0
         low[s["rays"]], high[s["rays"]] = 0.0, 1.0
         e = s["expert"].start
@@ -192,6 +240,7 @@ class BodyObservationLayout(_Fields):
     spacing: float
     d_sense_uav: float
     d_sense_obstacle: float
+    bounds: ObservationBounds | None = None
     frame = "body"
     destination_scale = 100.0
 
@@ -202,24 +251,32 @@ class BodyObservationLayout(_Fields):
                 ("expert", 4)]
 
     def space(self) -> spaces.Box:
+        b = self.bounds or ObservationBounds()
+        v, du, do = self.v_ref, self.d_sense_uav, self.d_sense_obstacle
         low = np.full(self.size, -np.inf, dtype=np.float32)
         high = np.full(self.size, np.inf, dtype=np.float32)
         s = self.slices
-        low[s["speed"]] = 0.0
+        low[s["speed"]], high[s["speed"]] = 0.0, b.speed / v
+        _sym(low, high, s["to_formation"], b.offset / self.spacing)
         low[s["direction"]], high[s["direction"]] = -1.0, 1.0
+        _sym(low, high, s["to_look_ahead"], (b.offset + self.look_ahead) / self.look_ahead)
         low[s["to_destination"]], high[s["to_destination"]] = -1.0, 1.0
         nb = np.arange(s["neighbours"].start, s["neighbours"].stop)
+        _sym(low, high, np.concatenate([nb[0::8], nb[1::8]]), b.separation / du)
+        _sym(low, high, np.concatenate([nb[2::8], nb[3::8], nb[5::8]]), 2.0 * b.speed / v)  # dv, closing speed
         low[nb[4::8]], high[nb[4::8]] = 0.0, 1.0  # mask
         low[nb[6::8]], high[nb[6::8]] = 0.0, 1.0  # t*
-        low[nb[7::8]] = 0.0
+        low[nb[7::8]], high[nb[7::8]] = 0.0, b.separation * math.sqrt(2.0) / du  # d*
         ob = np.arange(s["obstacles"].start, s["obstacles"].stop)
+        _sym(low, high, np.concatenate([ob[0::6], ob[1::6]]), b.obstacle / do)
         low[ob[2::6]], high[ob[2::6]] = 0.0, 1.0
+        _sym(low, high, ob[3::6], b.speed / v)  # closing speed
         low[ob[4::6]], high[ob[4::6]] = 0.0, 1.0
-        low[ob[5::6]] = 0.0
+        low[ob[5::6]], high[ob[5::6]] = 0.0, b.obstacle * math.sqrt(2.0) / do
         low[s["rays"]], high[s["rays"]] = 0.0, 1.0
         e = s["expert"].start
         low[e:e + 2], high[e:e + 2] = -1.0, 1.0
-        low[e + 2] = 0.0
+        low[e + 2], high[e + 2] = 0.0, b.speed / v
         low[e + 3], high[e + 3] = 0.0, 1.0
         return spaces.Box(low, high, dtype=np.float32)
 
@@ -290,8 +347,9 @@ def body_rays(rays: np.ndarray, heading: np.ndarray) -> np.ndarray:
 
 
 def make_layout(sc) -> ObservationLayout | BodyObservationLayout:
-    """The observation layout of a scenario (``observation_frame``)."""
+    """The observation layout of a scenario (``observation_frame``), bounded by ``observation_bounds``."""
+    bounds = observation_bounds(sc)
     if sc.observation_frame == "body":
         return BodyObservationLayout(sc.neighbours, sc.k_obstacles, sc.n_rays, sc.v_ref, sc.look_ahead,
-                                     sc.formation_spacing, sc.d_sense_uav, sc.d_sense_obstacle)
-    return ObservationLayout(sc.neighbours, sc.k_obstacles, sc.n_rays, sc.v_min, sc.v_max, sc.look_ahead)
+                                     sc.formation_spacing, sc.d_sense_uav, sc.d_sense_obstacle, bounds)
+    return ObservationLayout(sc.neighbours, sc.k_obstacles, sc.n_rays, sc.v_min, sc.v_max, sc.look_ahead, bounds)

@@ -7,8 +7,12 @@ import json
 import numpy as np
 import pytest
 
-from ewf_env.analysis.paper import PAPER_TABLE2, PAPER_TABLE3, main, passing_sides, run_paper
+from ewf_env.analysis import figures
+from ewf_env.analysis.figures import figure_geometry, formation_edges, spanning_edges, structure_edges
+from ewf_env.analysis.paper import (PAPER_TABLE2, PAPER_TABLE3, is_paper_geometry, main, passing_sides,
+                                    run_paper)
 from ewf_env.analysis.rollout import Trajectory, run_episode, zero_residual
+from ewf_env.core.scenario import SCENARIO_DIR, load_scenario
 from ewf_env import parallel_env
 
 
@@ -78,3 +82,92 @@ def test_cli_writes_json_and_figures(tmp_path):
                 "fig11_formation_error"):
         png = tmp_path / f"{fig}.png"
         assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_paper_run_compares_with_the_paper_under_the_documented_check_names(paper_run):
+    _, s = paper_run
+    assert "paper_comparison" not in s and s["paper_table2"] is not None
+    assert list(s["checks"]) == ["uav_pairs_beyond_5m", "obstacles_beyond_50m_centre",
+                                 "recovered_within_0.1m_before_goal", "goal_reached"]
+
+
+def _short(*argv: str) -> list[str]:
+    return [*argv, "--no-figures", "--set", "max_cycles=30"]
+
+
+def test_cli_takes_a_shipped_scenario_name(tmp_path, capsys):
+    assert main(_short("easy_example", "--out", str(tmp_path))) == 0
+    data = json.loads((tmp_path / "paper.json").read_text())
+    sc = load_scenario("easy_example")
+    assert data["scenario"] == "easy_example" and data["steps"] == 30
+    assert len(data["agents"]) == sc.n_uavs and len(data["table3"]) == sc.n_obstacles
+    assert data["paper_table2"] is None and data["table2_mean_abs_diff"] is None
+    assert data["paper_comparison"].startswith("skipped")
+    out = capsys.readouterr().out
+    assert "paper comparison skipped" in out and "(paper)" not in out
+
+
+def test_cli_takes_a_json_path_positionally_or_with_option(tmp_path):
+    sc = json.loads((SCENARIO_DIR / "paper.json").read_text())
+    sc["name"] = "paper_shifted"
+    sc["obstacles"] = [[x + 10.0, y, r] for x, y, r in sc["obstacles"]]
+    path = tmp_path / "shifted.json"
+    path.write_text(json.dumps(sc))
+    for name, argv in (("positional", [str(path)]), ("option", ["--scenario", str(path)])):
+        out = tmp_path / name
+        assert main(_short(*argv, "--out", str(out))) == 0
+        data = json.loads((out / "paper.json").read_text())
+        assert data["scenario"] == str(path) and data["paper_table2"] is None
+    # a copy of the paper's file compares with the paper
+    out = tmp_path / "copy"
+    assert main(_short("--scenario", str(SCENARIO_DIR / "paper.json"), "--out", str(out))) == 0
+    assert json.loads((out / "paper.json").read_text())["paper_table2"] is not None
+    with pytest.raises(SystemExit):
+        main(_short("paper", "--scenario", "easy_example", "--out", str(tmp_path / "two")))
+    with pytest.raises(SystemExit):
+        main(_short("no_such_scenario", "--out", str(tmp_path / "bad")))
+
+
+def test_is_paper_geometry():
+    assert is_paper_geometry(load_scenario("paper"))
+    assert is_paper_geometry(load_scenario("paper", anchor="centroid", d_safe_obstacle=40.0))
+    assert not is_paper_geometry(load_scenario("paper", goal=[800.0, 0.0]))
+    assert not is_paper_geometry(load_scenario("easy_example"))
+
+
+def test_set_reaches_the_figures(tmp_path, monkeypatch):
+    drawn = {}
+    fig7, fig9 = figures.fig7_trajectories, figures.fig9_speed_heading
+    monkeypatch.setattr(figures, "fig7_trajectories", lambda *a: drawn.setdefault("fig7", fig7(*a)))
+    monkeypatch.setattr(figures, "fig9_speed_heading", lambda *a: drawn.setdefault("fig9", fig9(*a)))
+    assert main(["--out", str(tmp_path), "--set", "d_safe_obstacle=40", "d_sense_obstacle=90", "v_max=22",
+                 "max_cycles=30"]) == 0
+    (ax,) = drawn["fig7"].axes
+    radii = sorted({round(c.radius, 6) for c in ax.patches})
+    assert radii == [20.0, 60.0, 110.0]  # obstacle, 20 + 40 and 20 + 90 from the centre
+    assert "safety range (60 m from centre)" in ax.get_legend_handles_labels()[1]
+    speed_lines = {round(line.get_ydata()[0], 6) for line in drawn["fig9"].axes[0].lines
+                   if len(set(line.get_ydata())) == 1}
+    assert {12.0, 22.0} <= speed_lines
+
+
+def test_figure_geometry_reads_the_scenario(paper_run):
+    traj, _ = paper_run
+    sc = load_scenario("paper", d_safe_obstacle=35.0, d_sense_obstacle=70.0, v_min=10.0)
+    g = figure_geometry(traj, sc)
+    assert np.allclose(g.ranges, [[55.0, 90.0]] * 5)
+    assert (g.v_min, g.v_max) == (10.0, 20.0) and g.edges == formation_edges(5)
+    assert figure_geometry(traj, sc, d_safe_obstacle=1.0).ranges[0, 0] == 21.0  # keywords win
+    g0 = figure_geometry(traj)  # no scenario: the ranges the trajectory recorded
+    assert np.allclose(g0.ranges, [[50.0, 100.0]] * 5)
+    odd = Trajectory(**{**traj.__dict__, "obstacles": np.array([[0.0, 0.0, 10.0], [50.0, 0.0, 20.0]])})
+    labels = figures.range_labels(odd.obstacles, figure_geometry(odd, sc).ranges)
+    assert labels == ("safety range (35 m from surface)", "sensing range (70 m from surface)")
+
+
+def test_structure_edges_follow_the_formation_shape():
+    assert structure_edges(load_scenario("paper")) == formation_edges(5) == [(0, 1), (1, 2), (3, 4), (4, 0)]
+    line = load_scenario("paper", formation_shape="line_abreast")
+    assert sorted(tuple(sorted(e)) for e in structure_edges(line)) == [(0, 1), (1, 2), (2, 3), (3, 4)]
+    pts = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 1.0], [10.0, 2.0]])
+    assert sorted(tuple(sorted(e)) for e in spanning_edges(pts)) == [(0, 1), (0, 2), (1, 3)]

@@ -1,17 +1,20 @@
 """The paper's simulation figures (Sec. 5.2, Figs. 7-11) drawn from one recorded :class:`Trajectory`.
 
     from ewf_env.analysis.figures import paper_figures
-    paths = paper_figures(traj, Path("results/paper"))
+    paths = paper_figures(traj, Path("results/paper"), env.scenario)
 
 writes ``fig7_trajectories.png`` (trajectories over the obstacles with their safety and sensing
 ranges), ``fig8_elastic_structure.png`` (snapshots of the formation structure), ``fig9_speed_heading.png``,
 ``fig10_ewf.png`` (E_uav of each UAV) and ``fig11_formation_error.png`` (distance from each UAV to
-its formation position). Figures are built as bare :class:`matplotlib.figure.Figure` objects on an
-Agg canvas, so no pyplot state or display is touched.
+its formation position). Every range, speed limit and formation edge drawn comes from the scenario
+flown (:func:`figure_geometry`); obstacles, goal and axis limits from the trajectory. Figures are
+built as bare :class:`matplotlib.figure.Figure` objects on an Agg canvas, so no pyplot state or
+display is touched.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
@@ -21,6 +24,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
+from ..core.scenario import Scenario
+from ..guidance.formation import formation_offsets
 from .rollout import Trajectory
 
 DPI = 120
@@ -43,6 +48,84 @@ def obstacle_ranges(obstacles: np.ndarray, d_safe: float, d_sense: float) -> np.
     """(M, 2) safety and sensing ranges measured from each obstacle's centre (radius + surface range)."""
     r = obstacles[:, 2:3]
     return np.hstack([r + d_safe, r + d_sense])
+
+
+@dataclass(frozen=True)
+class FigureGeometry:
+    """What the figures draw from the scenario: obstacle circles, speed limits, formation edges."""
+
+    ranges: np.ndarray  # (M, 2) safety and sensing ranges from each obstacle's centre
+    d_safe_obstacle: float  # surface ranges the circles were built from
+    d_sense_obstacle: float
+    v_min: float
+    v_max: float
+    edges: list[tuple[int, int]]  # slot pairs joined in Fig. 8
+    scenario_name: str  # "paper" keeps the paper's figure titles
+
+
+def spanning_edges(points: np.ndarray) -> list[tuple[int, int]]:
+    """Edges of the Euclidean minimum spanning tree of (N, 2) ``points`` (Prim; ties to the lower index)."""
+    n = len(points)
+    if n < 2:
+        return []
+    d = np.hypot(*(points[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
+    inside = np.zeros(n, dtype=bool)
+    inside[0] = True
+    best, parent = d[0].copy(), np.zeros(n, dtype=int)
+    edges = []
+    for _ in range(n - 1):
+        j = int(np.argmin(np.where(inside, np.inf, best)))
+        edges.append((int(parent[j]), j))
+        inside[j] = True
+        closer = d[j] < best
+        best[closer], parent[closer] = d[j][closer], j
+    return edges
+
+
+def structure_edges(scenario: Scenario) -> list[tuple[int, int]]:
+    """Fig. 8's edges: the V of the paper (:func:`formation_edges`) for ``formation_shape="v"``,
+    else the minimum spanning tree of the formation offsets."""
+    n = scenario.n_uavs
+    if scenario.formation_offsets is None and scenario.formation_shape == "v":
+        return formation_edges(n)
+    offsets = scenario.formation_offsets
+    if offsets is None:
+        offsets = formation_offsets(scenario.formation_shape, n, scenario.formation_spacing,
+                                    scenario.v_half_angle)
+    return spanning_edges(np.asarray(offsets, dtype=float))
+
+
+def figure_geometry(traj: Trajectory, scenario: Scenario | None = None, *, d_safe_obstacle: float | None = None,
+                    d_sense_obstacle: float | None = None, v_min: float | None = None,
+                    v_max: float | None = None, edges: Sequence[tuple[int, int]] | None = None) -> FigureGeometry:
+    """The ranges, speed limits and edges the figures draw, from ``scenario`` (the one flown, e.g.
+    ``env.scenario``); keywords given override it. Without a scenario: the surface ranges recorded
+    in ``traj`` (``run_episode`` records the scenario's), else the :class:`Scenario` defaults (Table 1),
+    the default speed limits and the V of :func:`formation_edges`."""
+    base = Scenario() if scenario is None else scenario
+    if scenario is None and (traj.d_safe_obstacle or traj.d_sense_obstacle):
+        safe, sense = traj.d_safe_obstacle, traj.d_sense_obstacle
+    else:
+        safe, sense = base.d_safe_obstacle, base.d_sense_obstacle
+    safe = float(safe if d_safe_obstacle is None else d_safe_obstacle)
+    sense = float(sense if d_sense_obstacle is None else d_sense_obstacle)
+    n = traj.position.shape[1]
+    if edges is None:
+        edges = formation_edges(n) if scenario is None else structure_edges(scenario)
+    return FigureGeometry(
+        ranges=obstacle_ranges(np.asarray(traj.obstacles, dtype=float).reshape(-1, 3), safe, sense),
+        d_safe_obstacle=safe, d_sense_obstacle=sense,
+        v_min=float(base.v_min if v_min is None else v_min), v_max=float(base.v_max if v_max is None else v_max),
+        edges=[(int(a), int(b)) for a, b in edges],
+        scenario_name="paper" if scenario is None else scenario.name,
+    )
+
+
+def titled(title: str, geometry: FigureGeometry) -> str:
+    """``title`` as is for the paper scenario, else with the scenario's name first."""
+    if geometry.scenario_name == "paper":
+        return title
+    return f"{geometry.scenario_name}: {title}".replace("(paper Fig.", "(cf. paper Fig.")
 
 
 def flying_mask(traj: Trajectory) -> np.ndarray:
@@ -88,16 +171,30 @@ def new_figure(size: tuple[float, float]) -> Figure:
     return fig
 
 
+def range_labels(obstacles: np.ndarray, ranges: np.ndarray) -> tuple[str, str]:
+    """Legend texts of the safety and sensing circles: from the centre when every obstacle has the
+    same radius (the paper's 50 m and 100 m), else the surface ranges."""
+    radii = obstacles[:, 2]
+    if len(radii) == 0 or np.all(radii == radii[0]):
+        safe, sense = (ranges[0] if len(ranges) else (0.0, 0.0))
+        where = "centre"
+    else:
+        safe, sense = ranges[0] - radii[0]
+        where = "surface"
+    return f"safety range ({safe:g} m from {where})", f"sensing range ({sense:g} m from {where})"
+
+
 def draw_obstacles(ax: Axes, traj: Trajectory, ranges: np.ndarray, labels: bool = True) -> None:
     """Filled obstacles, dashed safety and dotted sensing circles, each obstacle numbered."""
+    safe_label, sense_label = range_labels(np.asarray(traj.obstacles, dtype=float).reshape(-1, 3), ranges)
     for m, ((x, y, r), (safe, sense)) in enumerate(zip(traj.obstacles, ranges)):
         first = labels and m == 0
         ax.add_patch(Circle((x, y), r, facecolor="0.55", edgecolor="0.3", zorder=1,
                             label="obstacle" if first else None))
         ax.add_patch(Circle((x, y), safe, fill=False, edgecolor="0.35", linestyle="--", lw=1.0, zorder=1,
-                            label=f"safety range ({safe:g} m from centre)" if first else None))
+                            label=safe_label if first else None))
         ax.add_patch(Circle((x, y), sense, fill=False, edgecolor="0.5", linestyle=":", lw=1.2, zorder=1,
-                            label=f"sensing range ({sense:g} m from centre)" if first else None))
+                            label=sense_label if first else None))
         ax.annotate(f"O{m + 1}", (x, y), ha="center", va="center", fontsize=8, color="white",
                     zorder=2)
 
@@ -143,15 +240,15 @@ def mark_collisions(ax: Axes, traj: Trajectory) -> None:
         ax.scatter(*traj.position[k, i], marker="x", s=60, color="red", zorder=5)
 
 
-def fig7_trajectories(traj: Trajectory, ranges: np.ndarray) -> Figure:
+def fig7_trajectories(traj: Trajectory, geometry: FigureGeometry) -> Figure:
     fig = new_figure((14.0, 5.2))
-    ax = plan_axes(fig, traj, ranges)
+    ax = plan_axes(fig, traj, geometry.ranges)
     pos = masked(traj.position, flying_mask(traj))
     for i in range(pos.shape[1]):
         ax.plot(pos[:, i, 0], pos[:, i, 1], color=uav_colour(i), lw=1.3, label=uav_label(i), zorder=3)
     mark_start_goal(ax, traj)
     mark_collisions(ax, traj)
-    ax.set_title("Trajectories of UAVs (paper Fig. 7)")
+    ax.set_title(titled("Trajectories of UAVs (paper Fig. 7)", geometry))
     ax.legend(loc="upper right", fontsize=8, ncol=2, framealpha=0.9)
     return fig
 
@@ -171,10 +268,10 @@ def draw_structure(ax: Axes, xy: np.ndarray, show: np.ndarray, edges: Sequence[t
             label = None
 
 
-def fig8_elastic_structure(traj: Trajectory, ranges: np.ndarray, count: int,
-                           edges: Sequence[tuple[int, int]]) -> Figure:
+def fig8_elastic_structure(traj: Trajectory, geometry: FigureGeometry, count: int) -> Figure:
+    edges = geometry.edges
     fig = new_figure((14.0, 5.7))
-    ax = plan_axes(fig, traj, ranges)
+    ax = plan_axes(fig, traj, geometry.ranges)
     flying = flying_mask(traj)
     pos = masked(traj.position, flying)
     for i in range(pos.shape[1]):
@@ -196,7 +293,7 @@ def fig8_elastic_structure(traj: Trajectory, ranges: np.ndarray, count: int,
                     textcoords="offset points", ha="center", va="bottom", fontsize=8, color="0.15",
                     zorder=6, bbox=dict(boxstyle="round,pad=0.1", fc="white", ec="none", alpha=0.7))
     ax.scatter(*traj.goal, s=160, marker="*", color="gold", edgecolor="k", zorder=4, label="goal of $P_{GC}$")
-    ax.set_title("Elastic behaviour of the formation structure (paper Fig. 8)")
+    ax.set_title(titled("Elastic behaviour of the formation structure (paper Fig. 8)", geometry))
     fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncol=6, fontsize=8)
     return fig
 
@@ -215,7 +312,8 @@ def plot_per_uav(ax: Axes, t: np.ndarray, values: np.ndarray, mask: np.ndarray, 
         ax.plot(t, v[:, i], color=uav_colour(i), lw=1.1, label=uav_label(i) if labels else None)
 
 
-def fig9_speed_heading(traj: Trajectory, v_min: float, v_max: float) -> Figure:
+def fig9_speed_heading(traj: Trajectory, geometry: FigureGeometry) -> Figure:
+    v_min, v_max = geometry.v_min, geometry.v_max
     fig = new_figure((10.0, 7.0))
     ax_v, ax_h = time_axes(fig, 2)
     mask = flying_mask(traj)
@@ -227,7 +325,7 @@ def fig9_speed_heading(traj: Trajectory, v_min: float, v_max: float) -> Figure:
     pad = 0.1 * (v_max - v_min)
     ax_v.set_ylim(v_min - pad, v_max + 2 * pad)
     ax_v.set_ylabel("speed (m/s)")
-    ax_v.set_title("Speed and heading angle histories of UAVs (paper Fig. 9)")
+    ax_v.set_title(titled("Speed and heading angle histories of UAVs (paper Fig. 9)", geometry))
     ax_v.legend(loc="lower left", bbox_to_anchor=(0.0, 0.1), fontsize=8, ncol=5)
     plot_per_uav(ax_h, traj.time, wrapped_degrees(traj.heading), mask, labels=False)
     ax_h.set_ylim(-180, 180)
@@ -236,18 +334,18 @@ def fig9_speed_heading(traj: Trajectory, v_min: float, v_max: float) -> Figure:
     return fig
 
 
-def fig10_ewf(traj: Trajectory) -> Figure:
+def fig10_ewf(traj: Trajectory, geometry: FigureGeometry) -> Figure:
     fig = new_figure((10.0, 4.5))
     (ax,) = time_axes(fig)
     plot_per_uav(ax, traj.time, traj.ewf, flying_mask(traj))
     ax.set_ylim(-0.05, 1.05)
     ax.set_ylabel("$E_{uav}$")
-    ax.set_title("Elastic weighting factor histories of UAVs (paper Fig. 10)")
+    ax.set_title(titled("Elastic weighting factor histories of UAVs (paper Fig. 10)", geometry))
     ax.legend(loc="lower right", fontsize=8, ncol=5)
     return fig
 
 
-def fig11_formation_error(traj: Trajectory) -> Figure:
+def fig11_formation_error(traj: Trajectory, geometry: FigureGeometry) -> Figure:
     fig = new_figure((10.0, 7.0))
     ax_log, ax_lin = time_axes(fig, 2)
     mask = flying_mask(traj)
@@ -259,7 +357,7 @@ def fig11_formation_error(traj: Trajectory) -> Figure:
     ax_log.annotate(f"{FORMATION_TOLERANCE:g} m", (traj.time[-1], FORMATION_TOLERANCE), xytext=(-4, 3),
                     textcoords="offset points", ha="right", va="bottom", fontsize=8)
     ax_log.set_ylabel(f"distance (m), clipped at {LOG_FLOOR:g}")
-    ax_log.set_title("Distance from each UAV to its formation position (paper Fig. 11)")
+    ax_log.set_title(titled("Distance from each UAV to its formation position (paper Fig. 11)", geometry))
     ax_log.legend(loc="lower center", fontsize=8, ncol=5)
     plot_per_uav(ax_lin, traj.time, err, mask, labels=False)
     ax_lin.set_ylim(0, None)
@@ -267,26 +365,27 @@ def fig11_formation_error(traj: Trajectory) -> Figure:
     return fig
 
 
-def paper_figures(traj: Trajectory, out_dir: Path, d_safe_obstacle: float = 30.0,
-                  d_sense_obstacle: float = 80.0, v_min: float = 12.0, v_max: float = 20.0,
-                  snapshots: int = 12, edges: Sequence[tuple[int, int]] | None = None) -> list[Path]:
+def paper_figures(traj: Trajectory, out_dir: Path, scenario: Scenario | None = None, *,
+                  d_safe_obstacle: float | None = None, d_sense_obstacle: float | None = None,
+                  v_min: float | None = None, v_max: float | None = None, snapshots: int = 12,
+                  edges: Sequence[tuple[int, int]] | None = None) -> list[Path]:
     """Write the five PNGs of Figs. 7-11 into ``out_dir`` and return their paths in figure order.
 
-    ``d_safe_obstacle`` and ``d_sense_obstacle`` are surface ranges, added to each obstacle's radius
-    (the defaults give the paper's 50 m and 100 m from the centre of a 20 m obstacle). ``edges``
-    are the slot pairs joined in Fig. 8; by default the V of the paper's formation.
+    ``scenario`` is the one flown (``env.scenario``): its obstacle surface ranges (added to each
+    obstacle's radius: the paper's 30 m and 80 m give 50 m and 100 m from the centre of a 20 m
+    obstacle), speed limits and formation shape are drawn; the keywords override single values
+    (see :func:`figure_geometry`). ``edges`` are the slot pairs joined in Fig. 8.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    ranges = obstacle_ranges(np.asarray(traj.obstacles, dtype=float).reshape(-1, 3), d_safe_obstacle,
-                             d_sense_obstacle)
-    n = traj.position.shape[1]
+    geometry = figure_geometry(traj, scenario, d_safe_obstacle=d_safe_obstacle, d_sense_obstacle=d_sense_obstacle,
+                               v_min=v_min, v_max=v_max, edges=edges)
     figs = (
-        fig7_trajectories(traj, ranges),
-        fig8_elastic_structure(traj, ranges, snapshots, formation_edges(n) if edges is None else edges),
-        fig9_speed_heading(traj, v_min, v_max),
-        fig10_ewf(traj),
-        fig11_formation_error(traj),
+        fig7_trajectories(traj, geometry),
+        fig8_elastic_structure(traj, geometry, snapshots),
+        fig9_speed_heading(traj, geometry),
+        fig10_ewf(traj, geometry),
+        fig11_formation_error(traj, geometry),
     )
     paths = []
     for fig, name in zip(figs, FIG_NAMES):

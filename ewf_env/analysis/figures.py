@@ -26,10 +26,10 @@ from matplotlib.patches import Circle
 
 from ..core.scenario import Scenario
 from ..guidance.formation import formation_offsets
+from .paper import CONVERGENCE_TOLERANCE
 from .rollout import Trajectory
 
 DPI = 120
-FORMATION_TOLERANCE = 0.1  # m, the recovery threshold used in paper.py
 LOG_FLOOR = 1e-4  # m, formation errors below this are drawn at the floor of the log axis
 FIG_NAMES = ("fig7_trajectories.png", "fig8_elastic_structure.png", "fig9_speed_heading.png",
              "fig10_ewf.png", "fig11_formation_error.png")
@@ -353,8 +353,8 @@ def fig11_formation_error(traj: Trajectory, geometry: FigureGeometry) -> Figure:
     plot_per_uav(ax_log, traj.time, np.maximum(err, LOG_FLOOR), mask)
     ax_log.set_yscale("log")
     ax_log.set_ylim(LOG_FLOOR * 0.7, None)
-    ax_log.axhline(FORMATION_TOLERANCE, color="k", ls="--", lw=1.0)
-    ax_log.annotate(f"{FORMATION_TOLERANCE:g} m", (traj.time[-1], FORMATION_TOLERANCE), xytext=(-4, 3),
+    ax_log.axhline(CONVERGENCE_TOLERANCE, color="k", ls="--", lw=1.0)
+    ax_log.annotate(f"{CONVERGENCE_TOLERANCE:g} m", (traj.time[-1], CONVERGENCE_TOLERANCE), xytext=(-4, 3),
                     textcoords="offset points", ha="right", va="bottom", fontsize=8)
     ax_log.set_ylabel(f"distance (m), clipped at {LOG_FLOOR:g}")
     ax_log.set_title(titled("Distance from each UAV to its formation position (paper Fig. 11)", geometry))

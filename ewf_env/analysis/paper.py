@@ -47,7 +47,10 @@ PAPER_TABLE3 = np.array([
 ])
 PAPER_SAFE_UAV = 5.0
 PAPER_SAFE_OBSTACLE_CENTRE = 50.0
-RECOVERY_TOLERANCE = 0.1  # m: "all UAVs back within 0.1 m of their formation positions"
+# The paper's "converge" (Fig. 11), read as every UAV back within 0.1 m of its formation position.
+# Not the harness's success tolerance (ewf_env.core.outcome.RECOVERY_TOLERANCE, 0.5 m at the goal
+# step): this one reads a figure, that one is a pass/fail rule for any policy.
+CONVERGENCE_TOLERANCE = 0.1  # m
 VIDEO_EVERY = 20  # --video keeps one frame in this many steps: 0.4 s of flight, ~150 frames for the paper
 VIDEO_FPS = 10.0  # so the 59 s paper episode plays in 15 s
 
@@ -102,7 +105,7 @@ def passing_sides(traj: Trajectory) -> list[list[str | None]]:
     return out
 
 
-def recovery(traj: Trajectory, tolerance: float = RECOVERY_TOLERANCE) -> dict[str, Any]:
+def recovery(traj: Trajectory, tolerance: float = CONVERGENCE_TOLERANCE) -> dict[str, Any]:
     """When every UAV was last farther than ``tolerance`` from its formation position."""
     err = traj.formation_error
     last_bad = np.nonzero(np.any(err > tolerance, axis=1))[0]

@@ -1,7 +1,13 @@
 """A trained residual policy (Stable-Baselines3) behind the same interface as the scripted baselines.
 
 stable_baselines3 is imported inside ``ResidualModelPolicy`` only, so ``baselines`` and ``ewf_env``
-work without it (install the ``train`` extra to load models).
+work without it (install the ``train`` extra to load models; without it the error says how).
+
+**Trust.** The observation statistics are read from ``vecnormalize.json``
+(``ewf_env.training.stats``: plain numbers, reading runs no code). The pickle ``vecnormalize.pkl``
+is read only where no JSON is beside it, with a warning: unpickling runs code. The model ``.zip``
+itself is SB3's format and holds pickled (cloudpickle) data too, so load models only from
+trusted sources. Every loading error names the file.
 """
 
 from __future__ import annotations
@@ -17,7 +23,8 @@ from ewf_env.guidance.dynamics import wrap_angle
 
 from .base import ObservationPolicy
 
-VECNORMALIZE_FILE = "vecnormalize.pkl"
+VECNORMALIZE_FILE = "vecnormalize.pkl"  # SB3's pickle, read only where the JSON is missing
+VECNORMALIZE_JSON = "vecnormalize.json"  # the same statistics, safe to read (ewf_env.training.stats)
 CONFIG_FILE = "config.json"  # written by train.py beside the model
 
 
@@ -55,9 +62,20 @@ def _train_config(folder: Path) -> dict:
     path = folder / CONFIG_FILE
     if not path.exists():
         return {}
-    with open(path, encoding="utf-8") as fh:
-        cfg = json.load(fh)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            cfg = json.load(fh)
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path}: not a JSON file ({exc})") from None
     return cfg if isinstance(cfg, dict) else {}
+
+
+def _stats_file(folder: Path) -> Path | None:
+    """``vecnormalize.json`` in ``folder``, else ``vecnormalize.pkl``, else None."""
+    for name in (VECNORMALIZE_JSON, VECNORMALIZE_FILE):
+        if (folder / name).exists():
+            return folder / name
+    return None
 
 
 class ResidualModelPolicy(ObservationPolicy):
@@ -67,11 +85,19 @@ class ResidualModelPolicy(ObservationPolicy):
         env: a residual-mode env (``action_mode="residual"``): the model's actions are residuals on
             the env's EWF expert, so any other mode raises ``ValueError``.
         path: the model saved by ``PPO.save`` (``.zip`` optional), or a folder holding ``model.zip``.
-        vecnormalize: observation statistics saved by ``VecNormalize.save``. ``"auto"`` (default)
-            loads ``vecnormalize.pkl`` beside the model if it exists; a path loads that file (it
-            must exist); None uses raw observations. Only observations are normalised (with the
-            saved clip); rewards do not enter acting.
+        vecnormalize: observation statistics. ``"auto"`` (default) loads ``vecnormalize.json``
+            beside the model, or where there is none ``vecnormalize.pkl`` (warning: a pickle
+            runs code when read, load it only from a trusted source; ``python -m
+            ewf_env.training.stats PKL`` writes the JSON), or raw observations if neither exists.
+            A path loads that file (it must exist; for ``X.pkl`` the ``X.json`` beside it if
+            there is one); None uses raw observations. Only observations are normalised (with
+            the saved clip); rewards do not enter acting.
         device: torch device for the model.
+
+    Load models only from trusted sources: the SB3 ``.zip`` holds pickled data, which runs code
+    when read (the JSON statistics and config.json do not). A missing model or statistics file
+    raises ``FileNotFoundError``, a corrupt one (zip, JSON, pickle) ``ValueError``, both naming
+    the file; without Stable-Baselines3 a ``ModuleNotFoundError`` says what to install.
 
     The model's observation and action shapes must match the env's (size of ``env.layout`` and
     (2,)). Actions are clipped to [-1, 1] and returned as float32. A model trained with
@@ -93,7 +119,10 @@ class ResidualModelPolicy(ObservationPolicy):
         super().__init__(env)
         if self.mode != "residual":
             raise ValueError(f"ResidualModelPolicy needs an env with action_mode='residual', got {self.mode!r}")
-        from stable_baselines3 import PPO, SAC
+        from ewf_env.training.optional import train_extra
+
+        with train_extra("a residual policy (baselines.learned.ResidualModelPolicy)"):
+            from stable_baselines3 import PPO, SAC
 
         self.path = _model_file(Path(path))
         self.config = _train_config(self.path.parent)
@@ -108,7 +137,11 @@ class ResidualModelPolicy(ObservationPolicy):
             if have != want:
                 raise ValueError(f"model {self.path} was trained with {key}={want!r}; this env has {key}={have!r}: "
                                  "build the env with baselines.learned.model_env(scenario, path)")
-        self.model = (SAC if algo == "sac" else PPO).load(str(self.path), device=device)
+        try:
+            self.model = (SAC if algo == "sac" else PPO).load(str(self.path), device=device)
+        except Exception as exc:  # a corrupt zip raises anything: BadZipFile, KeyError, JSON or pickle errors
+            raise ValueError(f"{self.path}: not a readable SB3 {algo.upper()} model "
+                             f"({type(exc).__name__}: {exc})") from None
         self.action_gain = self._action_gain()
         obs_shape = tuple(self.model.observation_space.shape or ())
         act_shape = tuple(self.model.action_space.shape or ())
@@ -116,8 +149,7 @@ class ResidualModelPolicy(ObservationPolicy):
             raise ValueError(f"model {self.path} has observation shape {obs_shape} and action shape {act_shape}; "
                              f"this env needs ({self.layout.size},) and (2,)")
         if vecnormalize == "auto":
-            stats = self.path.parent / VECNORMALIZE_FILE
-            vecnormalize = stats if stats.exists() else None
+            vecnormalize = _stats_file(self.path.parent)
         self.normaliser = None if vecnormalize is None else self._load_normaliser(Path(vecnormalize))
         self.action_repeat = int(self.config.get("action_repeat", 1))
         self._held: dict[str, np.ndarray] = {}
@@ -143,19 +175,14 @@ class ResidualModelPolicy(ObservationPolicy):
         return gain
 
     def _load_normaliser(self, stats: Path):
-        from gymnasium import Env
-        from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+        """The statistics as ``ewf_env.training.stats.NormalizationStats`` (JSON preferred)."""
+        from ewf_env.training.stats import read_stats
 
-        if not stats.exists():
-            raise FileNotFoundError(f"no VecNormalize statistics at {stats}")
-        obs_space, act_space = self.model.observation_space, self.model.action_space
-
-        class _Spaces(Env):
-            observation_space, action_space = obs_space, act_space
-
-        normaliser = VecNormalize.load(str(stats), DummyVecEnv([_Spaces]))
-        normaliser.training = False
-        normaliser.norm_reward = False
+        normaliser = read_stats(stats)
+        shape = tuple(self.model.observation_space.shape or ())
+        if normaliser.obs_mean.shape != shape:
+            raise ValueError(f"{stats}: statistics of observations of shape {normaliser.obs_mean.shape}; "
+                             f"model {self.path} has {shape}")
         return normaliser
 
     def normalise(self, obs: np.ndarray) -> np.ndarray:

@@ -328,11 +328,23 @@ def test_train_short_run_and_the_harness_loads_it(tmp_path):
             "--n-steps", "64", "--batch-size", "128", "--n-epochs", "2", "--eval-freq", "900", "--eval-episodes", "2",
             "--checkpoint-freq", "1200", "--residual-scale", "0.5", "--seed", "3", "--out", str(out), "--verbose", "0"]
     assert train.main(argv) == 0
-    for name in ("model.zip", "vecnormalize.pkl", "config.json", "summary.json", "learning_curve.png",
-                 "eval/evaluations.npz", "train.monitor.csv", "best/model.zip", "best/vecnormalize.pkl"):
+    for name in ("model.zip", "vecnormalize.pkl", "vecnormalize.json", "config.json", "summary.json",
+                 "learning_curve.png", "diagnostics.png", "log/progress.csv", "eval/evaluations.npz",
+                 "train.monitor.csv", "best/model.zip", "best/vecnormalize.pkl", "best/vecnormalize.json",
+                 "best/config.json"):
         assert (out / name).exists(), name
     assert list((out / "checkpoints").glob("ppo_*_steps.zip")) and list((out / "tb").iterdir())
+    ckpt_stats = sorted((out / "checkpoints").glob("ppo_vecnormalize_*_steps.pkl"))
+    assert ckpt_stats and all(p.with_suffix(".json").exists() for p in ckpt_stats)
+    from ewf_env.training.config import TrainConfig
+    from ewf_env.training.stats import read_json, read_pickle
+
+    for folder in (out, out / "best"):  # the JSON holds the pickle's statistics
+        pickled = read_pickle(folder / "vecnormalize.pkl", warn=False)
+        assert read_json(folder / "vecnormalize.json").to_dict() == pickled.to_dict()
+    assert TrainConfig.from_json(out / "config.json") == train.parse_args(argv)  # config.json round-trips
     config = json.loads((out / "config.json").read_text())
+    assert list(config)[-2:] == ["observation", "resolved"] and config["observation"]["observation_frame"] == "inertial"
     assert config["residual_scale"] == 0.5 and config["resolved"]["residual_speed_scale"] == 1.0
     assert all(s >= 90_000 for s in config["resolved"]["validation_seeds"])  # never the test split
     assert json.loads((out / "summary.json").read_text())["agent_steps_per_s"] > 0

@@ -2,11 +2,17 @@
 
 - ``vec_env``: ``AgentVecEnv``, every UAV a sub-environment of one SB3 VecEnv;
 - ``subproc``: ``SubprocAgentVecEnv``, several of them in worker processes;
-- ``config``: ``TrainConfig``, train.py's typed configuration (round-trips to config.json);
+- ``config``: ``TrainConfig``, train.py's typed configuration and command line (round-trips to config.json);
+- ``envs``: train.py's training and validation vec envs, and the observation fields of config.json;
+- ``algo``: PPO / SAC with the residual-friendly initialisation, ``--resume`` files;
+- ``callbacks``: ``StopOnTime``, ``CriticWarmup``, ``Checkpoints``, ``TimedEval``, ``SaveBest``;
+- ``stats``: VecNormalize statistics as JSON (``vecnormalize.json``: reading it runs no code);
+- ``optional``: the install hint when torch or Stable-Baselines3 is missing;
 - ``probe``: the learnability probe's reward; ``diagnostics``: the per-run log and plot;
-- ``runlog``: reading a run folder (no SB3 needed).
+- ``runlog``: reading a run folder and its learning curve (no SB3 needed).
 
-Stable-Baselines3 is imported by the modules that need it, on first use of their names here.
+Stable-Baselines3 is imported by the modules that need it, on first use of their names here;
+``config``, ``stats``, ``optional``, ``runlog`` and ``probe`` work without it.
 """
 
 from __future__ import annotations
@@ -15,7 +21,8 @@ import importlib
 from typing import Any
 
 _LAZY = {"AgentVecEnv": "vec_env", "formation_success": "vec_env", "uav_flags": "vec_env",
-         "SubprocAgentVecEnv": "subproc"}
+         "SubprocAgentVecEnv": "subproc", "TrainConfig": "config", "NormalizationStats": "stats",
+         "require_train": "optional"}
 
 
 def __getattr__(name: str) -> Any:

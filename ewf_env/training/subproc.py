@@ -9,8 +9,11 @@ from typing import Any
 
 import numpy as np
 
-from stable_baselines3.common.vec_env import VecEnv
-from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper, VecEnvIndices, VecEnvStepReturn
+from .optional import train_extra
+
+with train_extra("ewf_env.training.subproc (SubprocAgentVecEnv)"):
+    from stable_baselines3.common.vec_env import VecEnv
+    from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper, VecEnvIndices, VecEnvStepReturn
 
 from .vec_env import AgentVecEnv
 

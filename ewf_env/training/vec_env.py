@@ -77,10 +77,12 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from stable_baselines3.common.vec_env import VecEnv
-from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
-
 from ..core.outcome import episode_success
+from .optional import train_extra
+
+with train_extra("ewf_env.training.vec_env (AgentVecEnv)"):
+    from stable_baselines3.common.vec_env import VecEnv
+    from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
 # -- success of an episode that just ended ---------------------------------------------------------
 def formation_success(env, terminations: dict[str, bool], infos: dict[str, dict]) -> bool | None:
@@ -118,6 +120,15 @@ def _owner(env, name: str):
         if name in getattr(e, "__dict__", {}):
             return e
     return chain[-1]
+
+
+def _same_space(a: spaces.Space, b: spaces.Space) -> bool:
+    """Equal, or Boxes of one shape and dtype: an observation Box's finite bounds depend on the
+    field (``ewf_env.core.observation.observation_bounds``), so a new field may bound it
+    differently; the VecEnv keeps the first field's space (SB3 reads only its shape and dtype)."""
+    if isinstance(a, spaces.Box) and isinstance(b, spaces.Box):
+        return a.shape == b.shape and a.dtype == b.dtype
+    return a == b
 
 
 class AgentVecEnv(VecEnv):
@@ -181,7 +192,7 @@ class AgentVecEnv(VecEnv):
                 f"env's slots were built for {n} (num_envs is fixed): draw fields with a fixed number of UAVs, "
                 f"e.g. SuiteFieldSampler(tier, split, n_uavs={n})")
         for a in agents:
-            if env.observation_space(a) != obs_space or env.action_space(a) != act_space:
+            if not (_same_space(env.observation_space(a), obs_space) and _same_space(env.action_space(a), act_space)):
                 raise ValueError(f"env {i}, agent {a}: spaces {env.observation_space(a)} / {env.action_space(a)} "
                                  f"differ from the first agent's {obs_space} / {act_space}; one shared policy "
                                  "needs identical per-agent spaces")

@@ -1,0 +1,279 @@
+"""``TrainConfig``: train.py's whole configuration as one typed dataclass (no SB3 needed).
+
+Every field is a command-line option (``--name-with-dashes``; its help, group and choices are
+the field's metadata, so the parser is built from the dataclass) and a key of the run's
+``config.json``, which adds ``"observation"`` and ``"resolved"`` beside the options
+(``to_json(path, observation=..., resolved=...)``; ``from_json`` ignores them). So::
+
+    cfg = parse_args(["--tier", "open", "--n-uavs", "5,6"])      # defaults < --config FILE < argv
+    cfg.to_json("runs/x/config.json")
+    assert TrainConfig.from_json("runs/x/config.json") == cfg
+
+``TrainConfig(...)`` normalises and checks its values in ``__post_init__`` (``"5,6"`` -> [5, 6],
+reward weights checked, the algorithm-dependent defaults filled, ``out`` defaulted), raising
+``ValueError``; ``parse_args`` turns that into the parser's usage error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+ALGO_DEFAULTS = {  # options whose default depends on the algorithm (None on the command line)
+    "ppo": {"batch_size": 1024, "learning_rate": 3e-4},
+    "sac": {"batch_size": 256, "learning_rate": 3e-4},
+}
+JSON_EXTRAS = ("observation", "resolved")  # what a saved config.json holds beside the options
+GROUPS = {"run": "run", "env": "environment", "eval": "evaluation and checkpoints (frequencies in agent-steps)",
+          "algo": "algorithm (PPO unless marked SAC)"}
+
+
+def opt(default: Any, help: str, group: str, choices: list[str] | None = None, cli: Any = None, **kw: Any):
+    """A field that is also an option: ``cli`` is its command-line default where the field's own
+    (a list or dict) is written differently on the command line."""
+    meta = {"help": help, "group": group, "choices": choices, "cli": cli}
+    if isinstance(default, (list, dict)):
+        return field(default_factory=lambda: type(default)(default), metadata=meta, **kw)
+    return field(default=default, metadata=meta, **kw)
+
+
+@dataclass
+class TrainConfig:
+    # -- run
+    algo: str = opt("ppo", "the SB3 algorithm", "run", ["ppo", "sac"])
+    timesteps: int = opt(1_000_000, "agent-steps to train (one UAV for one 0.02 s step is one timestep); with "
+                         "--resume, this many more", "run")
+    seed: int = opt(0, "seeds python, numpy, torch and the field streams", "run")
+    out: Path | None = opt(None, "output folder (None: runs/ALGO_TIER_sSEED)", "run")
+    config: Path | None = opt(None, "JSON file of option values (e.g. a saved config.json)", "run")
+    resume: Path | None = opt(None, "continue from a checkpoint .zip (its *_vecnormalize_*.json or .pkl beside it) "
+                              "or a folder with model.zip + vecnormalize.json (or .pkl)", "run")
+    time_budget: float | None = opt(None, "stop after this many minutes of wall clock (the budget of an ablation "
+                                    "arm), or at --timesteps", "run")
+    device: str = opt("cpu", "torch device", "run")
+    torch_threads: int = opt(1, "torch intra-op threads (the result depends on it; 1 leaves the cores to the envs)",
+                             "run")
+    progress_bar: bool = opt(True, "tqdm/rich bar", "run")
+    verbose: int = opt(1, "SB3 verbosity", "run")
+    # -- environment
+    tier: str = opt("hard", "suite tier of the fields", "env", ["easy", "medium", "hard", "open"])
+    observation_frame: str = opt("inertial", "observation layout (ewf_env.core.observation): inertial, or body "
+                                 "(egocentric, O(1), closest approach)", "env", ["inertial", "body"])
+    k_neighbours: int | None = opt(None, "neighbour slots (None: the field's own); slots no UAV fills are masked",
+                                   "env")
+    reward_profile: str = opt("default", "reward weights' defaults (ewf_env.core.rewards); --reward overrides "
+                              "single weights", "env", ["default", "safety"])
+    residual_gate: str = opt("none", "threat: the residual is multiplied by (1 - E_uav), acting only where a "
+                             "threat is sensed", "env", ["none", "threat"])
+    objective: str = opt("env", "env: the env's reward; heading-offset: the learnability probe "
+                         "(ewf_env.training.probe)", "env", ["env", "heading-offset"])
+    n_uavs: list[int] = opt([10], "UAV count(s) of the fields, comma-separated; env k of each process flies the "
+                            "k-th count (cyclically), every episode on a new field with that count", "env", cli="10")
+    max_cycles: int | None = opt(None, "episode step limit (None: the field's own)", "env")
+    action_repeat: int = opt(1, "hold each action for this many 0.02 s env steps (ewf_env.core.wrappers."
+                             "ActionRepeat); a timestep is then one decision of one UAV; the harness's loader holds "
+                             "the model's actions the same way", "env")
+    reward: dict[str, float] = opt({}, "reward weights for training and validation, e.g. "
+                                   "'w_obstacle_safety=1,w_collision=200' (any scenario w_* field; unset ones keep "
+                                   "the scenario defaults)", "env", cli="")
+    residual_scale: float = opt(1.0, "multiplier of the residual scales (pi/4 rad, 2 m/s); 0 = the expert exactly",
+                                "env")
+    envs: int = opt(4, "formation envs per process", "env")
+    subproc: int = opt(1, "processes running envs, --envs each (1: this process only; N>1: this one + N-1 workers)",
+                       "env")
+    val_start: int = opt(90_000, "train-split seeds below it train, from it up validate (EvalCallback)", "env")
+    # -- evaluation and checkpoints
+    eval_freq: int = opt(1_000_000, "evaluate every this many agent-steps (0: never)", "eval")
+    eval_episodes: int = opt(8, "validation fields flown per evaluation", "eval")
+    checkpoint_freq: int = opt(1_000_000, "checkpoint every this many agent-steps (0: never)", "eval")
+    # -- algorithm
+    learning_rate: float | None = opt(None, "Adam step size (None: 3e-4)", "algo")
+    gamma: float = opt(0.99, "discount (per 0.02 s step)", "algo")
+    net_arch: list[int] = opt([128, 128], "hidden layer sizes of actor and critic", "algo", cli="128,128")
+    log_std_init: float = opt(-1.5, "initial log std of the Gaussian residual (-1.5: std 0.22, early rollouts stay "
+                              "near the expert)", "algo")
+    norm_reward: bool = opt(True, "VecNormalize rewards", "algo")
+    n_steps: int = opt(256, "rollout steps per sub-environment", "algo")
+    batch_size: int | None = opt(None, "minibatch size (None: 1024 PPO, 256 SAC)", "algo")
+    n_epochs: int = opt(10, "passes over each rollout", "algo")
+    gae_lambda: float = opt(0.95, "GAE lambda", "algo")
+    clip_range: float = opt(0.2, "policy ratio clip", "algo")
+    ent_coef: float = opt(0.0, "entropy bonus", "algo")
+    vf_coef: float = opt(0.5, "value loss weight", "algo")
+    max_grad_norm: float = opt(0.5, "gradient clip", "algo")
+    target_kl: float | None = opt(None, "stop an update's epochs past this KL (None: never)", "algo")
+    critic_warmup: int = opt(0, "PPO: the first this many updates train the critic only (actor frozen)", "algo")
+    buffer_size: int = opt(300_000, "SAC replay buffer", "algo")
+    learning_starts: int = opt(0, "SAC: uniform random actions before learning (0: random residuals would leave "
+                               "the expert)", "algo")
+    train_freq: int = opt(1, "SAC: vec-env steps between updates", "algo")
+    gradient_steps: int = opt(2, "SAC: gradient steps per update", "algo")
+    tau: float = opt(0.005, "SAC: target smoothing", "algo")
+
+    def __post_init__(self) -> None:
+        from ewf_env.core.scenario import parse_reward_weights
+
+        for f in fields(self):  # scalar types (JSON and argparse give the right ones; a --config file may not)
+            value, kind = getattr(self, f.name), str(f.type).split(" |")[0]
+            if value is None and "None" in str(f.type):
+                continue
+            if kind == "bool" and not isinstance(value, bool):
+                raise ValueError(f"--{_flag(f.name)} must be true or false, got {value!r}")
+            try:
+                caster = {"int": _int, "float": float, "str": str, "Path": Path}.get(kind)
+                if caster is not None:
+                    setattr(self, f.name, caster(value))
+            except (TypeError, ValueError):
+                article = "an" if kind == "int" else "a"
+                raise ValueError(f"--{_flag(f.name)}: {value!r} is not {article} {kind}") from None
+        for name, value in ALGO_DEFAULTS.get(self.algo, {}).items():
+            if getattr(self, name) is None:
+                setattr(self, name, value)
+        try:
+            self.n_uavs = _ints(self.n_uavs)
+            self.net_arch = _ints(self.net_arch)
+        except ValueError as exc:
+            raise ValueError(f"--n-uavs / --net-arch: {exc}") from None
+        try:
+            self.reward = parse_reward_weights(self.reward)
+        except ValueError as exc:
+            raise ValueError(f"--reward: {exc}") from None
+        if self.out is None:
+            self.out = Path("runs") / f"{self.algo}_{self.tier}_s{self.seed}"
+        for f in fields(self):
+            choices = f.metadata["choices"]
+            if choices is not None and getattr(self, f.name) not in choices:
+                raise ValueError(f"--{_flag(f.name)}: {getattr(self, f.name)!r} is not one of {choices}")
+        if not self.n_uavs:
+            raise ValueError("--n-uavs: give at least one UAV count")
+        for name in ("envs", "subproc", "eval_episodes", "action_repeat"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"--{_flag(name)} must be >= 1")
+        if self.time_budget is not None and not self.time_budget > 0:
+            raise ValueError("--time-budget must be > 0 minutes")
+        if self.residual_scale < 0 or self.residual_scale > 4:
+            raise ValueError("--residual-scale must be in [0, 4] (the heading scale pi/4 * s must stay <= pi)")
+
+    # -- conversions
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> TrainConfig:
+        return cls(**vars(args))
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any], source: str | Path = "<dict>") -> TrainConfig:
+        """From a ``to_dict()`` (or a config.json's content; its ``"observation"`` and
+        ``"resolved"`` are ignored). Unknown keys raise ``ValueError`` naming ``source``."""
+        if not isinstance(d, dict):
+            raise ValueError(f"{source}: a configuration is a JSON object, got {type(d).__name__}")
+        d = {k: v for k, v in d.items() if k not in JSON_EXTRAS}
+        unknown = sorted(set(d) - {f.name for f in fields(cls)})
+        if unknown:
+            raise ValueError(f"{source}: unknown option(s) {unknown}")
+        try:
+            return cls(**d)
+        except ValueError as exc:
+            raise ValueError(f"{source}: {exc}") from None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The options, JSON-ready (paths as strings), in field order (config.json's keys)."""
+        return {k: (str(v) if isinstance(v, Path) else v) for k, v in dataclasses.asdict(self).items()}
+
+    @classmethod
+    def from_json(cls, path: str | Path) -> TrainConfig:
+        return cls.from_dict(read_json(path), path)
+
+    def to_json(self, path: str | Path, **extras: Any) -> Path:
+        """``path`` holds ``to_dict()`` plus ``extras`` (config.json: ``observation``, ``resolved``)."""
+        path = Path(path)
+        path.write_text(json.dumps({**self.to_dict(), **extras}, indent=2) + "\n", encoding="utf-8")
+        return path
+
+
+def read_json(path: str | Path) -> Any:
+    path = Path(path)
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise FileNotFoundError(f"no configuration at {path}") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path}: not a JSON file ({exc})") from None
+
+
+def _flag(name: str) -> str:
+    return name.replace("_", "-")
+
+
+def _int(value: Any) -> int:
+    if isinstance(value, float) and not value.is_integer():
+        raise ValueError(value)
+    return int(value)
+
+
+def _ints(value: Any) -> list[int]:
+    if isinstance(value, (list, tuple)):
+        return [_int(v) for v in value]
+    return [int(x) for x in str(value).replace("[", "").replace("]", "").split(",") if x.strip()]
+
+
+# -- the command line ---------------------------------------------------------------------------
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    pass
+
+
+def build_parser(doc: str | None = None) -> argparse.ArgumentParser:
+    """One option per ``TrainConfig`` field, in groups; ``doc``'s first paragraph is the
+    description, the rest the epilog (train.py passes its docstring)."""
+    doc = doc or "Train a residual policy (train.py)."
+    parts = doc.split("\n\n", 1)
+    p = argparse.ArgumentParser(description=parts[0], epilog=parts[1] if len(parts) > 1 else None,
+                                formatter_class=_Formatter)
+    groups = {key: p.add_argument_group(title) for key, title in GROUPS.items()}
+    for f in fields(TrainConfig):
+        meta, kind = f.metadata, str(f.type).split(" |")[0]
+        default = meta["cli"] if meta["cli"] is not None else f.default
+        kw: dict[str, Any] = {"default": default, "help": meta["help"]}
+        if kind == "bool":
+            kw["action"] = argparse.BooleanOptionalAction
+        elif meta["choices"] is not None:
+            kw["choices"] = meta["choices"]
+        elif kind in ("int", "float", "Path"):
+            kw["type"] = {"int": int, "float": float, "Path": Path}[kind]
+        groups[meta["group"]].add_argument(f"--{_flag(f.name)}", **kw)
+    return p
+
+
+def parse(argv: list[str] | None = None, doc: str | None = None) -> argparse.Namespace:
+    """The raw options: built-in defaults < ``--config FILE`` (a saved config.json; its ``config``
+    and ``resume`` are dropped: a saved configuration neither chains nor resumes again) < argv."""
+    parser = build_parser(doc)
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--config", type=Path, default=None)
+    config_path = pre.parse_known_args(argv)[0].config
+    if config_path is not None:
+        try:
+            cfg = read_json(config_path)
+        except (OSError, ValueError) as exc:
+            parser.error(f"--config: {exc}")
+        if not isinstance(cfg, dict):
+            parser.error(f"--config: {config_path} holds a {type(cfg).__name__}, not an object of options")
+        cfg = {k: v for k, v in cfg.items() if k not in JSON_EXTRAS}
+        unknown = sorted(set(cfg) - {f.name for f in fields(TrainConfig)})
+        if unknown:
+            parser.error(f"{config_path}: unknown option(s) {unknown}")
+        for key in ("config", "resume"):
+            cfg.pop(key, None)
+        parser.set_defaults(**cfg)
+    return parser.parse_args(argv)
+
+
+def parse_args(argv: list[str] | None = None, doc: str | None = None) -> TrainConfig:
+    """``TrainConfig.from_args(parse(argv))``, a bad value exiting with the parser's usage error."""
+    args = parse(argv, doc)
+    try:
+        return TrainConfig.from_args(args)
+    except ValueError as exc:
+        build_parser(doc).error(str(exc))

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 
 import numpy as np
 import pytest
@@ -221,6 +222,69 @@ BAD_SCENARIOS = [
     ("goal-shape", dict(goal=[1.0, 2.0, 3.0]), r"goal"),
     ("goal-string", dict(goal="far"), r"goal"),
     ("v_max-string", dict(v_max="20"), r"v_max.*number"),
+    # finite but absurd: each field has a physical range, named in the message
+    ("goal-1e200", dict(goal=[1e200, 0.0]), r"'goal'.*coordinates.*\[-1e\+06, 1e\+06\].*1e\+200"),
+    ("start_positions-far", dict(start_positions=[[0.0, 0.0], [0.0, 12.0], [0.0, -12.0], [-12.0, 24.0], [2e6, 0.0]]),
+     r"'start_positions'.*\[-1e\+06, 1e\+06\].*2000000"),
+    ("start_speeds-1e300", dict(start_speeds=1e300), r"'start_speeds'.*\[0, 20\]"),
+    ("start_speeds-above-v_max", dict(start_speeds=[16.0, 16.0, 16.0, 16.0, 25.0]), r"'start_speeds'.*\[0, 20\].*25"),
+    ("start_speeds-negative", dict(start_speeds=-1.0), r"'start_speeds'.*\[0, 20\]"),
+    ("start_headings-1e300", dict(start_headings=1e300), r"'start_headings'.*\[-12.5664, 12.5664\]"),
+    ("start_headings-degrees", dict(start_headings=90.0), r"'start_headings'.*angles.*\[-12.5664, 12.5664\]"),
+    ("start_headings-ragged", dict(start_headings=[[0.0], [0.0, 1.0]]), r"'start_headings'.*numeric array"),
+    ("start_headings-2d", dict(start_headings=[[0.0, 1.0]]), r"'start_headings'.*scalar or 5 values"),
+    ("start_headings-string", dict(start_headings="north"), r"'start_headings'.*numeric array"),
+    ("start_headings-bools", dict(start_headings=[True, False, True, False, True]), r"'start_headings'.*numeric"),
+    ("start_jitter-1e300", dict(start_jitter=1e300), r"'start_jitter'.*\[0, 100000\]"),
+    ("look_ahead-1e300", dict(look_ahead=1e300), r"'look_ahead'.*\[1e-06, 100000\]"),
+    ("look_ahead-1e-300", dict(look_ahead=1e-300), r"'look_ahead'.*\[1e-06, 100000\]"),
+    ("uav_radius-1e30", dict(uav_radius=1e30), r"'uav_radius'.*\(0, 1000\]"),
+    ("altitude-1e9", dict(altitude=1e9), r"'altitude'.*\(0, 10000\]"),
+    ("formation_spacing-1e6", dict(formation_spacing=1e6), r"'formation_spacing'.*\[1e-06, 100000\]"),
+    ("formation_offsets-1e300", dict(formation_offsets=[[0.0, 0.0]] * 4 + [[1e300, 0.0]]),
+     r"'formation_offsets'.*\[-100000, 100000\]"),
+    ("goal_radius-1e300", dict(goal_radius=1e300), r"'goal_radius'.*\[1e-06, 100000\]"),
+    ("d_sense_uav-1e300", dict(d_sense_uav=1e300), r"'d_sense_uav'.*\[1e-06, 100000\]"),
+    ("d_safe_uav-5e-324", dict(d_safe_uav=5e-324), r"'d_safe_uav'.*\[1e-06, 100000\]"),
+    ("d_sense_obstacle-1e300", dict(d_sense_obstacle=1e300), r"'d_sense_obstacle'.*\[1e-06, 100000\]"),
+    ("comm_range-1e300", dict(comm_range=1e300), r"'comm_range'.*\[1e-06, 100000\]"),
+    ("ray_length-1e300", dict(ray_length=1e300), r"'ray_length'.*\[80, 200000\]"),
+    ("obstacles-radius-1e6", dict(obstacles=[[90.0, 0.0, 1e6]]), r"'obstacles'.*radius in \[1e-06, 100000\] m, got \[\[90.0, 0.0, 1000000.0\]\]"),
+    ("obstacles-centre-1e200", dict(obstacles=[[1e200, 0.0, 20.0]]), r"'obstacles'.*x, y.*\[-1e\+06, 1e\+06\]"),
+    ("obstacles-bool", dict(obstacles=[[90.0, 0.0, True]]), r"'obstacles'.*numeric"),
+    ("goal-numeric-strings", dict(goal=["600", "0"]), r"'goal'.*numeric array"),
+    ("goal-bools", dict(goal=[True, False]), r"'goal'.*numeric array"),
+    ("goal-complex", dict(goal=[1j, 0.0]), r"'goal'.*numeric array"),
+    ("v_max-1e300", dict(v_max=1e300), r"'v_max'.*\[1e-06, 1000\]"),
+    ("v_min-1e-300", dict(v_min=1e-300, v_ref=16.0), r"'v_min'.*\[1e-06, 1000\]"),
+    ("tau_speed-1e300", dict(tau_speed=1e300), r"'tau_speed'.*\(0, 1000\]"),
+    ("tau_heading-0", dict(tau_heading=0.0), r"'tau_heading'.*\(0, 1000\]"),
+    ("dt-5", dict(dt=5.0), r"'dt'.*\[1e-06, 1\]"),
+    ("dt-1e-300", dict(dt=1e-300), r"'dt'.*\[1e-06, 1\]"),
+    ("max_cycles-1e12", dict(max_cycles=10**12), r"'max_cycles'.*\[1, 1e\+07\]"),
+    ("n_rays-1e9", dict(n_rays=10**9), r"'n_rays'.*\[3, 3276\]"),
+    ("k_obstacles-1000", dict(k_obstacles=1000), r"'k_obstacles'.*\[0, 64\]"),
+    ("k_neighbours-1000", dict(k_neighbours=1000), r"'k_neighbours'.*\[0, 64\]"),
+    ("w_collision-1e300", dict(w_collision=1e300), r"'w_collision'.*\[0, 1e\+06\]"),
+    ("w_goal-negative", dict(w_goal=-1.0), r"'w_goal'.*\[0, 1e\+06\]"),
+    ("w_progress-bool", dict(w_progress=True), r"'w_progress'.*number"),
+    ("residual_speed_scale-1e300", dict(residual_speed_scale=1e300), r"'residual_speed_scale'.*\[0, 1000\]"),
+    ("absolute-constant-speed", dict(action_mode="absolute", v_min=16.0, v_max=16.0),
+     r"'v_max'.*> v_min \(16\).*absolute"),
+    ("sensing-list", dict(sensing=["rays"]), r"'sensing'.*one of"),
+    ("anchor-none", dict(anchor=None), r"'anchor'.*one of"),
+    # integers beyond float range: a ScenarioError with the range, not an OverflowError
+    ("max_cycles-10**400", dict(max_cycles=10**400), r"'max_cycles'.*integer in \[1, 1e\+07\]"),
+    ("dt-10**400", dict(dt=10**400), r"'dt'.*\[1e-06, 1\]"),
+    ("w_goal-10**400", dict(w_goal=-10**400), r"'w_goal'.*\[0, 1e\+06\]"),
+    ("n_rays-10**5000", dict(n_rays=10**5000), r"'n_rays'.*\[3, 3276\].*too large to print"),
+    ("goal-10**400", dict(goal=[10**400, 0.0]), r"'goal'.*\[-1e\+06, 1e\+06\]"),
+    ("start_positions-10**400", dict(start_positions=[[10**400, 0.0]]), r"'start_positions'.*\[-1e\+06, 1e\+06\]"),
+    ("start_speeds-10**400", dict(start_speeds=10**400), r"'start_speeds'.*\[0, 20\]"),
+    ("start_headings-10**400", dict(start_headings=[0, 0, 0, 0, -10**400]), r"'start_headings'.*\[-12.5664, 12.5664\]"),
+    ("obstacles-10**400", dict(obstacles=[[90.0, 0.0, 10**400]]), r"'obstacles'.*radius in \[1e-06, 100000\]"),
+    ("formation_offsets-10**400", dict(formation_offsets=[[0, 0]] * 4 + [[0, 10**400]]),
+     r"'formation_offsets'.*\[-100000, 100000\]"),
 ]
 
 
@@ -236,6 +300,62 @@ def test_impossible_scenario_dict(fields, match):
     data.update(fields)
     with pytest.raises(ScenarioError, match=match):
         parallel_env(data)
+
+
+def test_long_values_are_cut_in_the_message():
+    with pytest.raises(ScenarioError, match=r"'max_cycles'") as err:
+        parallel_env("paper", max_cycles=10**400)
+    assert len(str(err.value)) < 400 and str(err.value).endswith("...")
+
+
+def _paper_extremes(big: bool) -> dict:
+    """Every numeric field at one end of its range (and a far corner of the map)."""
+    if big:
+        weights = {name: 1e6 for name in ewf_env.core.scenario.REWARD_WEIGHTS}
+        return dict(start_positions=[[-1e6, -1e6], [-1e6, -1e6 + 12.0], [-1e6 + 5e3, -1e6]], goal=[1e6, 1e6],
+                    obstacles=[[-7e5, -8e5, 1e5], [1e6, -1e6, 1e5]], dt=1.0, max_cycles=10**7,
+                    start_headings=[4 * math.pi, -4 * math.pi, 0.0], start_speeds=1e3, start_jitter=1e5,
+                    heading_jitter=math.pi, v_min=1e-6, v_max=1e3, v_ref=1e3, tau_speed=1e3, tau_heading=1e3,
+                    uav_radius=1e3, altitude=1e4, formation_spacing=1e5, look_ahead=1e5, goal_radius=1e5,
+                    d_safe_uav=1e5 - 1, d_sense_uav=1e5, d_safe_obstacle=1e5 - 1, d_sense_obstacle=1e5,
+                    comm_range=1e5, ray_length=2e5, n_rays=16384 // 3, k_neighbours=64, k_obstacles=64,
+                    residual_heading_scale=math.pi, residual_speed_scale=1e3, **weights)
+    return dict(start_positions=[[0.0, 0.0], [0.0, 1e-5], [1e-5, 0.0]], goal=[1e-3, 0.0], obstacles=[[5e-4, 0.0, 1e-6]],
+                dt=1e-6, tau_speed=1e-6, tau_heading=1e-6, v_min=1e-6, v_max=2e-6, v_ref=1e-6, start_speeds=0.0,
+                formation_spacing=1e-6, look_ahead=1e-6, d_safe_uav=1e-6, d_sense_uav=2e-6, d_safe_obstacle=1e-6,
+                d_sense_obstacle=2e-6, goal_radius=1e-6, uav_radius=1e-9, altitude=1e-9, case22_angle=1e-9,
+                v_half_angle=1e-9, comm_range=1e-6, n_rays=3, k_neighbours=0, k_obstacles=0)
+
+
+@pytest.mark.parametrize("big", [True, False], ids=["largest", "smallest"])
+@pytest.mark.parametrize("frame, sensing, mode", [("inertial", "rays", "residual"), ("body", "exact", "absolute")])
+def test_range_limits_fly_finite(big, frame, sensing, mode):
+    """The ends of every range are legal and keep the episode finite."""
+    env = parallel_env(dict(_paper_extremes(big), observation_frame=frame, sensing=sensing, action_mode=mode,
+                            anchor="centroid" if big else "reference"))
+    n, _ = _fly_finite(env, steps=3)
+    assert n == 3
+    env.close()
+
+
+def test_large_uav_radius_still_touches():
+    """At the largest uav_radius contacts are still reported (1e30 reported none)."""
+    env = parallel_env(dict(_paper_extremes(True), start_jitter=0.0))
+    env.reset(seed=0)
+    _, _, terms, _, infos = env.step(zeros(env))
+    assert terms == {"uav_0": True, "uav_1": True, "uav_2": False}
+    assert infos["uav_0"]["collided_with"] == ["uav_1"]
+    env.close()
+
+
+def test_shipped_and_suite_scenarios_inside_the_ranges():
+    from ewf_env.suite import suite_scenario
+
+    for name in ewf_env.core.scenario.scenario_names():
+        ewf_env.load_scenario(name)
+    for tier in ("easy", "medium", "hard", "open"):
+        for seed in (0, 1, 2, 99_999, 100_000, 100_999):
+            ewf_env.load_scenario(suite_scenario(tier, seed))
 
 
 @pytest.mark.parametrize("field, value", [("max_cycles", float("nan")), ("n_rays", float("inf")),
@@ -270,6 +390,42 @@ def test_bad_scenario_type():
 def test_missing_start_positions():
     with pytest.raises(ScenarioError, match=r"start_positions"):
         parallel_env({"obstacles": []})
+
+
+def test_state_before_reset():
+    env = parallel_env("paper")
+    with pytest.raises(RuntimeError, match=r"state\(\) before reset\(\).*call reset\(\) first"):
+        env.state()
+    env.reset(seed=0)
+    assert env.state().shape == env.state_space.shape
+    env.close()
+
+
+@pytest.mark.parametrize("render_mode", [None, "rgb_array"])
+def test_render_after_close_does_not_reopen_pybullet(render_mode):
+    env = parallel_env("paper", render_mode=render_mode)
+    env.reset(seed=0)
+    env.close()
+    with pytest.raises(RuntimeError, match=r"render\(\) after close\(\).*new env"):
+        env.render()
+    assert env.world._client is None  # no pybullet client was opened again
+    env.close()
+
+
+def test_render_before_reset():
+    env = parallel_env("paper", render_mode="rgb_array")
+    with pytest.raises(RuntimeError, match=r"render\(\) before reset\(\).*call reset\(\) first"):
+        env.render()
+    env.close()
+
+
+@pytest.mark.parametrize("method", ["observation_space", "action_space"])
+@pytest.mark.parametrize("agent", [["uav_0"], {"uav_0": 1}, None, b"uav_0", ("uav_0",)], ids=repr)
+def test_unhashable_or_non_string_agent_spaces(method, agent):
+    env = parallel_env("paper")
+    with pytest.raises(KeyError, match=r"unknown agent " + re.escape(repr(agent)) + r"; agents are \['uav_0'"):
+        getattr(env, method)(agent)
+    env.close()
 
 
 def test_unknown_render_mode():

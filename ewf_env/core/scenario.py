@@ -30,6 +30,11 @@ ACTION_MODES = ("residual", "absolute")
 RESIDUAL_GATES = ("none", "threat")
 OBSERVATION_FRAMES = ("inertial", "body")
 MAX_RAYS_PER_CALL = 16384  # pybullet's rayTestBatch limit
+# Physical ranges (every shipped scenario and suite tier lies well inside): MIN_* bound what observations
+# and rewards divide by; MAX_UAV_RADIUS keeps flying UAVs clear of parked ones (z = -1e4 m).
+MAX_COORDINATE, MAX_LENGTH, MIN_LENGTH, MAX_UAV_RADIUS, MAX_ALTITUDE = 1.0e6, 1.0e5, 1.0e-6, 1.0e3, 1.0e4  # m
+MAX_SPEED, MIN_SPEED, MIN_DT, MAX_TIME_CONSTANT = 1.0e3, 1.0e-6, 1.0e-6, 1.0e3  # m/s, m/s, s, s
+MAX_HEADING, MAX_CYCLES, MAX_WEIGHT, MAX_SLOTS = 4.0 * math.pi, 10**7, 1.0e6, 64  # rad (two turns), steps, w_*, k_*
 
 
 class ScenarioError(ValueError):
@@ -154,21 +159,47 @@ FIELD_NAMES = tuple(f.name for f in dataclasses.fields(Scenario))
 
 
 def _fail(name: str, allowed: str, value: Any) -> None:
-    raise ScenarioError(f"scenario field {name!r} must be {allowed}, got {value!r}")
+    try:
+        text = repr(value)
+    except ValueError:  # an int of more than sys.get_int_max_str_digits() digits
+        text = f"<a {type(value).__name__} too large to print>"
+    raise ScenarioError(f"scenario field {name!r} must be {allowed}, got {text[:200]}{'...' * (len(text) > 200)}")
 
 
-def _array(name: str, value: Any, shape: tuple[int | None, ...]) -> np.ndarray:
+def _numeric(value: Any) -> bool:
+    """True for a real number (not a bool) or a (nested) list, tuple or array of them."""
+    todo = [value]
+    while todo:
+        v = todo.pop()
+        if isinstance(v, (list, tuple)) or isinstance(v, np.ndarray) and v.dtype.kind not in "iuf":
+            todo.extend(v.ravel().tolist() if isinstance(v, np.ndarray) else v)
+        elif isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating, np.ndarray)):
+            return False  # (a numeric array passes)
+    return True
+
+
+def _array(name: str, value: Any, shape: tuple[int | None, ...] | None, lo: Any = None, hi: Any = None,
+           what: str = "") -> np.ndarray:
+    """``value`` as a finite float array of ``shape`` (None: any), with entries in [lo, hi] (scalars,
+    or one per column) when given: ``what`` (and scalar bounds) word that range in the message."""
+    kind = "a numeric array" + ("" if shape is None else f" of shape {shape}")
+    allowed = f"{what} in [{lo:g}, {hi:g}]" if np.ndim(lo) == 0 and lo is not None else what
+    if not _numeric(value):
+        _fail(name, kind, value)
     try:
         arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        _fail(name, f"a numeric array of shape {shape}", value)
-    if arr.ndim == 1 and len(shape) == 2 and arr.size == 0:
+    except OverflowError:  # an integer beyond float range
+        _fail(name, allowed or "finite", value)
+    except (TypeError, ValueError):  # ragged
+        _fail(name, kind, value)
+    if shape is not None and arr.ndim == 1 and len(shape) == 2 and arr.size == 0:
         arr = arr.reshape(0, shape[1])
-    ok = arr.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, arr.shape))
-    if not ok:
+    if shape is not None and not (arr.ndim == len(shape) and all(s in (None, a) for s, a in zip(shape, arr.shape))):
         _fail(name, f"an array of shape {shape} (None = any)", arr.shape)
     if not np.all(np.isfinite(arr)):
         _fail(name, "finite (no NaN or inf)", value)
+    if lo is not None and (bad := (arr < lo) | (arr > hi)).any():  # show the rows (or entries) outside
+        _fail(name, allowed, arr[bad.any(axis=-1)].tolist() if arr.ndim == 2 else arr[bad].tolist())
     return arr
 
 
@@ -177,92 +208,93 @@ def _number(sc: Scenario, name: str, lo: float | None = None, hi: float | None =
     v = getattr(sc, name)
     if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
         _fail(name, "a number", v)
-    if integer and (not math.isfinite(float(v)) or int(v) != v):
-        _fail(name, "an integer", v)
     lo_txt = "(-inf" if lo is None else ("(" if lo_open else "[") + f"{lo:g}"
     hi_txt = "inf)" if hi is None else f"{hi:g}" + (")" if hi_open else "]")
-    allowed = f"in {lo_txt}, {hi_txt}"
-    bad = not math.isfinite(float(v))
+    allowed = ("an integer " if integer else "") + f"in {lo_txt}, {hi_txt}"
+    fv = float(v) if abs(v) <= 1e308 else math.inf  # NaN, inf or an integer beyond float range: inf
+    if integer and math.isfinite(fv) and int(v) != v:
+        _fail(name, "an integer", v)
+    bad = not math.isfinite(fv)
     bad |= lo is not None and (v <= lo if lo_open else v < lo)
     bad |= hi is not None and (v >= hi if hi_open else v > hi)
     if bad:
         _fail(name, allowed, v)
-    setattr(sc, name, int(v) if integer else float(v))
+    setattr(sc, name, int(v) if integer else fv)
 
 
 def _choice(sc: Scenario, name: str, options: tuple[str, ...]) -> None:
     v = getattr(sc, name)
-    if v not in options:
+    if not isinstance(v, str) or v not in options:
         _fail(name, f"one of {options}", v)
 
 
 def validate(sc: Scenario) -> Scenario:
-    """Check every field in place (coercing lists to arrays) and return the scenario."""
+    """Check every field in place (coercing lists to arrays) and return the scenario. Numbers must lie
+    in the physical ranges above: anything else raises ``ScenarioError`` naming the field and its range."""
     if not isinstance(sc.name, str):
         _fail("name", "a string", sc.name)
-    _number(sc, "dt", 0.0, 1.0, lo_open=True)
-    _number(sc, "max_cycles", 1, None, integer=True)
-    sc.start_positions = _array("start_positions", sc.start_positions, (None, 2))
+    _number(sc, "dt", MIN_DT, 1.0)
+    _number(sc, "max_cycles", 1, MAX_CYCLES, integer=True)
+    xy = (-MAX_COORDINATE, MAX_COORDINATE, "coordinates (m)")
+    sc.start_positions = _array("start_positions", sc.start_positions, (None, 2), *xy)
     n = sc.n_uavs
     if n < 1:
         _fail("start_positions", "at least one UAV position", sc.start_positions.tolist())
-    for name in ("start_headings", "start_speeds"):
-        arr = _array(name, np.atleast_1d(getattr(sc, name)), (None,))
-        if arr.size not in (1, n):
-            _fail(name, f"a scalar or {n} values (one per UAV)", getattr(sc, name))
-        setattr(sc, name, np.broadcast_to(arr, (n,)).astype(float))
-    _number(sc, "start_jitter", 0.0)
+    _number(sc, "start_jitter", 0.0, MAX_LENGTH)
     _number(sc, "heading_jitter", 0.0, math.pi)
-    _number(sc, "v_min", 0.0, lo_open=True)
-    _number(sc, "v_max", 0.0, lo_open=True)
+    _number(sc, "v_min", MIN_SPEED, MAX_SPEED)
+    _number(sc, "v_max", MIN_SPEED, MAX_SPEED)
     if sc.v_min > sc.v_max:
         _fail("v_min", f"<= v_max ({sc.v_max:g})", sc.v_min)
     _number(sc, "v_ref", sc.v_min, sc.v_max)
-    if np.any(sc.start_speeds < 0):
-        _fail("start_speeds", ">= 0", sc.start_speeds.tolist())
-    _number(sc, "tau_speed", 0.0, lo_open=True)
-    _number(sc, "tau_heading", 0.0, lo_open=True)
+    for name, lo, hi, what in (("start_headings", -MAX_HEADING, MAX_HEADING, "angles (rad)"),
+                               ("start_speeds", 0.0, sc.v_max, "speeds (m/s, up to v_max)")):
+        arr = np.atleast_1d(_array(name, getattr(sc, name), None, lo, hi, what))
+        if arr.ndim != 1 or arr.size not in (1, n):
+            _fail(name, f"a scalar or {n} values (one per UAV)", getattr(sc, name))
+        setattr(sc, name, np.broadcast_to(arr, (n,)).astype(float))
+    _number(sc, "tau_speed", 0.0, MAX_TIME_CONSTANT, lo_open=True)
+    _number(sc, "tau_heading", 0.0, MAX_TIME_CONSTANT, lo_open=True)
     if sc.dt > min(sc.tau_speed, sc.tau_heading):
         _fail("dt", f"<= min(tau_speed, tau_heading) = {min(sc.tau_speed, sc.tau_heading):g} "
               "(the Euler step of Eq. 33 overshoots otherwise)", sc.dt)
-    _number(sc, "uav_radius", 0.0, lo_open=True)
-    _number(sc, "altitude", 0.0, lo_open=True)
+    _number(sc, "uav_radius", 0.0, MAX_UAV_RADIUS, lo_open=True)
+    _number(sc, "altitude", 0.0, MAX_ALTITUDE, lo_open=True)
     _choice(sc, "formation_shape", FORMATION_SHAPES)
-    _number(sc, "formation_spacing", 0.0, lo_open=True)
+    _number(sc, "formation_spacing", MIN_LENGTH, MAX_LENGTH)
     _number(sc, "v_half_angle", 0.0, math.pi / 2, lo_open=True, hi_open=True)
     if sc.formation_offsets is not None:
-        sc.formation_offsets = _array("formation_offsets", sc.formation_offsets, (n, 2))
-    _number(sc, "look_ahead", 0.0, lo_open=True)
+        sc.formation_offsets = _array("formation_offsets", sc.formation_offsets, (n, 2), -MAX_LENGTH, MAX_LENGTH,
+                                      "offsets (m)")
+    _number(sc, "look_ahead", MIN_LENGTH, MAX_LENGTH)
     _number(sc, "case22_angle", 0.0, math.pi / 4, lo_open=True)
     _number(sc, "e_g", 0.0, 1.0)
     _choice(sc, "anchor", ANCHORS)
-    sc.goal = _array("goal", sc.goal, (2,))
-    _number(sc, "goal_radius", 0.0, lo_open=True)
-    _number(sc, "d_safe_uav", 0.0, lo_open=True)
-    _number(sc, "d_sense_uav", 0.0, lo_open=True)
+    sc.goal = _array("goal", sc.goal, (2,), *xy)
+    for name in ("goal_radius", "d_safe_uav", "d_sense_uav", "d_safe_obstacle", "d_sense_obstacle") + \
+            (() if sc.comm_range is None else ("comm_range",)):
+        _number(sc, name, MIN_LENGTH, MAX_LENGTH)
     if sc.d_safe_uav >= sc.d_sense_uav:
         _fail("d_safe_uav", f"< d_sense_uav ({sc.d_sense_uav:g})", sc.d_safe_uav)
-    _number(sc, "d_safe_obstacle", 0.0, lo_open=True)
-    _number(sc, "d_sense_obstacle", 0.0, lo_open=True)
     if sc.d_safe_obstacle >= sc.d_sense_obstacle:
         _fail("d_safe_obstacle", f"< d_sense_obstacle ({sc.d_sense_obstacle:g})", sc.d_safe_obstacle)
-    if sc.comm_range is not None:
-        _number(sc, "comm_range", 0.0, lo_open=True)
-    sc.obstacles = _array("obstacles", sc.obstacles, (None, 3))
-    if np.any(sc.obstacles[:, 2] <= 0):
-        _fail("obstacles", "rows (x, y, radius) with radius > 0", sc.obstacles.tolist())
+    c, r = (-MAX_COORDINATE, MAX_COORDINATE), (MIN_LENGTH, MAX_LENGTH)
+    sc.obstacles = _array("obstacles", sc.obstacles, (None, 3), (c[0], c[0], r[0]), (c[1], c[1], r[1]),
+                          f"rows (x, y, radius) with x, y in [{c[0]:g}, {c[1]:g}] m, radius in [{r[0]:g}, {r[1]:g}] m")
     _choice(sc, "sensing", SENSING_MODES)
     _choice(sc, "threat_estimate", THREAT_ESTIMATES)
-    if sc.ray_length is not None:
-        _number(sc, "ray_length", sc.d_sense_obstacle)
+    if sc.ray_length is not None:  # the default, d_sense_obstacle + the largest radius, is <= 2 MAX_LENGTH
+        _number(sc, "ray_length", sc.d_sense_obstacle, 2.0 * MAX_LENGTH)
     _number(sc, "n_rays", 3, MAX_RAYS_PER_CALL // n, integer=True)
     if sc.k_neighbours is not None:  # slots beyond N - 1 are masked padding
-        _number(sc, "k_neighbours", 0, 64, integer=True)
-    _number(sc, "k_obstacles", 0, 64, integer=True)
+        _number(sc, "k_neighbours", 0, MAX_SLOTS, integer=True)
+    _number(sc, "k_obstacles", 0, MAX_SLOTS, integer=True)
     _choice(sc, "side_rule", SIDE_RULES)
     _choice(sc, "action_mode", ACTION_MODES)
+    if sc.action_mode == "absolute" and sc.v_min == sc.v_max:  # actions map onto [v_min, v_max]
+        _fail("v_max", f"> v_min ({sc.v_min:g}) with action_mode 'absolute'", sc.v_max)
     _number(sc, "residual_heading_scale", 0.0, math.pi)
-    _number(sc, "residual_speed_scale", 0.0)
+    _number(sc, "residual_speed_scale", 0.0, MAX_SPEED)
     _choice(sc, "residual_gate", RESIDUAL_GATES)
     _choice(sc, "observation_frame", OBSERVATION_FRAMES)
     _choice(sc, "reward_profile", tuple(REWARD_PROFILES))
@@ -271,7 +303,7 @@ def validate(sc: Scenario) -> Scenario:
             if getattr(sc, name) is None:
                 setattr(sc, name, REWARD_PROFILES[sc.reward_profile][name])
                 sc.profile_weights.add(name)
-            _number(sc, name, 0.0)
+            _number(sc, name, 0.0, MAX_WEIGHT)
     return sc
 
 

@@ -592,3 +592,13 @@ def test_api_test_does_not_warn_about_infinite_bounds():
         warnings.simplefilter("always")
         parallel_api_test(parallel_env("paper", max_cycles=30), num_cycles=30)
     assert not [w for w in caught if "infinity" in str(w.message)]
+
+
+def test_one_box_for_every_field_of_a_tier():
+    # a model trained on some fields loads on any other (SB3 compares spaces exactly)
+    from ewf_env.suite import suite_scenario
+
+    for frame in ("inertial", "body"):
+        spaces = [parallel_env(suite_scenario("open", s), observation_frame=frame).observation_space("uav_0")
+                  for s in range(6)]
+        assert all(sp == spaces[0] for sp in spaces)

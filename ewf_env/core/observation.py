@@ -37,9 +37,9 @@ from .rewards import CPA_HORIZON, closest_approach, closing_speed
 
 @dataclass(frozen=True)
 class ObservationBounds:
-    """Bounds that hold for every observation of one scenario (``observation_bounds``), in m and
-    m/s: ``position`` (|x|, |y| of any UAV), ``speed`` (any UAV's V), ``offset`` (|component| of
-    a vector from a UAV to a formation point or destination), ``separation`` (|component| of a
+    """Bounds that hold for every observation of every valid scenario with the same ``v_max``, in m
+    and m/s: ``position`` (|x|, |y| of any UAV), ``speed`` (any UAV's V), ``offset`` (|component|
+    of a vector from a UAV to a formation point or destination), ``separation`` (|component| of a
     UAV-UAV vector) and ``obstacle`` (|component| of a UAV-to-sensed-point vector)."""
 
     position: float = math.inf
@@ -50,23 +50,21 @@ class ObservationBounds:
 
 
 def observation_bounds(sc) -> ObservationBounds:
-    """Bounds from the scenario alone. A UAV moves at most V_hi dt per step for ``max_cycles``
-    steps from its (jittered) start, V_hi = max(v_max, start speeds) (the lag only approaches the
-    commanded speed, which lies in [v_min, v_max]); the structure's points stay between the
-    starts and the goal; an obstacle is sensed within the ray length (or d_sense_obstacle plus
-    its radius with exact sensing)."""
-    pts = [sc.start_positions, sc.goal[None, :]]
-    if sc.obstacles.shape[0]:
-        pts.append(sc.obstacles[:, :2])
-    v_hi = max(sc.v_max, float(np.max(sc.start_speeds)))
-    travel = v_hi * sc.dt * sc.max_cycles + sc.start_jitter
-    position = float(np.abs(np.vstack(pts)).max()) + travel
-    slots = sc.formation_spacing * sc.n_uavs if sc.formation_offsets is None else \
-        2.0 * float(np.abs(sc.formation_offsets).max())
-    sensed = max(sc.rays_reach, sc.d_sense_obstacle + float(sc.obstacles[:, 2].max(initial=0.0)))
-    # why 1.01: a float32 margin, so that a value exactly at the bound is inside the Box
-    return ObservationBounds(position=1.01 * position, speed=1.01 * v_hi, offset=1.01 * (2.0 * position + slots),
-                             separation=1.01 * 2.0 * position, obstacle=1.01 * sensed)
+    """Bounds from ``v_max`` and the scenario schema's ranges (``core.scenario``), not from one
+    field's geometry: so every field of a tier, and a model trained on them, share one Box (SB3's
+    ``PPO.load(..., env=...)`` and Gymnasium's vector envs compare spaces exactly). Speeds stay in
+    [0, v_max] (starts are at most v_max, commands in [v_min, v_max], the lag only approaches
+    them); a UAV starts within MAX_COORDINATE (+ jitter) and moves at most v_max dt per step for
+    at most MAX_CYCLES steps of at most 1 s; a sensed point lies within the ray length (at most
+    2 MAX_LENGTH, as d_sense_obstacle plus a radius with exact sensing). Positions are thus bounded
+    loosely (about 1e10 m at v_max = 1,000 m/s); speeds, rays, masks, cosines, E and times tightly."""
+    from .scenario import MAX_COORDINATE, MAX_CYCLES, MAX_LENGTH
+
+    v = float(sc.v_max)
+    position = MAX_COORDINATE + MAX_LENGTH + v * 1.0 * MAX_CYCLES
+    # why 1.01: a float32 margin, so that a value exactly at a bound is inside the Box
+    return ObservationBounds(position=1.01 * position, speed=1.01 * v, offset=1.01 * (2.0 * position + MAX_LENGTH),
+                             separation=1.01 * 2.0 * position, obstacle=1.01 * 2.0 * MAX_LENGTH)
 
 
 def _sym(low: np.ndarray, high: np.ndarray, index, bound: float) -> None:

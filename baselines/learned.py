@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ewf_env.core.wrappers import HoldSchedule
 from ewf_env.guidance.dynamics import wrap_angle
 
 from .base import ObservationPolicy
@@ -152,6 +153,7 @@ class ResidualModelPolicy(ObservationPolicy):
             vecnormalize = _stats_file(self.path.parent)
         self.normaliser = None if vecnormalize is None else self._load_normaliser(Path(vecnormalize))
         self.action_repeat = int(self.config.get("action_repeat", 1))
+        self._schedule = HoldSchedule(self.action_repeat)
         self._held: dict[str, np.ndarray] = {}
 
     def _action_gain(self) -> np.ndarray:
@@ -191,9 +193,9 @@ class ResidualModelPolicy(ObservationPolicy):
         return obs if self.normaliser is None else self.normaliser.normalize_obs(obs).astype(np.float32)
 
     def act(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """As trained: with ``action_repeat`` k (config.json) a new action every k-th env step
-        (t = 0, k, 2k, ... of the env's clock), held in between, as ``ActionRepeat`` did."""
-        if self.action_repeat == 1 or self.env.t % self.action_repeat == 0 or not set(observations) <= set(self._held):
+        """As trained: with ``action_repeat`` k (config.json) a decision held for k env steps, by
+        ``ewf_env.core.wrappers.HoldSchedule``, the rule ``ActionRepeat`` follows in training."""
+        if self._schedule.due(self.env.t, observations) or not set(observations) <= set(self._held):
             self._held = super().act(observations)
         return {a: self._held[a] for a in observations}
 

@@ -99,3 +99,33 @@ def test_nearest_neighbours_sorted_with_padding():
     np.fill_diagonal(big, np.inf)
     part = nearest_neighbours(big, 6)  # the partition path agrees with a full sort
     assert np.array_equal(part, np.argsort(big, axis=1, kind="stable")[:, :6])
+
+
+def test_hold_schedule_decides_when_action_repeat_does():
+    # a policy holding its decisions on the bare env flies exactly what ActionRepeat flies in training,
+    # including the early stop when an agent leaves (a head-on collision at step ~12)
+    from ewf_env import parallel_env
+    from ewf_env.core.wrappers import ActionRepeat, HoldSchedule
+
+    sc = dict(start_positions=[[0.0, 0.0], [10.0, 0.0], [0.0, 500.0]], start_headings=[0.0, math.pi, 0.0],
+              obstacles=[], goal=[5000.0, 0.0], max_cycles=60)
+
+    def decide(k: int, agents) -> dict:  # a deterministic policy whose action depends on the decision count
+        return {a: np.array([np.sin(k + i), np.cos(k * i)], np.float32) * 0.5 for i, a in enumerate(agents)}
+
+    wrapped = ActionRepeat(parallel_env(sc), 5)
+    wrapped.reset(seed=0)
+    k = 0
+    while wrapped.agents:
+        wrapped.step(decide(k, wrapped.agents))
+        k += 1
+    bare, schedule = parallel_env(sc), HoldSchedule(5)
+    bare.reset(seed=0)
+    k, held = 0, {}
+    while bare.agents:
+        if schedule.due(bare.t, bare.agents):
+            held, k = decide(k, bare.agents), k + 1
+        bare.step({a: held[a] for a in bare.agents})
+    assert np.array_equal(bare.position, wrapped.unwrapped.position) and bare.t == wrapped.unwrapped.t
+    with pytest.raises(ValueError, match="integer >= 1"):
+        HoldSchedule(0)

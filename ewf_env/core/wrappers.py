@@ -31,6 +31,28 @@ class ZeroScaleResidual(BaseParallelWrapper):
         return self.env.step({a: np.where(self._keep, act, 0.0).astype(np.float32) for a, act in actions.items()})
 
 
+class HoldSchedule:
+    """When a decision held for ``repeat`` env steps is due, by the one rule ``ActionRepeat``
+    follows: at the first step, ``repeat`` steps after the last decision, and at once after an
+    agent left (``ActionRepeat`` stops its inner loop there). A policy that flies the bare env
+    (``baselines.learned.ResidualModelPolicy``) decides with it exactly when training did."""
+
+    def __init__(self, repeat: int) -> None:
+        if int(repeat) != repeat or repeat < 1:
+            raise ValueError(f"action repeat must be an integer >= 1, got {repeat!r}")
+        self.repeat = int(repeat)
+        self._last: tuple[int, frozenset[str]] | None = None
+
+    def due(self, t: int, agents) -> bool:
+        """Whether to decide anew at env step ``t`` with these live ``agents``; records it if so."""
+        live = frozenset(agents)
+        last = self._last
+        if last is None or not last[0] <= t < last[0] + self.repeat or live != last[1]:
+            self._last = (t, live)
+            return True
+        return False
+
+
 class ActionRepeat(BaseParallelWrapper):
     """Holds every action for ``repeat`` env steps: one ``step`` of the wrapper is up to ``repeat``
     steps of the env with the same actions (the expert's command, which a residual is added to,
@@ -44,10 +66,8 @@ class ActionRepeat(BaseParallelWrapper):
     held for 0.1 s (``repeat=5``) it acts like the guidance command it is. ``repeat=1`` is the env."""
 
     def __init__(self, env, repeat: int) -> None:
-        if int(repeat) != repeat or repeat < 1:
-            raise ValueError(f"action repeat must be an integer >= 1, got {repeat!r}")
+        self.repeat = HoldSchedule(repeat).repeat  # the same check
         super().__init__(env)
-        self.repeat = int(repeat)
 
     def step(self, actions):
         total: dict[str, float] = {}

@@ -16,9 +16,9 @@ from ..guidance.expert import ExpertCommand, GuidanceParams, Perception, expert_
 from ..guidance.formation import (
     advance_reference,
     centroid_anchor,
-    formation_offsets,
-    rotate,
     structure_direction,
+    structure_frame,
+    structure_offsets,
 )
 from .actions import absolute_actions, absolute_commands, action_deviation, residual_commands, validate_actions
 from .observation import make_layout
@@ -166,10 +166,8 @@ class EWFFormationEnv(ParallelEnv):
         self.state_space = spaces.Box(-np.inf, np.inf, shape=(6 * n + 3,), dtype=np.float32)
         self.ray_angles = 2.0 * np.pi * np.arange(sc.n_rays) / sc.n_rays
         self.ray_length = sc.rays_reach
-        if sc.formation_offsets is not None:
-            self._offsets_local = sc.formation_offsets - sc.formation_offsets.mean(axis=0)
-        else:
-            self._offsets_local = formation_offsets(sc.formation_shape, n, sc.formation_spacing, sc.v_half_angle)
+        self._offsets_local = structure_offsets(sc.formation_offsets, sc.formation_shape, n, sc.formation_spacing,
+                                                sc.v_half_angle)
         self._not_self = ~np.eye(n, dtype=bool)
         self._all_pairs = np.ones((n, n), dtype=bool)
         self._rows = np.arange(n)[:, None]
@@ -209,9 +207,7 @@ class EWFFormationEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
 
         start_center = self.position.mean(axis=0)
-        to_goal = sc.goal - start_center
-        self.structure_heading = math.atan2(to_goal[1], to_goal[0])
-        self.offsets = rotate(self._offsets_local, self.structure_heading)
+        self.structure_heading, self.offsets = structure_frame(start_center, sc.goal, self._offsets_local)
         self.destinations = sc.goal + self.offsets
         self.reference = start_center.copy()
         self.reference_direction = structure_direction(self.reference, sc.goal, 0.0)

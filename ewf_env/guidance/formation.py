@@ -87,6 +87,25 @@ def formation_offsets(
     return _centred(np.asarray(pts, dtype=float))
 
 
+def structure_offsets(offsets: np.ndarray | None, shape: str, n: int, spacing: float,
+                      v_half_angle: float = np.pi / 6) -> np.ndarray:
+    """The formation's slots relative to its geometric centre in the structure frame: given
+    ``offsets`` (a scenario's own ``formation_offsets``) centred, else the ``shape``'s."""
+    if offsets is not None:
+        return offsets - offsets.mean(axis=0)
+    return formation_offsets(shape, n, spacing, v_half_angle)
+
+
+def structure_frame(start_centre: np.ndarray, goal: np.ndarray, local_offsets: np.ndarray
+                    ) -> tuple[float, np.ndarray]:
+    """(heading, slot offsets) of a structure that flies from ``start_centre`` to ``goal``: the
+    heading of the line between them and the local offsets rotated onto it (Sec. 2.1). The UAVs'
+    destinations are ``goal + offsets``."""
+    to_goal = goal - start_centre
+    heading = math.atan2(to_goal[1], to_goal[0])
+    return heading, rotate(local_offsets, heading)
+
+
 def rotate(vectors: np.ndarray, angle: float) -> np.ndarray:
     """Rotate 2-D vectors (..., 2) counter-clockwise by ``angle`` radians."""
     c, s = np.cos(angle), np.sin(angle)

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from ..guidance.formation import formation_offsets, rotate
+from ..guidance.formation import structure_frame, structure_offsets
 
 
 def min_gap(d_safe_obstacle: float, uav_radius: float) -> float:
@@ -16,16 +16,12 @@ def min_gap(d_safe_obstacle: float, uav_radius: float) -> float:
 
 
 def _slots(start_positions: np.ndarray, goal: np.ndarray, local_offsets: np.ndarray) -> np.ndarray:
-    """The UAVs' destination slots at the goal, computed exactly as the env's ``reset`` does."""
-    to_goal = goal - start_positions.mean(axis=0)
-    heading = math.atan2(to_goal[1], to_goal[0])
-    return goal + rotate(local_offsets, heading)
+    """The UAVs' destination slots at the goal, as the env's ``reset`` places them."""
+    return goal + structure_frame(start_positions.mean(axis=0), goal, local_offsets)[1]
 
 
 def _local_offsets(sc) -> np.ndarray:
-    if sc.formation_offsets is not None:
-        return sc.formation_offsets - sc.formation_offsets.mean(axis=0)
-    return formation_offsets(sc.formation_shape, sc.n_uavs, sc.formation_spacing, sc.v_half_angle)
+    return structure_offsets(sc.formation_offsets, sc.formation_shape, sc.n_uavs, sc.formation_spacing, sc.v_half_angle)
 
 
 def solvability_violations(scenario: Any) -> list[str]:

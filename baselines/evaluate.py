@@ -99,13 +99,15 @@ def check_arguments(policies: list[str], suite: str, split: str, episodes: int, 
             if not arg:
                 raise ValueError("--policies: residual needs a model path, residual:PATH")
             from baselines.learned import _model_file
+            from ewf_env.training.optional import INSTALL_HINT, TRAIN_MODULES
 
             try:
                 _model_file(Path(arg))
             except FileNotFoundError as exc:
                 raise ValueError(f"--policies: {exc}") from None
-            if importlib.util.find_spec("stable_baselines3") is None:
-                raise ValueError("--policies residual:... needs Stable-Baselines3: pip install 'ewf-env[train]'")
+            missing = [m for m in TRAIN_MODULES if importlib.util.find_spec(m) is None]
+            if missing:
+                raise ValueError(f"--policies residual:... needs {', '.join(missing)}: {INSTALL_HINT}")
         elif name not in POLICIES:
             raise ValueError(f"--policies: unknown policy {spec!r}; use {', '.join(POLICIES)} or residual:PATH")
     if suite != "paper" and suite not in TIERS:

@@ -81,8 +81,13 @@ def resolved_config(cfg: TrainConfig, train_num_envs: int, val_seeds: list[int])
         "validation_seeds": val_seeds,
         "algo_kwargs": {k: (repr(v) if k == "policy_kwargs" else v) for k, v in algo_kwargs(cfg).items()},
         "command": sys.argv if __name__ == "__main__" else None,
-        "versions": {"python": platform.python_version(), "stable_baselines3": stable_baselines3.__version__,
-                     "torch": torch.__version__, "gymnasium": gymnasium.__version__, "numpy": np.__version__},
+        "versions": {
+            "python": platform.python_version(),
+            "stable_baselines3": stable_baselines3.__version__,
+            "torch": torch.__version__,
+            "gymnasium": gymnasium.__version__,
+            "numpy": np.__version__,
+        },
     }
     return {"observation": observation_config(cfg), "resolved": resolved}
 
@@ -119,35 +124,47 @@ def main(argv: list[str] | None = None) -> int:
     if cfg.eval_freq > 0:
         eval_env = VecNormalize(VecMonitor(make_eval_venv(cfg)), training=False, norm_reward=False, gamma=cfg.gamma)
 
-    config_file = cfg.to_json(out / "config.json", **resolved_config(
-        cfg, venv.num_envs, validation_seeds(cfg) if cfg.eval_freq > 0 else []))
-    print(f"{venv.num_envs} sub-environments ({cfg.subproc} process(es) x {cfg.envs} envs, UAV counts "
-          f"{cfg.n_uavs}); config -> {config_file}")
+    config_file = cfg.to_json(
+        out / "config.json", **resolved_config(cfg, venv.num_envs, validation_seeds(cfg) if cfg.eval_freq > 0 else [])
+    )
+    print(
+        f"{venv.num_envs} sub-environments ({cfg.subproc} process(es) x {cfg.envs} envs, UAV counts "
+        f"{cfg.n_uavs}); config -> {config_file}"
+    )
 
     # model: new, or continued from a checkpoint with a fresh, reproducible field stream
     if resume is None:
         model = new_model(cfg, venv)
     else:
-        model = algo_class(cfg.algo).load(str(resume.model), env=venv, device=cfg.device,
-                                          tensorboard_log=str(out / "tb"))
+        model = algo_class(cfg.algo).load(
+            str(resume.model), env=venv, device=cfg.device, tensorboard_log=str(out / "tb")
+        )
         model.set_random_seed(cfg.seed + model.num_timesteps)
         if resume.buffer is not None and cfg.algo == "sac":
             model.load_replay_buffer(str(resume.buffer))
-    callbacks, evaluator = make_callbacks(cfg, venv.num_envs, eval_env, config_file,
-                                          "eval" if resume is None else f"eval_from{start_steps}")
+    callbacks, evaluator = make_callbacks(
+        cfg, venv.num_envs, eval_env, config_file, "eval" if resume is None else f"eval_from{start_steps}"
+    )
 
     # progress.csv (ewf_env.training.diagnostics reads it) in log/, TensorBoard events in tb/
     suffix = "" if resume is None else f"_from{start_steps}"
-    formats = [make_output_format("csv", str(out / f"log{suffix}")),
-               make_output_format("tensorboard", str(out / "tb" / f"{cfg.algo.upper()}{suffix or '_1'}"))]
+    formats = [
+        make_output_format("csv", str(out / f"log{suffix}")),
+        make_output_format("tensorboard", str(out / "tb" / f"{cfg.algo.upper()}{suffix or '_1'}")),
+    ]
     if cfg.verbose:
         formats.append(make_output_format("stdout", str(out)))
     model.set_logger(Logger(folder=str(out), output_formats=formats))
 
     # learn
     t0 = time.perf_counter()
-    model.learn(total_timesteps=cfg.timesteps, callback=callbacks, progress_bar=cfg.progress_bar,
-                tb_log_name=cfg.algo.upper(), reset_num_timesteps=resume is None)
+    model.learn(
+        total_timesteps=cfg.timesteps,
+        callback=callbacks,
+        progress_bar=cfg.progress_bar,
+        tb_log_name=cfg.algo.upper(),
+        reset_num_timesteps=resume is None,
+    )
     wall = time.perf_counter() - t0
 
     # save (model.zip, vecnormalize.pkl + .json) and report
@@ -155,24 +172,36 @@ def main(argv: list[str] | None = None) -> int:
     save_vecnormalize(venv, out / PICKLE_NAME)
     steps = model.num_timesteps - start_steps
     eval_s = evaluator.seconds if evaluator is not None else 0.0
-    summary = {"agent_steps": steps, "wall_s": wall, "agent_steps_per_s": steps / wall,
-               "eval_s": eval_s, "agent_steps_per_s_excluding_eval": steps / max(wall - eval_s, 1e-9),
-               "num_timesteps": model.num_timesteps, "num_envs": venv.num_envs, "subproc": cfg.subproc,
-               "envs_per_process": cfg.envs, "best_mean_reward": getattr(evaluator, "best_mean_reward", None),
-               "action_repeat": cfg.action_repeat,
-               # 0.02 s UAV-steps simulated (an upper bound with a repeat: an episode may end mid-hold)
-               "simulated_agent_steps_per_s": steps * cfg.action_repeat / wall}
+    summary = {
+        "agent_steps": steps,
+        "wall_s": wall,
+        "agent_steps_per_s": steps / wall,
+        "eval_s": eval_s,
+        "agent_steps_per_s_excluding_eval": steps / max(wall - eval_s, 1e-9),
+        "num_timesteps": model.num_timesteps,
+        "num_envs": venv.num_envs,
+        "subproc": cfg.subproc,
+        "envs_per_process": cfg.envs,
+        "best_mean_reward": getattr(evaluator, "best_mean_reward", None),
+        "action_repeat": cfg.action_repeat,
+        # 0.02 s UAV-steps simulated (an upper bound with a repeat: an episode may end mid-hold)
+        "simulated_agent_steps_per_s": steps * cfg.action_repeat / wall,
+    }
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
     curve = plot_learning_curve(out)
     plot_diagnostics(out)
     venv.close()
     if eval_env is not None:
         eval_env.close()
-    print(f"throughput: {summary['agent_steps_per_s']:.0f} agent-steps/s ({steps} agent-steps in {wall:.1f} s; "
-          f"{summary['agent_steps_per_s_excluding_eval']:.0f} agent-steps/s excluding {eval_s:.1f} s of evaluation)")
+    print(
+        f"throughput: {summary['agent_steps_per_s']:.0f} agent-steps/s ({steps} agent-steps in {wall:.1f} s; "
+        f"{summary['agent_steps_per_s_excluding_eval']:.0f} agent-steps/s excluding {eval_s:.1f} s of evaluation)"
+    )
     if cfg.action_repeat > 1:
-        print(f"with --action-repeat {cfg.action_repeat}: a timestep is one decision; "
-              f"<= {summary['simulated_agent_steps_per_s']:.0f} simulated 0.02 s agent-steps/s")
+        print(
+            f"with --action-repeat {cfg.action_repeat}: a timestep is one decision; "
+            f"<= {summary['simulated_agent_steps_per_s']:.0f} simulated 0.02 s agent-steps/s"
+        )
     print(f"saved {out / 'model.zip'}, {out / SAFE_NAME} (and {PICKLE_NAME})" + (f", {curve}" if curve else ""))
     return 0
 

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ewf_env.core.policy import ObservationPolicy
 from ewf_env.guidance.expert import GuidanceParams, Perception, ThreatSlots, heading_vectors, threat_slots
 from ewf_env.guidance.formation import formation_command
-from ewf_env.core.policy import ObservationPolicy
 
 __all__ = ["ObservationPolicy", "Threats", "formation", "own_direction", "sense_threats", "unit_or"]
 
@@ -36,7 +36,7 @@ def own_direction(p: Perception) -> np.ndarray:
 def formation(p: Perception, g: GuidanceParams) -> tuple[np.ndarray, np.ndarray]:
     """r_form (Eq. 9, with the case 2.2 look-ahead of Eq. 18) and V_c (Eqs. 17-18, clipped by Eq. 5)."""
     r_form, v_c, _ = formation_command(
-        p.to_formation, p.direction, p.heading, g.look_ahead, g.case22_angle, g.v_ref, g.v_min, g.v_max,
+        p.to_formation, p.direction, p.heading, g.look_ahead, g.case22_angle, g.v_ref, g.v_min, g.v_max
     )
     return r_form, v_c
 

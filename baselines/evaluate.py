@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 
 from baselines.metrics import RATE_METRICS, aggregate, episode_metrics
-from ewf_env.core.formation_env import EWFFormationEnv
 from ewf_env.analysis.rollout import Trajectory, run_episode
+from ewf_env.core.formation_env import EWFFormationEnv
 
 DEFAULT_POLICIES = "ewf,constant,switch,apf,formation"
 
@@ -81,8 +81,9 @@ def run_one(task: tuple[str, str, int]) -> tuple[str, int, dict[str, Any]]:
     return spec, seed, fly(spec, suite, seed)[0]
 
 
-def check_arguments(policies: list[str], suite: str, split: str, episodes: int, seed: int, workers: int,
-                    out: Path | None = None) -> None:
+def check_arguments(
+    policies: list[str], suite: str, split: str, episodes: int, seed: int, workers: int, out: Path | None = None
+) -> None:
     """Everything the harness can check before flying anything; ``ValueError`` naming the argument.
 
     So a bad command writes no partial output: policy names (and that a ``residual:PATH`` model
@@ -128,8 +129,16 @@ def _badness(m: dict[str, Any]) -> tuple:
     return (m["collision"], m["violation_depth"], -m["min_uav_obstacle"], -m["min_uav_uav"])
 
 
-def evaluate(policies: list[str], suite: str, split: str, episodes: int, seed: int, workers: int,
-             keep_trajectories: bool = True, progress: bool = True) -> dict[str, Any]:
+def evaluate(
+    policies: list[str],
+    suite: str,
+    split: str,
+    episodes: int,
+    seed: int,
+    workers: int,
+    keep_trajectories: bool = True,
+    progress: bool = True,
+) -> dict[str, Any]:
     """Run every policy on the same episodes; returns per-episode metrics, summaries and, per
     policy, the trajectory of its worst episode (collision first, then deepest safety intrusion,
     then smallest separation), flown again from its seed."""
@@ -157,7 +166,10 @@ def evaluate(policies: list[str], suite: str, split: str, episodes: int, seed: i
             m = max(per_policy[spec], key=_badness)
             worst[spec] = (fly(spec, suite, m["seed"])[1], m["seed"])
     return {
-        "suite": suite, "split": split, "seeds": seeds, "policies": policies,
+        "suite": suite,
+        "split": split,
+        "seeds": seeds,
+        "policies": policies,
         "episodes": [m for spec in policies for m in per_policy[spec]],
         "summary": {spec: aggregate(per_policy[spec]) for spec in policies},
         "worst": worst,
@@ -195,24 +207,48 @@ def _fmt_mean(d: dict, digits: int = 2) -> str:
 
 
 def markdown_table(result: dict[str, Any]) -> str:
-    head = ["policy", "success", "UAV success", "collision", "violation", "goal", "recovered",
-            "min UAV-UAV m (median / worst)", "min UAV-obstacle m (median / worst)",
-            "violation rate", "violation depth m", "formation error m (mean)", "formation error m (final)",
-            "time to goal s", "path length m", "control effort"]
+    head = [
+        "policy",
+        "success",
+        "UAV success",
+        "collision",
+        "violation",
+        "goal",
+        "recovered",
+        "min UAV-UAV m (median / worst)",
+        "min UAV-obstacle m (median / worst)",
+        "violation rate",
+        "violation depth m",
+        "formation error m (mean)",
+        "formation error m (final)",
+        "time to goal s",
+        "path length m",
+        "control effort",
+    ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for spec, s in result["summary"].items():
         rates = [_fmt_rate(s[k]) for k in RATE_METRICS]
         row = [spec, rates[0], _fmt_mean(s["uav_success"], 3)] + rates[1:]
-        row += [f"{s['min_uav_uav']['median']:.2f} / {s['min_uav_uav']['worst']:.2f}",
-                f"{s['min_uav_obstacle']['median']:.2f} / {s['min_uav_obstacle']['worst']:.2f}"]
-        row += [_fmt_mean(s["violation_rate"], 3), _fmt_mean(s["violation_depth"]),
-                _fmt_mean(s["formation_error_mean"]), _fmt_mean(s["formation_error_final"]),
-                _fmt_mean(s["time_to_goal"], 1), _fmt_mean(s["path_length"], 0), _fmt_mean(s["control_effort"], 1)]
+        row += [
+            f"{s['min_uav_uav']['median']:.2f} / {s['min_uav_uav']['worst']:.2f}",
+            f"{s['min_uav_obstacle']['median']:.2f} / {s['min_uav_obstacle']['worst']:.2f}",
+        ]
+        row += [
+            _fmt_mean(s["violation_rate"], 3),
+            _fmt_mean(s["violation_depth"]),
+            _fmt_mean(s["formation_error_mean"]),
+            _fmt_mean(s["formation_error_final"]),
+            _fmt_mean(s["time_to_goal"], 1),
+            _fmt_mean(s["path_length"], 0),
+            _fmt_mean(s["control_effort"], 1),
+        ]
         lines.append("| " + " | ".join(row) + " |")
     n = len(result["seeds"])
     lines.append("")
-    lines.append(f"{n} episode(s) per policy, suite `{result['suite']}`, split `{result['split']}`; "
-                 "rates with 95 % Wilson intervals, means with 95 % bootstrap intervals.")
+    lines.append(
+        f"{n} episode(s) per policy, suite `{result['suite']}`, split `{result['split']}`; "
+        "rates with 95 % Wilson intervals, means with 95 % bootstrap intervals."
+    )
     return "\n".join(lines)
 
 
@@ -233,8 +269,13 @@ def write_outputs(result: dict[str, Any], out: Path) -> list[Path]:
     paths = [out / "results.md", out / "results.json", out / "episodes.csv"]
     paths.append(bar_chart(result["summary"], out / "metrics.png"))
     if result["worst"]:
-        paths.append(trajectories_grid({f"{spec} (seed {s})": t for spec, (t, s) in result["worst"].items()},
-                                       out / "worst_trajectories.png", title="Worst episode of each policy"))
+        paths.append(
+            trajectories_grid(
+                {f"{spec} (seed {s})": t for spec, (t, s) in result["worst"].items()},
+                out / "worst_trajectories.png",
+                title="Worst episode of each policy",
+            )
+        )
     return paths
 
 
@@ -247,18 +288,25 @@ def _json_default(o: Any) -> Any:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
-    parser.add_argument("--policies", default=DEFAULT_POLICIES,
-                        help=f"comma-separated policy names, or residual:PATH (default {DEFAULT_POLICIES})")
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__
+    )
+    parser.add_argument(
+        "--policies",
+        default=DEFAULT_POLICIES,
+        help=f"comma-separated policy names, or residual:PATH (default {DEFAULT_POLICIES})",
+    )
     parser.add_argument("--suite", default="hard", help="easy, medium, hard or paper")
     parser.add_argument("--split", default="test", choices=["train", "test"])
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0, help="offset into the split's seed range")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--out", type=Path, default=None, help="output folder (default results/SUITE)")
-    parser.add_argument("--paper-figure", action="store_true",
-                        help="also fly the paper scenario with every policy and draw them side by side")
+    parser.add_argument(
+        "--paper-figure",
+        action="store_true",
+        help="also fly the paper scenario with every policy and draw them side by side",
+    )
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
     policies = [p.strip() for p in args.policies.split(",") if p.strip()]
@@ -268,18 +316,23 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         parser.error(str(exc))
     t0 = time.perf_counter()
-    result = evaluate(policies, args.suite, args.split, args.episodes, args.seed, args.workers,
-                      progress=not args.no_progress)
+    result = evaluate(
+        policies, args.suite, args.split, args.episodes, args.seed, args.workers, progress=not args.no_progress
+    )
     wall = time.perf_counter() - t0
     for path in write_outputs(result, out):
         print("wrote", path)
     if args.paper_figure or args.suite == "paper":
         from baselines.plots import trajectories_grid
 
-        paper = result if args.suite == "paper" else evaluate(policies, "paper", "test", 1, 0, args.workers,
-                                                              progress=False)
-        path = trajectories_grid({spec: t for spec, (t, _) in paper["worst"].items()},
-                                 out / "paper_trajectories.png", title="Paper scenario, every policy")
+        paper = (
+            result if args.suite == "paper" else evaluate(policies, "paper", "test", 1, 0, args.workers, progress=False)
+        )
+        path = trajectories_grid(
+            {spec: t for spec, (t, _) in paper["worst"].items()},
+            out / "paper_trajectories.png",
+            title="Paper scenario, every policy",
+        )
         print("wrote", path)
     print(markdown_table(result))
     print(f"wall clock {wall:.1f} s with {args.workers} worker(s)")

@@ -136,19 +136,24 @@ class ResidualModelPolicy(ObservationPolicy):
                 continue
             have = sc.neighbours if key == "k_neighbours" else getattr(sc, key, None)
             if have != want:
-                raise ValueError(f"model {self.path} was trained with {key}={want!r}; this env has {key}={have!r}: "
-                                 "build the env with baselines.learned.model_env(scenario, path)")
+                raise ValueError(
+                    f"model {self.path} was trained with {key}={want!r}; this env has {key}={have!r}: "
+                    "build the env with baselines.learned.model_env(scenario, path)"
+                )
         try:
             self.model = (SAC if algo == "sac" else PPO).load(str(self.path), device=device)
         except Exception as exc:  # a corrupt zip raises anything: BadZipFile, KeyError, JSON or pickle errors
-            raise ValueError(f"{self.path}: not a readable SB3 {algo.upper()} model "
-                             f"({type(exc).__name__}: {exc})") from None
+            raise ValueError(
+                f"{self.path}: not a readable SB3 {algo.upper()} model ({type(exc).__name__}: {exc})"
+            ) from None
         self.action_gain = self._action_gain()
         obs_shape = tuple(self.model.observation_space.shape or ())
         act_shape = tuple(self.model.action_space.shape or ())
         if obs_shape != (self.layout.size,) or act_shape != (2,):
-            raise ValueError(f"model {self.path} has observation shape {obs_shape} and action shape {act_shape}; "
-                             f"this env needs ({self.layout.size},) and (2,)")
+            raise ValueError(
+                f"model {self.path} has observation shape {obs_shape} and action shape {act_shape}; "
+                f"this env needs ({self.layout.size},) and (2,)"
+            )
         if vecnormalize == "auto":
             vecnormalize = _stats_file(self.path.parent)
         self.normaliser = None if vecnormalize is None else self._load_normaliser(Path(vecnormalize))
@@ -160,20 +165,25 @@ class ResidualModelPolicy(ObservationPolicy):
         """Per-component factor from the model's residual units to this env's."""
         trained = self.config.get("resolved", {})
         gain = np.ones(2)
-        for c, (key, env_scale) in enumerate((("residual_heading_scale", self.heading_scale),
-                                              ("residual_speed_scale", self.speed_scale))):
+        for c, (key, env_scale) in enumerate(
+            (("residual_heading_scale", self.heading_scale), ("residual_speed_scale", self.speed_scale))
+        ):
             if key not in trained:
                 continue
             t = float(trained[key])
             if math.isclose(t, env_scale, rel_tol=1e-12, abs_tol=0.0):
                 continue
             if env_scale == 0.0:
-                raise ValueError(f"model {self.path} was trained with {key}={t:g}; this env has {key}=0 "
-                                 "and cannot fly its residual")
+                raise ValueError(
+                    f"model {self.path} was trained with {key}={t:g}; this env has {key}=0 and cannot fly its residual"
+                )
             gain[c] = t / env_scale
         if np.any(gain > 1.0):
-            warnings.warn(f"model {self.path} was trained with larger residual scales than this env's "
-                          f"(gain {gain.tolist()}): residuals beyond the env's range are clipped", stacklevel=3)
+            warnings.warn(
+                f"model {self.path} was trained with larger residual scales than this env's "
+                f"(gain {gain.tolist()}): residuals beyond the env's range are clipped",
+                stacklevel=3,
+            )
         return gain
 
     def _load_normaliser(self, stats: Path):
@@ -183,8 +193,10 @@ class ResidualModelPolicy(ObservationPolicy):
         normaliser = read_stats(stats)
         shape = tuple(self.model.observation_space.shape or ())
         if normaliser.obs_mean.shape != shape:
-            raise ValueError(f"{stats}: statistics of observations of shape {normaliser.obs_mean.shape}; "
-                             f"model {self.path} has {shape}")
+            raise ValueError(
+                f"{stats}: statistics of observations of shape {normaliser.obs_mean.shape}; "
+                f"model {self.path} has {shape}"
+            )
         return normaliser
 
     def normalise(self, obs: np.ndarray) -> np.ndarray:
@@ -212,8 +224,10 @@ class ResidualModelPolicy(ObservationPolicy):
         (inertial layout, no gate: the other cases need the env's state, not just observations)."""
         obs = np.atleast_2d(np.asarray(obs, dtype=float))
         if self.layout.frame != "inertial" or self.env.scenario.residual_gate != "none":
-            raise NotImplementedError("commands() reads inertial observations of an ungated env; "
-                                      "use act() and the env's infos['heading_cmd'] otherwise")
+            raise NotImplementedError(
+                "commands() reads inertial observations of an ungated env; "
+                "use act() and the env's infos['heading_cmd'] otherwise"
+            )
         a = self.act_batch(obs).astype(float)
         e = self.layout.slices["expert"].start
         heading = wrap_angle(np.arctan2(obs[:, e + 1], obs[:, e]) + self.heading_scale * a[:, 0])

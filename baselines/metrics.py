@@ -32,13 +32,21 @@ from typing import Any
 
 import numpy as np
 
-from ewf_env.core.outcome import RECOVERY_TOLERANCE, episode_success, uav_success
 from ewf_env.analysis.rollout import Trajectory
+from ewf_env.core.outcome import RECOVERY_TOLERANCE, episode_success, uav_success
 from ewf_env.core.scenario import Scenario
 
 RATE_METRICS = ("success", "collision", "violation", "goal", "recovered")
-MEAN_METRICS = ("uav_success", "violation_rate", "violation_depth", "formation_error_mean", "formation_error_final",
-                "time_to_goal", "path_length", "control_effort")
+MEAN_METRICS = (
+    "uav_success",
+    "violation_rate",
+    "violation_depth",
+    "formation_error_mean",
+    "formation_error_final",
+    "time_to_goal",
+    "path_length",
+    "control_effort",
+)
 SEPARATION_METRICS = ("min_uav_uav", "min_uav_obstacle")
 
 
@@ -135,5 +143,8 @@ def aggregate(episodes: list[dict[str, Any]]) -> dict[str, Any]:
         out[key] = {"mean": mean, "ci95": [lo, hi]}
     for key in SEPARATION_METRICS:
         v = np.array([e[key] for e in episodes], dtype=float)
-        out[key] = {"median": float(np.median(v)) if n else float("nan"), "worst": float(v.min()) if n else float("nan")}
+        out[key] = {
+            "median": float(np.median(v)) if n else float("nan"),
+            "worst": float(v.min()) if n else float("nan"),
+        }
     return out

@@ -20,9 +20,14 @@ from ewf_env.analysis.figures import (
 )
 from ewf_env.analysis.rollout import Trajectory
 
-BARS = [("success", "success rate", True), ("collision", "collision rate", True),
-        ("violation", "safety-range violation rate", True), ("formation_error_mean", "mean formation error (m)", False),
-        ("time_to_goal", "time to goal (s)", False), ("control_effort", "control effort", False)]
+BARS = [
+    ("success", "success rate", True),
+    ("collision", "collision rate", True),
+    ("violation", "safety-range violation rate", True),
+    ("formation_error_mean", "mean formation error (m)", False),
+    ("time_to_goal", "time to goal (s)", False),
+    ("control_effort", "control effort", False),
+]
 
 
 def bar_chart(summary: dict[str, dict], path: Path) -> Path:

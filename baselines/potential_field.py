@@ -48,8 +48,16 @@ class PotentialFieldPolicy(ObservationPolicy):
 
     name = "apf"
 
-    def __init__(self, env, k_att: float = 1.0, k_rep: float | None = None, k_rep_uav: float | None = None,
-                 safety_gain: float = 2.0, attract: str = "look_ahead", d_min: float = 1e-3) -> None:
+    def __init__(
+        self,
+        env,
+        k_att: float = 1.0,
+        k_rep: float | None = None,
+        k_rep_uav: float | None = None,
+        safety_gain: float = 2.0,
+        attract: str = "look_ahead",
+        d_min: float = 1e-3,
+    ) -> None:
         super().__init__(env)
         if attract not in ATTRACTORS:
             raise ValueError(f"attract must be one of {ATTRACTORS}, got {attract!r}")
@@ -93,5 +101,7 @@ class PotentialFieldPolicy(ObservationPolicy):
         return heading_angle(unit_or(f_att + f_rep, own_direction(p))), v_c
 
     def __repr__(self) -> str:
-        return (f"PotentialFieldPolicy(k_att={self.k_att}, k_rep={self.k_rep:.4g}, k_rep_uav={self.k_rep_uav:.4g}, "
-                f"attract={self.attract!r}, {self.mode} mode)")
+        return (
+            f"PotentialFieldPolicy(k_att={self.k_att}, k_rep={self.k_rep:.4g}, k_rep_uav={self.k_rep_uav:.4g}, "
+            f"attract={self.attract!r}, {self.mode} mode)"
+        )

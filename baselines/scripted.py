@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ewf_env.guidance.avoidance import heading_angle
 from ewf_env.core.expert import EWFExpert
+from ewf_env.guidance.avoidance import heading_angle
 from ewf_env.guidance.expert import Perception
 
 from .base import ObservationPolicy, formation, own_direction, sense_threats, unit_or

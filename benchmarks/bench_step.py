@@ -31,8 +31,19 @@ def bench_field(n: int, m: int, seed: int = 0) -> dict:
     its solvability rule; safety 15 m, sensing 40 m), in a field that grows with M."""
     rng = np.random.default_rng(seed)
     length, width = max(600.0, 25.0 * m), max(300.0, 12.0 * m)
-    return generate(rng, n, "box", 12.0, length + 300.0, width, m, (8.0, 20.0),
-                    name=f"bench_n{n}_m{m}_s{seed}", d_safe_obstacle=15.0, d_sense_obstacle=40.0)
+    return generate(
+        rng,
+        n,
+        "box",
+        12.0,
+        length + 300.0,
+        width,
+        m,
+        (8.0, 20.0),
+        name=f"bench_n{n}_m{m}_s{seed}",
+        d_safe_obstacle=15.0,
+        d_sense_obstacle=40.0,
+    )
 
 
 def mpe_simple_spread():
@@ -64,8 +75,7 @@ def bench(n: int, m: int, rays: int, steps: int, cull: bool, repeats: int) -> di
         rates.append(steps / (time.perf_counter() - t0))
     env.close()
     rate = float(np.median(rates))
-    return {"n": n, "m": m, "rays": rays, "steps_per_s": rate, "agent_steps_per_s": rate * n,
-            "us_per_step": 1e6 / rate}
+    return {"n": n, "m": m, "rays": rays, "steps_per_s": rate, "agent_steps_per_s": rate * n, "us_per_step": 1e6 / rate}
 
 
 def bench_mpe(module, steps: int, repeats: int) -> dict:
@@ -100,8 +110,14 @@ def bench_episode(scenario: str) -> dict:
     while env.agents:
         env.step({a: zero[a] for a in env.agents})
     wall = time.perf_counter() - t0
-    out = {"scenario": scenario, "n": env.n, "steps": env.t, "wall_s": wall, "sim_s": env.t * env.scenario.dt,
-           "goal": env.goal_reached}
+    out = {
+        "scenario": scenario,
+        "n": env.n,
+        "steps": env.t,
+        "wall_s": wall,
+        "sim_s": env.t * env.scenario.dt,
+        "goal": env.goal_reached,
+    }
     env.close()
     return out
 
@@ -121,21 +137,29 @@ def main(argv: list[str] | None = None) -> int:
         r = bench(n, m, args.rays, args.steps, not args.no_cull, args.repeats)
         target = TARGETS.get(n)
         ratio = f"{r['steps_per_s'] / target:.2f}x" if target else "-"
-        print(f"{n:>4} {m:>4} {r['rays']:>5} {r['steps_per_s']:>12,.0f} {r['agent_steps_per_s']:>14,.0f} "
-              f"{r['us_per_step']:>9,.0f} {ratio:>10}", flush=True)
+        print(
+            f"{n:>4} {m:>4} {r['rays']:>5} {r['steps_per_s']:>12,.0f} {r['agent_steps_per_s']:>14,.0f} "
+            f"{r['us_per_step']:>9,.0f} {ratio:>10}",
+            flush=True,
+        )
         if n == 5:
             ours = r["agent_steps_per_s"]
     if mpe is not None:
         m = bench_mpe(mpe[1], args.steps, args.repeats)
-        print(f"MPE {mpe[0]}, 5 agents, random continuous actions: {m['steps_per_s']:,.0f} env-steps/s, "
-              f"{m['agent_steps_per_s']:,.0f} agent-steps/s; ewf-env N=5 / MPE agent-steps/s = "
-              f"{ours / m['agent_steps_per_s']:.2f}")
+        print(
+            f"MPE {mpe[0]}, 5 agents, random continuous actions: {m['steps_per_s']:,.0f} env-steps/s, "
+            f"{m['agent_steps_per_s']:,.0f} agent-steps/s; ewf-env N=5 / MPE agent-steps/s = "
+            f"{ours / m['agent_steps_per_s']:.2f}"
+        )
     if args.episodes:
         for name in ("paper", "swarm50"):
             e = bench_episode(name)
-            print(f"episode {name}: {e['n']} UAVs, {e['steps']} steps ({e['sim_s']:.1f} s simulated, goal "
-                  f"{e['goal']}) in {e['wall_s']:.2f} s wall: {e['steps'] / e['wall_s']:,.0f} env-steps/s, "
-                  f"{e['sim_s'] / e['wall_s']:.0f}x real time", flush=True)
+            print(
+                f"episode {name}: {e['n']} UAVs, {e['steps']} steps ({e['sim_s']:.1f} s simulated, goal "
+                f"{e['goal']}) in {e['wall_s']:.2f} s wall: {e['steps'] / e['wall_s']:,.0f} env-steps/s, "
+                f"{e['sim_s'] / e['wall_s']:.0f}x real time",
+                flush=True,
+            )
     return 0
 
 

@@ -1,3 +1,3 @@
 """Moved to ``ewf_env.core.expert``; this path keeps old imports working."""
 
-from .core.expert import *  # noqa: F401,F403
+from .core.expert import *  # noqa: F403

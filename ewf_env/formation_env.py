@@ -1,3 +1,3 @@
 """Moved to ``ewf_env.core.formation_env``; this path keeps old imports working."""
 
-from .core.formation_env import *  # noqa: F401,F403
+from .core.formation_env import *  # noqa: F403

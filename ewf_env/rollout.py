@@ -1,3 +1,3 @@
 """Moved to ``ewf_env.analysis.rollout``; this path keeps old imports working."""
 
-from .analysis.rollout import *  # noqa: F401,F403
+from .analysis.rollout import *  # noqa: F403

@@ -10,6 +10,16 @@ from .training.vec_env import AgentVecEnv, formation_success, uav_flags
 DEFAULT_HEADING_SCALE = float(Scenario.residual_heading_scale)
 DEFAULT_SPEED_SCALE = float(Scenario.residual_speed_scale)
 
-__all__ = ["ActionRepeat", "AgentVecEnv", "FormationEnvFactory", "SubprocAgentVecEnv", "SuiteFieldSampler",
-           "ZeroScaleResidual", "formation_success", "suite_field_seeds", "suite_fields", "suite_n_uavs",
-           "uav_flags"]
+__all__ = [
+    "ActionRepeat",
+    "AgentVecEnv",
+    "FormationEnvFactory",
+    "SubprocAgentVecEnv",
+    "SuiteFieldSampler",
+    "ZeroScaleResidual",
+    "formation_success",
+    "suite_field_seeds",
+    "suite_fields",
+    "suite_n_uavs",
+    "uav_flags",
+]

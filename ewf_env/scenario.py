@@ -1,3 +1,3 @@
 """Moved to ``ewf_env.core.scenario``; this path keeps old imports working."""
 
-from .core.scenario import *  # noqa: F401,F403
+from .core.scenario import *  # noqa: F403

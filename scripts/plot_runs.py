@@ -28,13 +28,18 @@ def load_run(folder: Path) -> dict:
     if episodes is None:
         raise ValueError(f"{folder}/train.monitor.csv has no episodes")
     ok = episodes["successes"]
-    out = {"name": folder.name, "repeat": repeat, "steps": episodes["steps"] * repeat,
-           "return": episodes["returns"], "success": np.zeros(len(episodes["returns"])) if ok is None else ok}
+    out = {
+        "name": folder.name,
+        "repeat": repeat,
+        "steps": episodes["steps"] * repeat,
+        "return": episodes["returns"],
+        "success": np.zeros(len(episodes["returns"])) if ok is None else ok,
+    }
     evals = folder / "eval" / "evaluations.npz"
     if evals.exists():
         data = np.load(evals)
         if "successes" in data.files and len(data["successes"]):
-            out["eval_steps"] = data["timesteps"][-len(data["successes"]):] * repeat
+            out["eval_steps"] = data["timesteps"][-len(data["successes"]) :] * repeat
             out["eval_success"] = 100 * np.asarray(data["successes"], dtype=float).mean(axis=1)
     return out
 
@@ -61,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
             curves = []
             for r in runs:
                 w = rolling_window(len(r[key]), args.window)
-                curves.append(np.interp(grid, r["steps"][w - 1:], scale * rolling_mean(r[key], w)))
+                curves.append(np.interp(grid, r["steps"][w - 1 :], scale * rolling_mean(r[key], w)))
             c = np.array(curves)
             ax.plot(grid, c.mean(axis=0), label=f"{args.mean_of}: mean of {len(runs)}")
             ax.fill_between(grid, c.min(axis=0), c.max(axis=0), alpha=0.25, label="seed range")
@@ -70,8 +75,8 @@ def main(argv: list[str] | None = None) -> int:
         run = load_run(folder)
         w = rolling_window(len(run["return"]), args.window)
         label = run["name"] + (f" (repeat {run['repeat']})" if run["repeat"] > 1 else "")
-        line, = ax1.plot(run["steps"][w - 1:], rolling_mean(run["return"], w), label=label)
-        ax2.plot(run["steps"][w - 1:], 100 * rolling_mean(run["success"], w), color=line.get_color(), label=label)
+        (line,) = ax1.plot(run["steps"][w - 1 :], rolling_mean(run["return"], w), label=label)
+        ax2.plot(run["steps"][w - 1 :], 100 * rolling_mean(run["success"], w), color=line.get_color(), label=label)
         if "eval_success" in run:
             ax2.plot(run["eval_steps"], run["eval_success"], "o", color=line.get_color(), alpha=0.6)
     ax1.set_ylabel(f"training return of one UAV (rolling {args.window} episodes)")

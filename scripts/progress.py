@@ -1,6 +1,6 @@
 """Print a run's training diagnostics (DIR/log/progress.csv) as a compact table, every k-th update.
 
-    python scripts/progress.py runs/abl_body_safety_threat_s0 [--every 5]
+python scripts/progress.py runs/abl_body_safety_threat_s0 [--every 5]
 """
 
 from __future__ import annotations
@@ -12,13 +12,22 @@ import numpy as np
 
 from ewf_env.training.diagnostics import progress_files, read_progress
 
-COLUMNS = [("time/total_timesteps", "steps", "{:.0f}"), ("rollout/ep_rew_mean", "return", "{:.1f}"),
-           ("success/episode", "succ", "{:.2f}"), ("success/uav", "uav", "{:.2f}"),
-           ("train/explained_variance", "ev", "{:.2f}"), ("train/value_loss", "vloss", "{:.3f}"),
-           ("train/approx_kl", "kl", "{:.4f}"), ("train/clip_fraction", "clip", "{:.3f}"),
-           ("train/std", "std", "{:.3f}"), ("residual/abs_mean", "|a|", "{:.3f}"),
-           ("terms/formation", "form", "{:.1f}"), ("terms/closest_approach", "cpa", "{:.1f}"),
-           ("terms/collision", "coll", "{:.1f}"), ("eval/success_rate", "val", "{:.2f}")]
+COLUMNS = [
+    ("time/total_timesteps", "steps", "{:.0f}"),
+    ("rollout/ep_rew_mean", "return", "{:.1f}"),
+    ("success/episode", "succ", "{:.2f}"),
+    ("success/uav", "uav", "{:.2f}"),
+    ("train/explained_variance", "ev", "{:.2f}"),
+    ("train/value_loss", "vloss", "{:.3f}"),
+    ("train/approx_kl", "kl", "{:.4f}"),
+    ("train/clip_fraction", "clip", "{:.3f}"),
+    ("train/std", "std", "{:.3f}"),
+    ("residual/abs_mean", "|a|", "{:.3f}"),
+    ("terms/formation", "form", "{:.1f}"),
+    ("terms/closest_approach", "cpa", "{:.1f}"),
+    ("terms/collision", "coll", "{:.1f}"),
+    ("eval/success_rate", "val", "{:.2f}"),
+]
 
 
 def main(argv: list[str] | None = None) -> int:

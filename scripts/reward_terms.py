@@ -15,10 +15,9 @@ import argparse
 import numpy as np
 
 from ewf_env import REWARD_TERMS, parallel_env
-from ewf_env.suite import suite_field_seeds
 from ewf_env.core.rewards import REWARD_PROFILES
 from ewf_env.core.scenario import parse_reward_weights
-from ewf_env.suite import TIERS, suite_scenario
+from ewf_env.suite import TIERS, suite_field_seeds, suite_scenario
 
 
 def episode_terms(scenario: dict, overrides: dict[str, float]) -> tuple[int, dict[str, float]]:
@@ -55,15 +54,20 @@ def main(argv: list[str] | None = None) -> int:
     for seed in suite_field_seeds(args.tier, args.split, n=args.fields, start=args.start):
         n, sums = episode_terms(suite_scenario(args.tier, seed), overrides)
         total = sum(abs(v) for v in sums.values()) or 1.0
-        print(f"{seed:>7} {n:>3} " + " ".join(f"{sums[t]:>9.1f} ({100 * abs(sums[t]) / total:>3.0f}%)"
-                                              for t in REWARD_TERMS), flush=True)
+        print(
+            f"{seed:>7} {n:>3} "
+            + " ".join(f"{sums[t]:>9.1f} ({100 * abs(sums[t]) / total:>3.0f}%)" for t in REWARD_TERMS),
+            flush=True,
+        )
         for t in REWARD_TERMS:
             mean[t] += sums[t]
         count += 1
     mean = {t: v / max(count, 1) for t, v in mean.items()}
     total = sum(abs(v) for v in mean.values()) or 1.0
-    print(f"{'mean':>7} {'':>3} " + " ".join(f"{mean[t]:>9.1f} ({100 * abs(mean[t]) / total:>3.0f}%)"
-                                             for t in REWARD_TERMS))
+    print(
+        f"{'mean':>7} {'':>3} "
+        + " ".join(f"{mean[t]:>9.1f} ({100 * abs(mean[t]) / total:>3.0f}%)" for t in REWARD_TERMS)
+    )
     return 0
 
 

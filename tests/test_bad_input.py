@@ -42,15 +42,12 @@ def with_action(env, agent: str, action) -> dict:
 
 # (name, builder env -> actions, exception type, regex the message must match)
 BAD_ACTIONS = [
-    ("nan", lambda e: with_action(e, "uav_2", np.array([np.nan, 0.0], np.float32)), ValueError,
-     r"uav_2.*finite"),
+    ("nan", lambda e: with_action(e, "uav_2", np.array([np.nan, 0.0], np.float32)), ValueError, r"uav_2.*finite"),
     ("nan-speed", lambda e: with_action(e, "uav_0", [0.0, float("nan")]), ValueError, r"uav_0.*finite"),
     ("inf", lambda e: with_action(e, "uav_1", np.array([0.0, np.inf])), ValueError, r"uav_1.*finite"),
     ("-inf", lambda e: with_action(e, "uav_4", np.array([-np.inf, 0.0])), ValueError, r"uav_4.*finite"),
-    ("shape3", lambda e: with_action(e, "uav_3", np.zeros(3, np.float32)), ValueError,
-     r"uav_3.*shape \(2,\).*\(3,\)"),
-    ("shape1x2", lambda e: with_action(e, "uav_3", np.zeros((1, 2), np.float32)), ValueError,
-     r"uav_3.*shape \(2,\)"),
+    ("shape3", lambda e: with_action(e, "uav_3", np.zeros(3, np.float32)), ValueError, r"uav_3.*shape \(2,\).*\(3,\)"),
+    ("shape1x2", lambda e: with_action(e, "uav_3", np.zeros((1, 2), np.float32)), ValueError, r"uav_3.*shape \(2,\)"),
     ("scalar", lambda e: with_action(e, "uav_0", np.float32(0.5)), ValueError, r"uav_0.*shape \(2,\).*\(\)"),
     ("python-scalar", lambda e: with_action(e, "uav_0", 0.5), ValueError, r"uav_0.*shape"),
     ("none", lambda e: with_action(e, "uav_1", None), ValueError, r"uav_1"),
@@ -60,17 +57,27 @@ BAD_ACTIONS = [
     ("bytes", lambda e: with_action(e, "uav_1", b"\x00\x01"), ValueError, r"uav_1.*real"),
     ("bool-array", lambda e: with_action(e, "uav_1", np.array([True, False])), ValueError, r"uav_1.*real"),
     ("bool-in-list", lambda e: with_action(e, "uav_1", [True, 0.5]), ValueError, r"uav_1.*real"),
-    ("object-array", lambda e: with_action(e, "uav_1", np.array([0.5, None], dtype=object)), ValueError,
-     r"uav_1.*real"),
-    ("out-of-range", lambda e: with_action(e, "uav_2", np.array([1.5, 0.0], np.float32)), ValueError,
-     r"uav_2.*\[-1, 1\]"),
-    ("out-of-range-neg", lambda e: with_action(e, "uav_2", np.array([0.0, -1.01], np.float32)), ValueError,
-     r"uav_2.*\[-1, 1\]"),
-    ("unknown-agent", lambda e: {**valid(e), "uav_9": np.zeros(2, np.float32)}, ValueError,
-     r"unknown agent.*uav_9"),
+    (
+        "object-array",
+        lambda e: with_action(e, "uav_1", np.array([0.5, None], dtype=object)),
+        ValueError,
+        r"uav_1.*real",
+    ),
+    (
+        "out-of-range",
+        lambda e: with_action(e, "uav_2", np.array([1.5, 0.0], np.float32)),
+        ValueError,
+        r"uav_2.*\[-1, 1\]",
+    ),
+    (
+        "out-of-range-neg",
+        lambda e: with_action(e, "uav_2", np.array([0.0, -1.01], np.float32)),
+        ValueError,
+        r"uav_2.*\[-1, 1\]",
+    ),
+    ("unknown-agent", lambda e: {**valid(e), "uav_9": np.zeros(2, np.float32)}, ValueError, r"unknown agent.*uav_9"),
     ("unknown-agent-type", lambda e: {**valid(e), 3: np.zeros(2, np.float32)}, ValueError, r"unknown agent.*3"),
-    ("missing-agent", lambda e: {a: v for a, v in valid(e).items() if a != "uav_1"}, ValueError,
-     r"missing.*uav_1"),
+    ("missing-agent", lambda e: {a: v for a, v in valid(e).items() if a != "uav_1"}, ValueError, r"missing.*uav_1"),
     ("empty-dict", lambda e: {}, ValueError, r"missing.*uav_0"),
     ("list", lambda e: [np.zeros(2, np.float32)] * 5, TypeError, r"actions must be a dict.*list"),
     ("array", lambda e: np.zeros((5, 2), np.float32), TypeError, r"actions must be a dict.*ndarray"),
@@ -114,12 +121,21 @@ def test_string_action_names_the_agent():
 
 def test_action_for_finished_agent_ignored():
     # TorchRL's PettingZooWrapper (use_mask=True) sends an action for every agent of its group
-    env = parallel_env(dict(start_positions=[[0.0, 0.0], [10.0, 0.0], [0.0, 500.0]],
-                            start_headings=[0.0, math.pi, 0.0], obstacles=[], goal=[5000.0, 0.0],
-                            action_mode="absolute"))
+    env = parallel_env(
+        dict(
+            start_positions=[[0.0, 0.0], [10.0, 0.0], [0.0, 500.0]],
+            start_headings=[0.0, math.pi, 0.0],
+            obstacles=[],
+            goal=[5000.0, 0.0],
+            action_mode="absolute",
+        )
+    )
     env.reset(seed=0)
-    fly = {"uav_0": np.array([0.0, 0.0], np.float32), "uav_1": np.array([1.0, 0.0], np.float32),
-           "uav_2": np.zeros(2, np.float32)}
+    fly = {
+        "uav_0": np.array([0.0, 0.0], np.float32),
+        "uav_1": np.array([1.0, 0.0], np.float32),
+        "uav_2": np.zeros(2, np.float32),
+    }
     while len(env.agents) == 3:
         env.step({a: fly[a] for a in env.agents})
     assert env.agents == ["uav_2"]
@@ -147,6 +163,7 @@ def test_tolerance_on_bounds_is_tiny():
 
 
 # -- life cycle ------------------------------------------------------------------------------------
+
 
 def test_step_before_reset():
     env = parallel_env("paper")
@@ -224,8 +241,11 @@ BAD_SCENARIOS = [
     ("v_max-string", dict(v_max="20"), r"v_max.*number"),
     # finite but absurd: each field has a physical range, named in the message
     ("goal-1e200", dict(goal=[1e200, 0.0]), r"'goal'.*coordinates.*\[-1e\+06, 1e\+06\].*1e\+200"),
-    ("start_positions-far", dict(start_positions=[[0.0, 0.0], [0.0, 12.0], [0.0, -12.0], [-12.0, 24.0], [2e6, 0.0]]),
-     r"'start_positions'.*\[-1e\+06, 1e\+06\].*2000000"),
+    (
+        "start_positions-far",
+        dict(start_positions=[[0.0, 0.0], [0.0, 12.0], [0.0, -12.0], [-12.0, 24.0], [2e6, 0.0]]),
+        r"'start_positions'.*\[-1e\+06, 1e\+06\].*2000000",
+    ),
     ("start_speeds-1e300", dict(start_speeds=1e300), r"'start_speeds'.*\[0, 20\]"),
     ("start_speeds-above-v_max", dict(start_speeds=[16.0, 16.0, 16.0, 16.0, 25.0]), r"'start_speeds'.*\[0, 20\].*25"),
     ("start_speeds-negative", dict(start_speeds=-1.0), r"'start_speeds'.*\[0, 20\]"),
@@ -241,15 +261,22 @@ BAD_SCENARIOS = [
     ("uav_radius-1e30", dict(uav_radius=1e30), r"'uav_radius'.*\(0, 1000\]"),
     ("altitude-1e9", dict(altitude=1e9), r"'altitude'.*\(0, 10000\]"),
     ("formation_spacing-1e6", dict(formation_spacing=1e6), r"'formation_spacing'.*\[1e-06, 100000\]"),
-    ("formation_offsets-1e300", dict(formation_offsets=[[0.0, 0.0]] * 4 + [[1e300, 0.0]]),
-     r"'formation_offsets'.*\[-100000, 100000\]"),
+    (
+        "formation_offsets-1e300",
+        dict(formation_offsets=[[0.0, 0.0]] * 4 + [[1e300, 0.0]]),
+        r"'formation_offsets'.*\[-100000, 100000\]",
+    ),
     ("goal_radius-1e300", dict(goal_radius=1e300), r"'goal_radius'.*\[1e-06, 100000\]"),
     ("d_sense_uav-1e300", dict(d_sense_uav=1e300), r"'d_sense_uav'.*\[1e-06, 100000\]"),
     ("d_safe_uav-5e-324", dict(d_safe_uav=5e-324), r"'d_safe_uav'.*\[1e-06, 100000\]"),
     ("d_sense_obstacle-1e300", dict(d_sense_obstacle=1e300), r"'d_sense_obstacle'.*\[1e-06, 100000\]"),
     ("comm_range-1e300", dict(comm_range=1e300), r"'comm_range'.*\[1e-06, 100000\]"),
     ("ray_length-1e300", dict(ray_length=1e300), r"'ray_length'.*\[80, 200000\]"),
-    ("obstacles-radius-1e6", dict(obstacles=[[90.0, 0.0, 1e6]]), r"'obstacles'.*radius in \[1e-06, 100000\] m, got \[\[90.0, 0.0, 1000000.0\]\]"),
+    (
+        "obstacles-radius-1e6",
+        dict(obstacles=[[90.0, 0.0, 1e6]]),
+        r"'obstacles'.*radius in \[1e-06, 100000\] m, got \[\[90.0, 0.0, 1000000.0\]\]",
+    ),
     ("obstacles-centre-1e200", dict(obstacles=[[1e200, 0.0, 20.0]]), r"'obstacles'.*x, y.*\[-1e\+06, 1e\+06\]"),
     ("obstacles-bool", dict(obstacles=[[90.0, 0.0, True]]), r"'obstacles'.*numeric"),
     ("goal-numeric-strings", dict(goal=["600", "0"]), r"'goal'.*numeric array"),
@@ -269,22 +296,32 @@ BAD_SCENARIOS = [
     ("w_goal-negative", dict(w_goal=-1.0), r"'w_goal'.*\[0, 1e\+06\]"),
     ("w_progress-bool", dict(w_progress=True), r"'w_progress'.*number"),
     ("residual_speed_scale-1e300", dict(residual_speed_scale=1e300), r"'residual_speed_scale'.*\[0, 1000\]"),
-    ("absolute-constant-speed", dict(action_mode="absolute", v_min=16.0, v_max=16.0),
-     r"'v_max'.*> v_min \(16\).*absolute"),
+    (
+        "absolute-constant-speed",
+        dict(action_mode="absolute", v_min=16.0, v_max=16.0),
+        r"'v_max'.*> v_min \(16\).*absolute",
+    ),
     ("sensing-list", dict(sensing=["rays"]), r"'sensing'.*one of"),
     ("anchor-none", dict(anchor=None), r"'anchor'.*one of"),
     # integers beyond float range: a ScenarioError with the range, not an OverflowError
     ("max_cycles-10**400", dict(max_cycles=10**400), r"'max_cycles'.*integer in \[1, 1e\+07\]"),
     ("dt-10**400", dict(dt=10**400), r"'dt'.*\[1e-06, 1\]"),
-    ("w_goal-10**400", dict(w_goal=-10**400), r"'w_goal'.*\[0, 1e\+06\]"),
+    ("w_goal-10**400", dict(w_goal=-(10**400)), r"'w_goal'.*\[0, 1e\+06\]"),
     ("n_rays-10**5000", dict(n_rays=10**5000), r"'n_rays'.*\[3, 3276\].*too large to print"),
     ("goal-10**400", dict(goal=[10**400, 0.0]), r"'goal'.*\[-1e\+06, 1e\+06\]"),
     ("start_positions-10**400", dict(start_positions=[[10**400, 0.0]]), r"'start_positions'.*\[-1e\+06, 1e\+06\]"),
     ("start_speeds-10**400", dict(start_speeds=10**400), r"'start_speeds'.*\[0, 20\]"),
-    ("start_headings-10**400", dict(start_headings=[0, 0, 0, 0, -10**400]), r"'start_headings'.*\[-12.5664, 12.5664\]"),
+    (
+        "start_headings-10**400",
+        dict(start_headings=[0, 0, 0, 0, -(10**400)]),
+        r"'start_headings'.*\[-12.5664, 12.5664\]",
+    ),
     ("obstacles-10**400", dict(obstacles=[[90.0, 0.0, 10**400]]), r"'obstacles'.*radius in \[1e-06, 100000\]"),
-    ("formation_offsets-10**400", dict(formation_offsets=[[0, 0]] * 4 + [[0, 10**400]]),
-     r"'formation_offsets'.*\[-100000, 100000\]"),
+    (
+        "formation_offsets-10**400",
+        dict(formation_offsets=[[0, 0]] * 4 + [[0, 10**400]]),
+        r"'formation_offsets'.*\[-100000, 100000\]",
+    ),
 ]
 
 
@@ -312,27 +349,81 @@ def _paper_extremes(big: bool) -> dict:
     """Every numeric field at one end of its range (and a far corner of the map)."""
     if big:
         weights = {name: 1e6 for name in ewf_env.core.scenario.REWARD_WEIGHTS}
-        return dict(start_positions=[[-1e6, -1e6], [-1e6, -1e6 + 12.0], [-1e6 + 5e3, -1e6]], goal=[1e6, 1e6],
-                    obstacles=[[-7e5, -8e5, 1e5], [1e6, -1e6, 1e5]], dt=1.0, max_cycles=10**7,
-                    start_headings=[4 * math.pi, -4 * math.pi, 0.0], start_speeds=1e3, start_jitter=1e5,
-                    heading_jitter=math.pi, v_min=1e-6, v_max=1e3, v_ref=1e3, tau_speed=1e3, tau_heading=1e3,
-                    uav_radius=1e3, altitude=1e4, formation_spacing=1e5, look_ahead=1e5, goal_radius=1e5,
-                    d_safe_uav=1e5 - 1, d_sense_uav=1e5, d_safe_obstacle=1e5 - 1, d_sense_obstacle=1e5,
-                    comm_range=1e5, ray_length=2e5, n_rays=16384 // 3, k_neighbours=64, k_obstacles=64,
-                    residual_heading_scale=math.pi, residual_speed_scale=1e3, **weights)
-    return dict(start_positions=[[0.0, 0.0], [0.0, 1e-5], [1e-5, 0.0]], goal=[1e-3, 0.0], obstacles=[[5e-4, 0.0, 1e-6]],
-                dt=1e-6, tau_speed=1e-6, tau_heading=1e-6, v_min=1e-6, v_max=2e-6, v_ref=1e-6, start_speeds=0.0,
-                formation_spacing=1e-6, look_ahead=1e-6, d_safe_uav=1e-6, d_sense_uav=2e-6, d_safe_obstacle=1e-6,
-                d_sense_obstacle=2e-6, goal_radius=1e-6, uav_radius=1e-9, altitude=1e-9, case22_angle=1e-9,
-                v_half_angle=1e-9, comm_range=1e-6, n_rays=3, k_neighbours=0, k_obstacles=0)
+        return dict(
+            start_positions=[[-1e6, -1e6], [-1e6, -1e6 + 12.0], [-1e6 + 5e3, -1e6]],
+            goal=[1e6, 1e6],
+            obstacles=[[-7e5, -8e5, 1e5], [1e6, -1e6, 1e5]],
+            dt=1.0,
+            max_cycles=10**7,
+            start_headings=[4 * math.pi, -4 * math.pi, 0.0],
+            start_speeds=1e3,
+            start_jitter=1e5,
+            heading_jitter=math.pi,
+            v_min=1e-6,
+            v_max=1e3,
+            v_ref=1e3,
+            tau_speed=1e3,
+            tau_heading=1e3,
+            uav_radius=1e3,
+            altitude=1e4,
+            formation_spacing=1e5,
+            look_ahead=1e5,
+            goal_radius=1e5,
+            d_safe_uav=1e5 - 1,
+            d_sense_uav=1e5,
+            d_safe_obstacle=1e5 - 1,
+            d_sense_obstacle=1e5,
+            comm_range=1e5,
+            ray_length=2e5,
+            n_rays=16384 // 3,
+            k_neighbours=64,
+            k_obstacles=64,
+            residual_heading_scale=math.pi,
+            residual_speed_scale=1e3,
+            **weights,
+        )
+    return dict(
+        start_positions=[[0.0, 0.0], [0.0, 1e-5], [1e-5, 0.0]],
+        goal=[1e-3, 0.0],
+        obstacles=[[5e-4, 0.0, 1e-6]],
+        dt=1e-6,
+        tau_speed=1e-6,
+        tau_heading=1e-6,
+        v_min=1e-6,
+        v_max=2e-6,
+        v_ref=1e-6,
+        start_speeds=0.0,
+        formation_spacing=1e-6,
+        look_ahead=1e-6,
+        d_safe_uav=1e-6,
+        d_sense_uav=2e-6,
+        d_safe_obstacle=1e-6,
+        d_sense_obstacle=2e-6,
+        goal_radius=1e-6,
+        uav_radius=1e-9,
+        altitude=1e-9,
+        case22_angle=1e-9,
+        v_half_angle=1e-9,
+        comm_range=1e-6,
+        n_rays=3,
+        k_neighbours=0,
+        k_obstacles=0,
+    )
 
 
 @pytest.mark.parametrize("big", [True, False], ids=["largest", "smallest"])
 @pytest.mark.parametrize("frame, sensing, mode", [("inertial", "rays", "residual"), ("body", "exact", "absolute")])
 def test_range_limits_fly_finite(big, frame, sensing, mode):
     """The ends of every range are legal and keep the episode finite."""
-    env = parallel_env(dict(_paper_extremes(big), observation_frame=frame, sensing=sensing, action_mode=mode,
-                            anchor="centroid" if big else "reference"))
+    env = parallel_env(
+        dict(
+            _paper_extremes(big),
+            observation_frame=frame,
+            sensing=sensing,
+            action_mode=mode,
+            anchor="centroid" if big else "reference",
+        )
+    )
     n, _ = _fly_finite(env, steps=3)
     assert n == 3
     env.close()
@@ -358,8 +449,9 @@ def test_shipped_and_suite_scenarios_inside_the_ranges():
             ewf_env.load_scenario(suite_scenario(tier, seed))
 
 
-@pytest.mark.parametrize("field, value", [("max_cycles", float("nan")), ("n_rays", float("inf")),
-                                          ("max_cycles", 10.5), ("k_obstacles", -1)])
+@pytest.mark.parametrize(
+    "field, value", [("max_cycles", float("nan")), ("n_rays", float("inf")), ("max_cycles", 10.5), ("k_obstacles", -1)]
+)
 def test_non_finite_or_fractional_integers_name_the_field(field, value):
     with pytest.raises(ScenarioError, match=field):
         parallel_env("paper", **{field: value})
@@ -435,6 +527,7 @@ def test_unknown_render_mode():
 
 # -- degenerate geometry -----------------------------------------------------------------------
 
+
 def _all_finite(obj) -> bool:
     if isinstance(obj, dict):
         return all(_all_finite(v) for v in obj.values())
@@ -470,8 +563,16 @@ SENSING = ["exact", "rays"]
 
 @pytest.mark.parametrize("sensing", SENSING)
 def test_coincident_uavs(sensing):
-    env = parallel_env(dict(start_positions=[[0.0, 0.0], [0.0, 0.0], [0.0, 300.0]], obstacles=[[60.0, 0.0, 10.0]],
-                            d_safe_obstacle=10.0, d_sense_obstacle=70.0, goal=[500.0, 0.0], sensing=sensing))
+    env = parallel_env(
+        dict(
+            start_positions=[[0.0, 0.0], [0.0, 0.0], [0.0, 300.0]],
+            obstacles=[[60.0, 0.0, 10.0]],
+            d_safe_obstacle=10.0,
+            d_sense_obstacle=70.0,
+            goal=[500.0, 0.0],
+            sensing=sensing,
+        )
+    )
     n, infos = _fly_finite(env)
     assert n == 6  # uav_2 flies on
     assert env.agents == ["uav_2"]
@@ -479,8 +580,7 @@ def test_coincident_uavs(sensing):
 
 
 def test_coincident_uavs_all_in_one_spot():
-    env = parallel_env(dict(start_positions=[[5.0, 5.0]] * 4, obstacles=[], goal=[500.0, 0.0],
-                            anchor="centroid"))
+    env = parallel_env(dict(start_positions=[[5.0, 5.0]] * 4, obstacles=[], goal=[500.0, 0.0], anchor="centroid"))
     obs, _ = env.reset(seed=0)
     assert _all_finite(obs)
     _, _, te, _, infos = env.step(zeros(env))
@@ -492,10 +592,21 @@ def test_coincident_uavs_all_in_one_spot():
 
 def _on_obstacle(where: str, sensing: str, estimate: str = "fit"):
     r = 20.0
-    pos = {"centre": [100.0, 0.0], "surface": [100.0 - r, 0.0], "surface_diag": [100.0 + r / math.sqrt(2), r / math.sqrt(2)],
-           "inside": [100.0 - 0.5 * r, 0.3]}[where]
-    return parallel_env(dict(start_positions=[pos, [0.0, 200.0]], obstacles=[[100.0, 0.0, r]], goal=[900.0, 0.0],
-                             sensing=sensing, threat_estimate=estimate))
+    pos = {
+        "centre": [100.0, 0.0],
+        "surface": [100.0 - r, 0.0],
+        "surface_diag": [100.0 + r / math.sqrt(2), r / math.sqrt(2)],
+        "inside": [100.0 - 0.5 * r, 0.3],
+    }[where]
+    return parallel_env(
+        dict(
+            start_positions=[pos, [0.0, 200.0]],
+            obstacles=[[100.0, 0.0, r]],
+            goal=[900.0, 0.0],
+            sensing=sensing,
+            threat_estimate=estimate,
+        )
+    )
 
 
 @pytest.mark.parametrize("sensing, estimate", [("exact", "fit"), ("rays", "fit"), ("rays", "nearest_hit")])
@@ -511,8 +622,15 @@ def test_uav_on_obstacle(where, sensing, estimate):
 @pytest.mark.parametrize("sensing", SENSING)
 def test_uav_just_outside_obstacle_surface(sensing):
     """Tangent to the surface (1e-9 m outside): legal, must stay finite however it ends."""
-    env = parallel_env(dict(start_positions=[[80.0 - 1e-9, 0.0], [80.0 - 1e-9, 40.0]], obstacles=[[100.0, 0.0, 20.0]],
-                            goal=[900.0, 0.0], sensing=sensing, uav_radius=1e-6))
+    env = parallel_env(
+        dict(
+            start_positions=[[80.0 - 1e-9, 0.0], [80.0 - 1e-9, 40.0]],
+            obstacles=[[100.0, 0.0, 20.0]],
+            goal=[900.0, 0.0],
+            sensing=sensing,
+            uav_radius=1e-6,
+        )
+    )
     _fly_finite(env)
     env.close()
 

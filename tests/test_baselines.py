@@ -23,9 +23,9 @@ from baselines import (
 )
 from baselines.potential_field import khatib_gain
 from ewf_env import EWFFormationEnv
-from ewf_env.guidance.expert import Perception, expert_command
 from ewf_env.analysis.paper import summarise
 from ewf_env.analysis.rollout import run_episode, zero_residual
+from ewf_env.guidance.expert import Perception, expert_command
 
 HAS_SB3 = importlib.util.find_spec("stable_baselines3") is not None
 
@@ -51,6 +51,7 @@ def live_only(env, policy):
 
 def checked(env, policy, record: list):
     """``live_only`` plus: every action is a finite float32 (2,) inside the action space."""
+
     def act(obs):
         actions = policy.act({a: obs[a] for a in env.agents})
         assert list(actions) == env.agents
@@ -60,11 +61,22 @@ def checked(env, policy, record: list):
             assert env.action_space(a).contains(action), (a, action)
         record.append(len(actions))
         return actions
+
     return act
 
 
-def perception(heading=0.0, to_formation=(0.0, 0.0), direction=(1.0, 0.0), to_destination=(900.0, 0.0),
-               neighbours=(), obstacles=(), k=4, m=4, speed=16.0, neighbour_vel=None) -> Perception:
+def perception(
+    heading=0.0,
+    to_formation=(0.0, 0.0),
+    direction=(1.0, 0.0),
+    to_destination=(900.0, 0.0),
+    neighbours=(),
+    obstacles=(),
+    k=4,
+    m=4,
+    speed=16.0,
+    neighbour_vel=None,
+) -> Perception:
     """One UAV at the origin; ``neighbours`` / ``obstacles`` are relative points filling the first slots."""
     nb_rel, ob_rel = np.zeros((1, k, 2)), np.zeros((1, m, 2))
     nb_vel = np.zeros((1, k, 2))
@@ -76,11 +88,17 @@ def perception(heading=0.0, to_formation=(0.0, 0.0), direction=(1.0, 0.0), to_de
     for i, rel in enumerate(obstacles):
         ob_rel[0, i], ob_mask[0, i] = rel, True
     return Perception(
-        position=np.zeros((1, 2)), heading=np.array([heading]), speed=np.array([speed]),
-        to_formation=np.array([to_formation], float), direction=np.array([direction], float),
+        position=np.zeros((1, 2)),
+        heading=np.array([heading]),
+        speed=np.array([speed]),
+        to_formation=np.array([to_formation], float),
+        direction=np.array([direction], float),
         to_destination=np.array([to_destination], float),
-        neighbour_rel=nb_rel, neighbour_vel=nb_vel, neighbour_mask=nb_mask,
-        obstacle_rel=ob_rel, obstacle_mask=ob_mask,
+        neighbour_rel=nb_rel,
+        neighbour_vel=nb_vel,
+        neighbour_mask=nb_mask,
+        obstacle_rel=ob_rel,
+        obstacle_mask=ob_mask,
     )
 
 
@@ -96,8 +114,13 @@ def same_angle(a: float, b: float, tol: float = 1e-9) -> bool:
 
 # -- registry -----------------------------------------------------------------------------------
 def test_registry_and_errors(abs_env):
-    assert POLICIES == {"ewf": EWFPolicy, "constant": ConstantWeightPolicy, "switch": ModeSwitchPolicy,
-                        "formation": FormationOnlyPolicy, "apf": PotentialFieldPolicy}
+    assert POLICIES == {
+        "ewf": EWFPolicy,
+        "constant": ConstantWeightPolicy,
+        "switch": ModeSwitchPolicy,
+        "formation": FormationOnlyPolicy,
+        "apf": PotentialFieldPolicy,
+    }
     assert make_policy("constant", abs_env, weight=0.3).weight == 0.3
     with pytest.raises(KeyError, match="valid names are ewf, constant, switch, formation, apf"):
         make_policy("nope", abs_env)
@@ -212,14 +235,16 @@ def test_constant_weight_one_equals_formation_only(abs_env):
 def test_mode_switch(abs_env):
     switch, formation = ModeSwitchPolicy(abs_env), FormationOnlyPolicy(abs_env)
     g = abs_env.guidance
-    out = perception(to_formation=(3.0, 4.0), obstacles=[(g.d_sense_obstacle + 1.0, 0.0)],
-                     neighbours=[(0.0, g.d_sense_uav + 0.5)])
+    out = perception(
+        to_formation=(3.0, 4.0), obstacles=[(g.d_sense_obstacle + 1.0, 0.0)], neighbours=[(0.0, g.d_sense_uav + 0.5)]
+    )
     assert np.array_equal(switch.command(out)[0], formation.command(out)[0])
     assert np.array_equal(switch.command(out)[1], formation.command(out)[1])
     headings = set()
     for to_form in [(0.0, 0.0), (30.0, -20.0), (-10.0, 50.0)]:
-        inside = perception(to_formation=to_form, obstacles=[(g.d_sense_obstacle - 1.0, 0.0)],
-                            neighbours=[(0.0, g.d_sense_uav + 0.5)])
+        inside = perception(
+            to_formation=to_form, obstacles=[(g.d_sense_obstacle - 1.0, 0.0)], neighbours=[(0.0, g.d_sense_uav + 0.5)]
+        )
         headings.add(round(heading_of(switch, inside), 12))
     assert len(headings) == 1  # no formation component: the formation vector does not matter
     (h,) = headings
@@ -235,8 +260,9 @@ def test_mode_switch(abs_env):
 def test_formation_only_ignores_threats(abs_env):
     formation = FormationOnlyPolicy(abs_env)
     clear = perception(to_formation=(10.0, 5.0))
-    crowded = perception(to_formation=(10.0, 5.0), obstacles=[(5.0, 0.0), (0.0, 0.0)],
-                         neighbours=[(0.0, 0.0), (1.0, 1.0)])
+    crowded = perception(
+        to_formation=(10.0, 5.0), obstacles=[(5.0, 0.0), (0.0, 0.0)], neighbours=[(0.0, 0.0), (1.0, 1.0)]
+    )
     for a, b in zip(formation.command(clear), formation.command(crowded)):
         assert np.array_equal(a, b)
     assert same_angle(heading_of(formation, clear), math.atan2(5.0, 10.0 + abs_env.guidance.look_ahead))
@@ -283,8 +309,13 @@ def test_degenerate_geometry_is_finite(abs_env):
         "on an obstacle point": perception(obstacles=[(0.0, 0.0)]),
         "on the look-ahead point": perception(to_formation=(-g.look_ahead, 0.0)),
         "parked on the slot": perception(direction=(0.0, 0.0), to_formation=(0.0, 0.0), to_destination=(0.0, 0.0)),
-        "everything at once": perception(direction=(0.0, 0.0), to_formation=(0.0, 0.0), to_destination=(0.0, 0.0),
-                                         neighbours=[(0.0, 0.0), (0.0, 0.0)], obstacles=[(0.0, 0.0)]),
+        "everything at once": perception(
+            direction=(0.0, 0.0),
+            to_formation=(0.0, 0.0),
+            to_destination=(0.0, 0.0),
+            neighbours=[(0.0, 0.0), (0.0, 0.0)],
+            obstacles=[(0.0, 0.0)],
+        ),
         "symmetric threats": perception(obstacles=[(0.0, 40.0), (0.0, -40.0)], neighbours=[(0.0, 3.0), (0.0, -3.0)]),
     }
     layout = abs_env.layout

@@ -9,8 +9,14 @@ import pytest
 
 from ewf_env import parallel_env
 
-HEAD_ON = dict(start_positions=[[0.0, 0.0], [10.0, 0.0], [0.0, 500.0]], start_headings=[0.0, math.pi, 0.0],
-               obstacles=[], goal=[5000.0, 0.0], action_mode="absolute", max_cycles=200)
+HEAD_ON = dict(
+    start_positions=[[0.0, 0.0], [10.0, 0.0], [0.0, 500.0]],
+    start_headings=[0.0, math.pi, 0.0],
+    obstacles=[],
+    goal=[5000.0, 0.0],
+    action_mode="absolute",
+    max_cycles=200,
+)
 
 
 def test_reset_infos_have_the_step_infos_keys():
@@ -56,7 +62,7 @@ def test_pettingzoo_converters():
 
     aec = parallel_to_aec(parallel_env("paper", max_cycles=5))
     aec.reset(seed=0)
-    for agent in aec.agent_iter():
+    for _ in aec.agent_iter():
         obs, _, term, trunc, _ = aec.last()
         aec.step(None if term or trunc else np.zeros(2, np.float32))
     par = aec_to_parallel(parallel_to_aec(parallel_env("paper", max_cycles=5)))

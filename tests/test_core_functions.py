@@ -53,8 +53,9 @@ def test_residual_zero_is_the_expert_bit_for_bit():
     h, v = np.array([3.1415926, -2.0, 0.3]), np.array([16.0, 19.0, 20.0])
     heading, speed = residual_commands(np.zeros((3, 2)), h, v, math.pi / 4, 2.0, 12.0, 20.0)
     assert heading is h and np.array_equal(speed, v)
-    heading, speed = residual_commands(np.array([[0.0, 0.0], [1.0, 1.0], [0.0, -1.0]]), h, v, math.pi / 4, 2.0,
-                                       12.0, 20.0)
+    heading, speed = residual_commands(
+        np.array([[0.0, 0.0], [1.0, 1.0], [0.0, -1.0]]), h, v, math.pi / 4, 2.0, 12.0, 20.0
+    )
     assert heading[0] == h[0] and heading[1] == pytest.approx(-2.0 + math.pi / 4)
     assert speed.tolist() == [16.0, 20.0, 18.0]  # 21 clipped to v_max
 
@@ -77,8 +78,19 @@ def test_reward_terms_follow_the_table_and_the_weights():
     uu, uo = safety_depths(d_uu, d_uo, sc.d_safe_uav, sc.d_safe_obstacle)
     assert uu.tolist()[:3] == [2.0, 2.0, 0.0] and not uo.any()
     inside = uu > 0
-    terms = reward_terms(sc, np.ones(n), uu, uo, inside, inside, None, np.zeros(n, bool), np.full(n, 0.32),
-                         np.zeros((n, 2)), goal_reached=True)
+    terms = reward_terms(
+        sc,
+        np.ones(n),
+        uu,
+        uo,
+        inside,
+        inside,
+        None,
+        np.zeros(n, bool),
+        np.full(n, 0.32),
+        np.zeros((n, 2)),
+        goal_reached=True,
+    )
     assert tuple(terms) == REWARD_TERMS
     assert terms["formation"][0] == -sc.w_formation and terms["uav_safety"][0] == -2.0 * sc.w_uav_safety
     assert terms["intrusion"].tolist()[:3] == [-sc.w_intrusion] * 2 + [0.0]
@@ -107,8 +119,13 @@ def test_hold_schedule_decides_when_action_repeat_does():
     from ewf_env import parallel_env
     from ewf_env.core.wrappers import ActionRepeat, HoldSchedule
 
-    sc = dict(start_positions=[[0.0, 0.0], [10.0, 0.0], [0.0, 500.0]], start_headings=[0.0, math.pi, 0.0],
-              obstacles=[], goal=[5000.0, 0.0], max_cycles=60)
+    sc = dict(
+        start_positions=[[0.0, 0.0], [10.0, 0.0], [0.0, 500.0]],
+        start_headings=[0.0, math.pi, 0.0],
+        obstacles=[],
+        goal=[5000.0, 0.0],
+        max_cycles=60,
+    )
 
     def decide(k: int, agents) -> dict:  # a deterministic policy whose action depends on the decision count
         return {a: np.array([np.sin(k + i), np.cos(k * i)], np.float32) * 0.5 for i, a in enumerate(agents)}

@@ -64,6 +64,7 @@ def assert_step_equal(r1: tuple, r2: tuple) -> None:
 
 # -- PettingZoo's test utilities --------------------------------------------------------------
 
+
 def test_parallel_api_test():
     env = jittered(max_cycles=150)
     with warnings.catch_warnings(record=True) as caught:
@@ -106,6 +107,7 @@ def test_truncation_exactly_at_max_cycles():
 
 
 # -- determinism and seeding -------------------------------------------------------------------
+
 
 def test_multi_step_determinism_1000_steps():
     """Two envs, one seed, the same random actions: everything identical at every step."""
@@ -180,6 +182,7 @@ def test_without_jitter_reset_is_deterministic_regardless_of_seed():
 
 # -- spaces ------------------------------------------------------------------------------------
 
+
 def _check_obs_in_space(env, obs):
     for a, o in obs.items():
         space = env.observation_space(a)
@@ -233,6 +236,7 @@ def test_spaces_are_cached_objects():
 
 
 # -- the expert contract -----------------------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def zero_residual_infos():
@@ -310,8 +314,17 @@ def test_expert_policy_absolute_mode_matches_zero_residual_trajectory():
 
 # -- rewards and infos -------------------------------------------------------------------------
 
-INFO_KEYS = {"reward_terms", "expert_heading", "expert_speed", "ewf", "speed_case", "heading_cmd",
-             "speed_cmd", "formation_error", "collided_with"}
+INFO_KEYS = {
+    "reward_terms",
+    "expert_heading",
+    "expert_speed",
+    "ewf",
+    "speed_case",
+    "heading_cmd",
+    "speed_cmd",
+    "formation_error",
+    "collided_with",
+}
 
 
 def test_reward_terms_keys_and_sum():
@@ -336,11 +349,20 @@ def test_reward_terms_keys_and_sum():
 
 # -- termination bookkeeping ---------------------------------------------------------------------
 
+
 def _head_on(third: bool):
     pos = [[0.0, 0.0], [10.0, 0.0]] + ([[0.0, 500.0]] if third else [])
     heads = [0.0, math.pi] + ([0.0] if third else [])
-    return parallel_env(dict(start_positions=pos, start_headings=heads, obstacles=[], goal=[5000.0, 0.0],
-                             action_mode="absolute", max_cycles=500))
+    return parallel_env(
+        dict(
+            start_positions=pos,
+            start_headings=heads,
+            obstacles=[],
+            goal=[5000.0, 0.0],
+            action_mode="absolute",
+            max_cycles=500,
+        )
+    )
 
 
 @pytest.mark.parametrize("third", [False, True])
@@ -348,8 +370,11 @@ def test_head_on_collision_terminates_both(third):
     env = _head_on(third)
     env.reset(seed=0)
     # absolute mode: a_heading = 0 -> theta_c = 0 (east), a_heading = 1 -> theta_c = pi (west)
-    fly = {"uav_0": np.array([0.0, 0.0], np.float32), "uav_1": np.array([1.0, 0.0], np.float32),
-           "uav_2": np.array([0.0, 0.0], np.float32)}
+    fly = {
+        "uav_0": np.array([0.0, 0.0], np.float32),
+        "uav_1": np.array([1.0, 0.0], np.float32),
+        "uav_2": np.array([0.0, 0.0], np.float32),
+    }
     for _ in range(100):
         live = list(env.agents)
         obs, rew, te, tr, infos = env.step({a: fly[a] for a in live})
@@ -384,8 +409,9 @@ def test_head_on_collision_terminates_both(third):
 
 
 def test_goal_reached_terminates_everyone():
-    env = parallel_env(dict(start_positions=[[0.0, 0.0], [0.0, 12.0], [0.0, -12.0]], obstacles=[],
-                            goal=[40.0, 0.0], max_cycles=1000))
+    env = parallel_env(
+        dict(start_positions=[[0.0, 0.0], [0.0, 12.0], [0.0, -12.0]], obstacles=[], goal=[40.0, 0.0], max_cycles=1000)
+    )
     env.reset(seed=0)
     assert env.goal_reached is False
     while env.agents:
@@ -396,7 +422,7 @@ def test_goal_reached_terminates_everyone():
     assert env.t < 1000
     assert all(te.values()) and not any(tr.values())
     assert set(te) == set(env.possible_agents)
-    for a, info in infos.items():
+    for info in infos.values():
         assert info["reward_terms"]["goal"] == env.scenario.w_goal
         assert info["collided_with"] == []
     centre = env.position.mean(axis=0)
@@ -406,9 +432,15 @@ def test_goal_reached_terminates_everyone():
 
 # -- construction paths ------------------------------------------------------------------------
 
-SMALL = dict(start_positions=[[0.0, 0.0], [-10.0, 8.0], [-10.0, -8.0]], obstacles=[[60.0, 3.0, 10.0]],
-             goal=[300.0, 0.0], d_safe_obstacle=10.0, d_sense_obstacle=40.0, start_jitter=1.0,
-             max_cycles=300)
+SMALL = dict(
+    start_positions=[[0.0, 0.0], [-10.0, 8.0], [-10.0, -8.0]],
+    obstacles=[[60.0, 3.0, 10.0]],
+    goal=[300.0, 0.0],
+    d_safe_obstacle=10.0,
+    d_sense_obstacle=40.0,
+    start_jitter=1.0,
+    max_cycles=300,
+)
 
 
 def _run(env, steps=30, seed=0):
@@ -456,6 +488,7 @@ def test_overrides_apply():
 
 
 # -- pickling / copying ----------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("how", ["pickle", "deepcopy"])
 def test_copy_after_reset_steps_like_original(how):
@@ -514,6 +547,7 @@ def test_pickle_before_reset():
 
 
 # -- rendering -----------------------------------------------------------------------------------
+
 
 def test_rgb_array_render():
     env = jittered(render_mode="rgb_array")
@@ -599,6 +633,8 @@ def test_one_box_for_every_field_of_a_tier():
     from ewf_env.suite import suite_scenario
 
     for frame in ("inertial", "body"):
-        spaces = [parallel_env(suite_scenario("open", s), observation_frame=frame).observation_space("uav_0")
-                  for s in range(6)]
+        spaces = [
+            parallel_env(suite_scenario("open", s), observation_frame=frame).observation_space("uav_0")
+            for s in range(6)
+        ]
         assert all(sp == spaces[0] for sp in spaces)

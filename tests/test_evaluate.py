@@ -16,10 +16,18 @@ def test_results_do_not_depend_on_the_number_of_workers():
 
 
 def test_cli_writes_table_json_csv_and_figures(tmp_path):
-    assert main(["--policies", "formation", "--suite", "paper", "--workers", "1", "--out", str(tmp_path),
-                 "--no-progress"]) == 0
-    for name in ("results.md", "results.json", "episodes.csv", "metrics.png", "worst_trajectories.png",
-                 "paper_trajectories.png"):
+    assert (
+        main(["--policies", "formation", "--suite", "paper", "--workers", "1", "--out", str(tmp_path), "--no-progress"])
+        == 0
+    )
+    for name in (
+        "results.md",
+        "results.json",
+        "episodes.csv",
+        "metrics.png",
+        "worst_trajectories.png",
+        "paper_trajectories.png",
+    ):
         assert (tmp_path / name).stat().st_size > 0
     data = json.loads((tmp_path / "results.json").read_text())
     assert data["summary"]["formation"]["episodes"] == 1

@@ -48,8 +48,9 @@ LENGTH = _floats(1e-6, 1e5)
 VALID = {
     "dt": st.one_of(st.sampled_from([0.001, 0.02, 0.1, 0.2]), _floats(1e-6, 1.0)),
     "max_cycles": st.one_of(st.integers(1, 10), st.sampled_from([10**7])),
-    "start_headings": lambda n: st.one_of(_floats(-4 * math.pi, 4 * math.pi),
-                                          st.lists(st.floats(-math.pi, math.pi), min_size=n, max_size=n)),
+    "start_headings": lambda n: st.one_of(
+        _floats(-4 * math.pi, 4 * math.pi), st.lists(st.floats(-math.pi, math.pi), min_size=n, max_size=n)
+    ),
     "start_speeds": lambda n: st.one_of(_floats(0.0, 20.0), st.lists(st.floats(0.0, 20.0), min_size=n, max_size=n)),
     "start_jitter": _floats(0.0, 1e5),
     "heading_jitter": _floats(0.0, math.pi),
@@ -63,8 +64,9 @@ VALID = {
     "formation_shape": st.sampled_from(CHOICES["formation_shape"]),
     "formation_spacing": st.one_of(st.floats(1.0, 50.0), LENGTH),
     "v_half_angle": st.floats(1e-6, math.pi / 2 - 1e-6),
-    "formation_offsets": lambda n: st.lists(st.lists(_floats(-1e5, 1e5), min_size=2, max_size=2),
-                                            min_size=n, max_size=n),
+    "formation_offsets": lambda n: st.lists(
+        st.lists(_floats(-1e5, 1e5), min_size=2, max_size=2), min_size=n, max_size=n
+    ),
     "look_ahead": st.one_of(st.floats(1.0, 100.0), LENGTH),
     "case22_angle": st.floats(1e-9, math.pi / 4),
     "e_g": _floats(0.0, 1.0),
@@ -76,8 +78,10 @@ VALID = {
     "d_safe_obstacle": st.one_of(st.floats(1.0, 79.0), LENGTH),
     "d_sense_obstacle": st.one_of(st.floats(31.0, 200.0), LENGTH),
     "comm_range": st.one_of(st.none(), st.floats(1.0, 100.0), LENGTH),
-    "obstacles": st.lists(st.lists(_coordinate(), min_size=2, max_size=2).flatmap(
-        lambda xy: _floats(1e-6, 1e5).map(lambda r: xy + [r])), max_size=3),
+    "obstacles": st.lists(
+        st.lists(_coordinate(), min_size=2, max_size=2).flatmap(lambda xy: _floats(1e-6, 1e5).map(lambda r: xy + [r])),
+        max_size=3,
+    ),
     "sensing": st.sampled_from(CHOICES["sensing"]),
     "n_rays": st.integers(3, 16),
     "ray_length": st.one_of(st.none(), st.floats(80.0, 300.0), _floats(1e-6, 2e5)),
@@ -97,8 +101,29 @@ FUZZED = sorted(VALID)
 assert set(FUZZED) == set(FIELD_NAMES) - {"name", "start_positions"}, set(FIELD_NAMES) - set(FUZZED)
 
 BAD_SCALARS = st.one_of(
-    st.sampled_from([1e300, -1e300, 1e30, -1e30, 1e7, -1e7, 1e-300, -1e-300, 5e-324, 0.0, -0.0, -1.0,
-                     float("nan"), float("inf"), -float("inf"), 10**400, -10**400, 10**20, 2**63]),
+    st.sampled_from(
+        [
+            1e300,
+            -1e300,
+            1e30,
+            -1e30,
+            1e7,
+            -1e7,
+            1e-300,
+            -1e-300,
+            5e-324,
+            0.0,
+            -0.0,
+            -1.0,
+            float("nan"),
+            float("inf"),
+            -float("inf"),
+            10**400,
+            -(10**400),
+            10**20,
+            2**63,
+        ]
+    ),
     st.floats(allow_nan=True, allow_infinity=True),
     st.integers(),
     st.booleans(),
@@ -139,10 +164,13 @@ def scenario_dicts(draw) -> dict:
     n = draw(st.integers(2, 4))
     shift = draw(st.sampled_from([0.0, 0.0, 0.0, 5e3, -5e5, 999_000.0]))  # far from the origin too
     start = [[draw(st.floats(-20.0, 20.0)) + shift, 12.0 * i + shift] for i in range(n)]
-    obstacles = [[draw(st.floats(60.0, 400.0)) + shift, draw(st.floats(-80.0, 80.0)) + shift,
-                  draw(st.floats(2.0, 40.0))] for _ in range(draw(st.integers(0, 3)))]
-    data = dict(start_positions=start, obstacles=obstacles, goal=[600.0 + shift, shift],
-                n_rays=draw(st.integers(3, 12)))
+    obstacles = [
+        [draw(st.floats(60.0, 400.0)) + shift, draw(st.floats(-80.0, 80.0)) + shift, draw(st.floats(2.0, 40.0))]
+        for _ in range(draw(st.integers(0, 3)))
+    ]
+    data = dict(
+        start_positions=start, obstacles=obstacles, goal=[600.0 + shift, shift], n_rays=draw(st.integers(3, 12))
+    )
     for name in ("start_positions", "obstacles", "goal"):  # the base arrays may be broken too
         if draw(st.integers(0, 9)) == 0:
             data[name] = draw(st.one_of(_corrupt(data[name]), BAD_VALUES))
@@ -150,8 +178,7 @@ def scenario_dicts(draw) -> dict:
         if draw(st.integers(0, 3)) == 0:  # a bad value: a quarter of the replaced fields
             value = VALID[name] if not callable(VALID[name]) else VALID[name](n)
             value = draw(value)
-            data[name] = draw(st.one_of(BAD_VALUES, _corrupt(value))) if isinstance(value, list) \
-                else draw(BAD_VALUES)
+            data[name] = draw(st.one_of(BAD_VALUES, _corrupt(value))) if isinstance(value, list) else draw(BAD_VALUES)
         else:
             strategy = VALID[name](n) if callable(VALID[name]) else VALID[name]
             data[name] = draw(strategy)
@@ -202,4 +229,3 @@ def test_scenario_fuzz(data, seed, via_load):
             _check(env, obs, rewards, infos)
     finally:
         env.close()
-

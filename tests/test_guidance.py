@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from ewf_env.core.scenario import load_scenario
 from ewf_env.guidance.avoidance import avoidance_heading, command_vectors, heading_angle
 from ewf_env.guidance.dynamics import step_kinematics, wrap_angle
 from ewf_env.guidance.ewf import combine_headings, elastic_weighting_factor
@@ -24,21 +25,35 @@ from ewf_env.guidance.formation import (
     formation_offsets,
     geometric_center,
 )
-from ewf_env.core.scenario import load_scenario
 
-PAPER = GuidanceParams(look_ahead=20.0, case22_angle=0.1, v_ref=16.0, v_min=12.0, v_max=20.0,
-                       d_safe_uav=5.0, d_sense_uav=12.0, d_safe_obstacle=30.0, d_sense_obstacle=80.0)
+PAPER = GuidanceParams(
+    look_ahead=20.0,
+    case22_angle=0.1,
+    v_ref=16.0,
+    v_min=12.0,
+    v_max=20.0,
+    d_safe_uav=5.0,
+    d_sense_uav=12.0,
+    d_safe_obstacle=30.0,
+    d_sense_obstacle=80.0,
+)
 finite = st.floats(-200.0, 200.0, allow_nan=False, allow_infinity=False)
 
 
 # -- Eqs. 27-28: the elastic weighting factor ----------------------------------------------------
-@pytest.mark.parametrize("d, expected", [
-    (20.0, 1.0), (12.0, 1.0),  # beyond / at the sensing range: T <= T_s = 0
-    (10.25, 0.5 + 0.5 * math.cos(math.pi / 4)),  # T = 1.75, rising branch
-    (8.5, 0.5),  # T = T_g = 3.5
-    (6.75, 0.5 - 0.5 * math.cos(math.pi / 4)),  # T = 5.25, falling branch
-    (5.0, 0.0), (1.0, 0.0), (0.0, 0.0),  # at / inside the safety range
-])
+@pytest.mark.parametrize(
+    "d, expected",
+    [
+        (20.0, 1.0),
+        (12.0, 1.0),  # beyond / at the sensing range: T <= T_s = 0
+        (10.25, 0.5 + 0.5 * math.cos(math.pi / 4)),  # T = 1.75, rising branch
+        (8.5, 0.5),  # T = T_g = 3.5
+        (6.75, 0.5 - 0.5 * math.cos(math.pi / 4)),  # T = 5.25, falling branch
+        (5.0, 0.0),
+        (1.0, 0.0),
+        (0.0, 0.0),  # at / inside the safety range
+    ],
+)
 def test_ewf_hand_values(d, expected):
     assert elastic_weighting_factor(d, 5.0, 12.0) == pytest.approx(expected, abs=1e-12)
 
@@ -206,19 +221,20 @@ def test_reference_moves_at_v_ref_and_parks_on_the_goal():  # Eqs. (7)-(8)
 
 # -- Eq. 33: dynamics ----------------------------------------------------------------------------
 def test_euler_step_hand_values():
-    p, h, v = step_kinematics(np.zeros((1, 2)), np.zeros(1), np.array([16.0]), np.array([math.pi / 2]),
-                              np.array([20.0]), 0.02, 0.2, 0.2)
+    p, h, v = step_kinematics(
+        np.zeros((1, 2)), np.zeros(1), np.array([16.0]), np.array([math.pi / 2]), np.array([20.0]), 0.02, 0.2, 0.2
+    )
     assert p[0] == pytest.approx([0.32, 0.0]) and v[0] == pytest.approx(16.4)
     assert h[0] == pytest.approx(0.1 * math.pi / 2)
 
 
 def test_heading_lag_turns_the_short_way():
     h0, hc = math.radians(179.0), math.radians(-179.0)
-    _, h, _ = step_kinematics(np.zeros((1, 2)), np.array([h0]), np.ones(1), np.array([hc]), np.ones(1),
-                              0.02, 0.2, 0.2)
+    _, h, _ = step_kinematics(np.zeros((1, 2)), np.array([h0]), np.ones(1), np.array([hc]), np.ones(1), 0.02, 0.2, 0.2)
     assert math.degrees(h[0]) == pytest.approx(179.2)
-    _, h, _ = step_kinematics(np.zeros((1, 2)), np.array([h0 + 0.05]), np.ones(1), np.array([h0 + 0.05]),
-                              np.ones(1), 0.02, 0.2, 0.2)
+    _, h, _ = step_kinematics(
+        np.zeros((1, 2)), np.array([h0 + 0.05]), np.ones(1), np.array([h0 + 0.05]), np.ones(1), 0.02, 0.2, 0.2
+    )
     assert -math.pi <= h[0] < math.pi  # wrapped
 
 
@@ -241,8 +257,9 @@ def test_blend_limits():
 
 
 def test_blend_that_cancels_keeps_the_fallback():
-    r, _ = combine_headings(np.array([[1.0, 0.0]]), np.array([[[-1.0, 0.0]]]), np.array([[0.5]]),
-                            np.array([[0.0, 1.0]]))
+    r, _ = combine_headings(
+        np.array([[1.0, 0.0]]), np.array([[[-1.0, 0.0]]]), np.array([[0.5]]), np.array([[0.0, 1.0]])
+    )
     assert r[0].tolist() == [0.0, 1.0]
 
 
@@ -257,16 +274,29 @@ def _perception(n, k, m, rng, zero_some=False):
     direction = vec(n, 2)
     direction /= np.maximum(np.linalg.norm(direction, axis=1, keepdims=True), 1e-12)
     return Perception(
-        position=vec(n, 2), heading=rng.uniform(-math.pi, math.pi, n), speed=rng.uniform(12, 20, n),
-        to_formation=vec(n, 2), direction=direction, to_destination=vec(n, 2),
-        neighbour_rel=vec(n, k, 2) / 5, neighbour_vel=vec(n, k, 2) / 5, neighbour_mask=rng.random((n, k)) < 0.7,
-        obstacle_rel=vec(n, m, 2), obstacle_mask=rng.random((n, m)) < 0.7,
+        position=vec(n, 2),
+        heading=rng.uniform(-math.pi, math.pi, n),
+        speed=rng.uniform(12, 20, n),
+        to_formation=vec(n, 2),
+        direction=direction,
+        to_destination=vec(n, 2),
+        neighbour_rel=vec(n, k, 2) / 5,
+        neighbour_vel=vec(n, k, 2) / 5,
+        neighbour_mask=rng.random((n, k)) < 0.7,
+        obstacle_rel=vec(n, m, 2),
+        obstacle_mask=rng.random((n, m)) < 0.7,
     )
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.integers(1, 6), st.integers(0, 4), st.integers(0, 4), st.integers(0, 2**31), st.booleans(),
-       st.sampled_from(["relative", "literal"]))
+@given(
+    st.integers(1, 6),
+    st.integers(0, 4),
+    st.integers(0, 4),
+    st.integers(0, 2**31),
+    st.booleans(),
+    st.sampled_from(["relative", "literal"]),
+)
 def test_expert_is_finite_and_in_range_for_any_geometry(n, k, m, seed, zero_some, rule):
     rng = np.random.default_rng(seed)
     p = _perception(n, k, m, rng, zero_some)
@@ -306,10 +336,17 @@ def test_expert_inside_a_safety_range_flies_pure_avoidance_away_from_the_threat(
 def test_coincident_uavs_separate():
     # two UAVs on the same point, flying different velocities: each backs away from the other's motion
     p = Perception(
-        position=np.zeros((2, 2)), heading=np.zeros(2), speed=np.full(2, 16.0),
-        to_formation=np.zeros((2, 2)), direction=np.array([[1.0, 0.0]] * 2), to_destination=np.array([[900.0, 0]] * 2),
-        neighbour_rel=np.zeros((2, 1, 2)), neighbour_vel=np.array([[[0.0, 1.0]], [[0.0, -1.0]]]),
-        neighbour_mask=np.ones((2, 1), dtype=bool), obstacle_rel=np.zeros((2, 0, 2)), obstacle_mask=np.zeros((2, 0), bool),
+        position=np.zeros((2, 2)),
+        heading=np.zeros(2),
+        speed=np.full(2, 16.0),
+        to_formation=np.zeros((2, 2)),
+        direction=np.array([[1.0, 0.0]] * 2),
+        to_destination=np.array([[900.0, 0]] * 2),
+        neighbour_rel=np.zeros((2, 1, 2)),
+        neighbour_vel=np.array([[[0.0, 1.0]], [[0.0, -1.0]]]),
+        neighbour_mask=np.ones((2, 1), dtype=bool),
+        obstacle_rel=np.zeros((2, 0, 2)),
+        obstacle_mask=np.zeros((2, 0), bool),
     )
     cmd = expert_command(p, PAPER)
     assert cmd.e_uav.tolist() == [0.0, 0.0]

@@ -13,8 +13,8 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from ewf_env.training.diagnostics import plot_diagnostics, read_progress  # noqa: E402
-from ewf_env.training.probe import PROBE_TARGET  # noqa: E402
+from ewf_env.training.diagnostics import plot_diagnostics, read_progress
+from ewf_env.training.probe import PROBE_TARGET
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -30,10 +30,37 @@ def _train():
 def test_pipeline_learns_the_heading_offset_probe(tmp_path, frame, repeat):
     out = tmp_path / f"probe_{frame}"
     steps = 100_000 if repeat == 1 else 40_000  # decisions; a held action is 5 env steps
-    _train().main(["--tier", "open", "--n-uavs", "5", "--envs", "4", "--objective", "heading-offset",
-                   "--observation-frame", frame, "--action-repeat", str(repeat), "--max-cycles", "300",
-                   "--timesteps", str(steps), "--eval-freq", "0", "--checkpoint-freq", "0", "--seed", "0",
-                   "--out", str(out), "--no-progress-bar", "--verbose", "0"])
+    _train().main(
+        [
+            "--tier",
+            "open",
+            "--n-uavs",
+            "5",
+            "--envs",
+            "4",
+            "--objective",
+            "heading-offset",
+            "--observation-frame",
+            frame,
+            "--action-repeat",
+            str(repeat),
+            "--max-cycles",
+            "300",
+            "--timesteps",
+            str(steps),
+            "--eval-freq",
+            "0",
+            "--checkpoint-freq",
+            "0",
+            "--seed",
+            "0",
+            "--out",
+            str(out),
+            "--no-progress-bar",
+            "--verbose",
+            "0",
+        ]
+    )
     log = read_progress(out / "log" / "progress.csv")
     ret = log["rollout/ep_rew_mean"][np.isfinite(log["rollout/ep_rew_mean"])]
     heading = log["residual/heading_mean"]
@@ -46,6 +73,13 @@ def test_pipeline_learns_the_heading_offset_probe(tmp_path, frame, repeat):
     assert heading[-1] > 0.12, heading
     assert np.all(np.isfinite(log["train/std"][1:]))
     assert (out / "diagnostics.png").exists() and plot_diagnostics(out) is not None
-    for key in ("train/explained_variance", "train/value_loss", "train/approx_kl", "train/clip_fraction",
-                "terms/formation", "success/uav", "success/episode"):
+    for key in (
+        "train/explained_variance",
+        "train/value_loss",
+        "train/approx_kl",
+        "train/clip_fraction",
+        "terms/formation",
+        "success/uav",
+        "success/episode",
+    ):
         assert key in log, key

@@ -11,12 +11,26 @@ from baselines.metrics import aggregate, episode_metrics, mean_interval, wilson_
 from ewf_env.analysis.rollout import Trajectory
 from ewf_env.core.scenario import load_scenario
 
-SC = load_scenario(dict(start_positions=[[0, 20], [0, -12]], obstacles=[[50, 0, 5]], goal=[100, 0],
-                        d_safe_uav=5.0, d_sense_uav=12.0, d_safe_obstacle=10.0, d_sense_obstacle=30.0))
+SC = load_scenario(
+    dict(
+        start_positions=[[0, 20], [0, -12]],
+        obstacles=[[50, 0, 5]],
+        goal=[100, 0],
+        d_safe_uav=5.0,
+        d_sense_uav=12.0,
+        d_safe_obstacle=10.0,
+        d_sense_obstacle=30.0,
+    )
+)
 
 
-def straight_pass(steps: int = 101, collision_step: int | None = None, goal_step: int | None = 100,
-                  y=(20.0, -12.0), form_offset: float = 0.0) -> Trajectory:
+def straight_pass(
+    steps: int = 101,
+    collision_step: int | None = None,
+    goal_step: int | None = 100,
+    y=(20.0, -12.0),
+    form_offset: float = 0.0,
+) -> Trajectory:
     """Two UAVs fly x = 0..100 m at 1 m/step along y = y[0] and y = y[1] past an obstacle at (50, 0)."""
     x = np.linspace(0.0, 100.0, steps)
     pos = np.zeros((steps, 2, 2))
@@ -29,10 +43,22 @@ def straight_pass(steps: int = 101, collision_step: int | None = None, goal_step
     if collision_step is not None:
         alive[collision_step:, 1] = False
         collisions = [(collision_step, "uav_1", ["obstacle_0"])]
-    return Trajectory(dt=0.5, agents=["uav_0", "uav_1"], obstacles=SC.obstacles, goal=SC.goal, position=pos,
-                      heading=np.zeros((steps, 2)), speed=np.full((steps, 2), 2.0), ewf=np.ones((steps, 2)),
-                      speed_case=np.ones((steps, 2)), formation_position=form, alive=alive,
-                      collisions=collisions, goal_step=goal_step, steps=steps - 1)
+    return Trajectory(
+        dt=0.5,
+        agents=["uav_0", "uav_1"],
+        obstacles=SC.obstacles,
+        goal=SC.goal,
+        position=pos,
+        heading=np.zeros((steps, 2)),
+        speed=np.full((steps, 2), 2.0),
+        ewf=np.ones((steps, 2)),
+        speed_case=np.ones((steps, 2)),
+        formation_position=form,
+        alive=alive,
+        collisions=collisions,
+        goal_step=goal_step,
+        steps=steps - 1,
+    )
 
 
 def test_clean_pass_is_a_success():

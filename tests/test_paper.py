@@ -7,13 +7,12 @@ import json
 import numpy as np
 import pytest
 
+from ewf_env import parallel_env
 from ewf_env.analysis import figures
 from ewf_env.analysis.figures import figure_geometry, formation_edges, spanning_edges, structure_edges
-from ewf_env.analysis.paper import (PAPER_TABLE2, PAPER_TABLE3, is_paper_geometry, main, passing_sides,
-                                    run_paper)
+from ewf_env.analysis.paper import PAPER_TABLE2, PAPER_TABLE3, is_paper_geometry, main, passing_sides, run_paper
 from ewf_env.analysis.rollout import Trajectory, run_episode, zero_residual
 from ewf_env.core.scenario import SCENARIO_DIR, load_scenario
-from ewf_env import parallel_env
 
 
 @pytest.fixture(scope="module")
@@ -64,10 +63,19 @@ def test_passing_sides_on_a_hand_built_trajectory():
     pos[:, 0] = np.stack([t, np.full_like(t, 30.0)], axis=1)
     pos[:, 1] = np.stack([t, np.full_like(t, -30.0)], axis=1)
     pos[:, 2] = np.stack([np.minimum(t, 40.0), np.zeros_like(t)], axis=1)
-    traj = Trajectory(dt=1.0, agents=["a", "b", "c"], obstacles=np.array([[50.0, 0.0, 5.0]]),
-                      goal=np.array([200.0, 0.0]), position=pos, heading=np.zeros((101, 3)),
-                      speed=np.ones((101, 3)), ewf=np.ones((101, 3)), speed_case=np.ones((101, 3)),
-                      formation_position=pos, alive=np.ones((101, 3), dtype=bool))
+    traj = Trajectory(
+        dt=1.0,
+        agents=["a", "b", "c"],
+        obstacles=np.array([[50.0, 0.0, 5.0]]),
+        goal=np.array([200.0, 0.0]),
+        position=pos,
+        heading=np.zeros((101, 3)),
+        speed=np.ones((101, 3)),
+        ewf=np.ones((101, 3)),
+        speed_case=np.ones((101, 3)),
+        formation_position=pos,
+        alive=np.ones((101, 3), dtype=bool),
+    )
     assert passing_sides(traj) == [["left", "right", None]]
     assert traj.obstacle_centre_distances().min(axis=0)[0] == pytest.approx([30.0, 30.0, 10.0])
 
@@ -75,11 +83,23 @@ def test_passing_sides_on_a_hand_built_trajectory():
 def test_cli_writes_json_and_figures(tmp_path):
     assert main(["--out", str(tmp_path)]) == 0
     data = json.loads((tmp_path / "paper.json").read_text())
-    for key in ("table2", "table3", "min_uav_uav", "min_uav_obstacle", "time_to_goal",
-                "final_formation_error", "sides"):
+    for key in (
+        "table2",
+        "table3",
+        "min_uav_uav",
+        "min_uav_obstacle",
+        "time_to_goal",
+        "final_formation_error",
+        "sides",
+    ):
         assert key in data
-    for fig in ("fig7_trajectories", "fig8_elastic_structure", "fig9_speed_heading", "fig10_ewf",
-                "fig11_formation_error"):
+    for fig in (
+        "fig7_trajectories",
+        "fig8_elastic_structure",
+        "fig9_speed_heading",
+        "fig10_ewf",
+        "fig11_formation_error",
+    ):
         png = tmp_path / f"{fig}.png"
         assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
 
@@ -87,8 +107,12 @@ def test_cli_writes_json_and_figures(tmp_path):
 def test_paper_run_compares_with_the_paper_under_the_documented_check_names(paper_run):
     _, s = paper_run
     assert "paper_comparison" not in s and s["paper_table2"] is not None
-    assert list(s["checks"]) == ["uav_pairs_beyond_5m", "obstacles_beyond_50m_centre",
-                                 "recovered_within_0.1m_before_goal", "goal_reached"]
+    assert list(s["checks"]) == [
+        "uav_pairs_beyond_5m",
+        "obstacles_beyond_50m_centre",
+        "recovered_within_0.1m_before_goal",
+        "goal_reached",
+    ]
 
 
 def _short(*argv: str) -> list[str]:
@@ -140,14 +164,19 @@ def test_set_reaches_the_figures(tmp_path, monkeypatch):
     fig7, fig9 = figures.fig7_trajectories, figures.fig9_speed_heading
     monkeypatch.setattr(figures, "fig7_trajectories", lambda *a: drawn.setdefault("fig7", fig7(*a)))
     monkeypatch.setattr(figures, "fig9_speed_heading", lambda *a: drawn.setdefault("fig9", fig9(*a)))
-    assert main(["--out", str(tmp_path), "--set", "d_safe_obstacle=40", "d_sense_obstacle=90", "v_max=22",
-                 "max_cycles=30"]) == 0
+    assert (
+        main(
+            ["--out", str(tmp_path), "--set", "d_safe_obstacle=40", "d_sense_obstacle=90", "v_max=22", "max_cycles=30"]
+        )
+        == 0
+    )
     (ax,) = drawn["fig7"].axes
     radii = sorted({round(c.radius, 6) for c in ax.patches})
     assert radii == [20.0, 60.0, 110.0]  # obstacle, 20 + 40 and 20 + 90 from the centre
     assert "safety range (60 m from centre)" in ax.get_legend_handles_labels()[1]
-    speed_lines = {round(line.get_ydata()[0], 6) for line in drawn["fig9"].axes[0].lines
-                   if len(set(line.get_ydata())) == 1}
+    speed_lines = {
+        round(line.get_ydata()[0], 6) for line in drawn["fig9"].axes[0].lines if len(set(line.get_ydata())) == 1
+    }
     assert {12.0, 22.0} <= speed_lines
 
 

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from ewf_env import parallel_env
-from ewf_env.guidance.formation import rotate
 from ewf_env.core.outcome import episode_success, uav_success
 from ewf_env.core.rewards import REWARD_PROFILES, REWARD_TERMS, closest_approach, closing_speed, predicted_approach
 from ewf_env.core.scenario import ScenarioError, load_scenario
+from ewf_env.guidance.formation import rotate
 from ewf_env.suite import suite_scenario
 
 ZERO = np.zeros(2, dtype=np.float32)
@@ -194,8 +194,8 @@ def test_success_definition_is_one():
 @pytest.mark.parametrize("seed", [95_001, 95_002])
 def test_env_and_harness_agree_on_per_uav_success(seed):
     from baselines.metrics import episode_metrics
-    from ewf_env.core.formation_env import EWFFormationEnv
     from ewf_env.analysis.rollout import run_episode, zero_residual
+    from ewf_env.core.formation_env import EWFFormationEnv
 
     env = EWFFormationEnv(suite_scenario("open", seed))
     traj = run_episode(env, zero_residual, seed=0)

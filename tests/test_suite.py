@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from ewf_env import load_scenario, parallel_env
-from ewf_env.guidance.formation import FORMATION_SHAPES
 from ewf_env.core.scenario import SCENARIO_DIR
+from ewf_env.guidance.formation import FORMATION_SHAPES
 from ewf_env.suite import (
     SPLITS,
     SUITE_TIERS,
@@ -119,9 +119,16 @@ def test_hard_has_gaps_narrower_than_the_formation_but_not_the_rule(generated):
 
 
 def _two_uavs(**kw) -> dict:
-    sc = {"start_positions": [[0.0, 6.0], [0.0, -6.0]], "start_headings": 0.0, "formation_shape": "line_abreast",
-          "formation_spacing": 12.0, "goal": [600.0, 0.0], "d_safe_obstacle": 15.0, "d_sense_obstacle": 40.0,
-          "obstacles": [[200.0, 0.0, 10.0], [300.0, 60.0, 10.0]]}
+    sc = {
+        "start_positions": [[0.0, 6.0], [0.0, -6.0]],
+        "start_headings": 0.0,
+        "formation_shape": "line_abreast",
+        "formation_spacing": 12.0,
+        "goal": [600.0, 0.0],
+        "d_safe_obstacle": 15.0,
+        "d_sense_obstacle": 40.0,
+        "obstacles": [[200.0, 0.0, 10.0], [300.0, 60.0, 10.0]],
+    }
     sc.update(kw)
     return sc
 
@@ -149,8 +156,9 @@ def test_is_solvable_accepts_a_clean_case_and_rejects_bad_ones():
 
 def test_slots_follow_the_goal_direction():
     # goal straight up: the line abreast's slots at the goal lie across +y, an obstacle there is caught
-    sc = _two_uavs(start_positions=[[-6.0, 0.0], [6.0, 0.0]], start_headings=math.pi / 2, goal=[0.0, 600.0],
-                   obstacles=[])
+    sc = _two_uavs(
+        start_positions=[[-6.0, 0.0], [6.0, 0.0]], start_headings=math.pi / 2, goal=[0.0, 600.0], obstacles=[]
+    )
     assert is_solvable(sc)
     assert not is_solvable({**sc, "obstacles": [[-6.0, 630.0, 5.0]]})
     assert is_solvable({**sc, "obstacles": [[100.0, 300.0, 5.0]]})

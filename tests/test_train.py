@@ -15,13 +15,13 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from stable_baselines3 import PPO  # noqa: E402
-from stable_baselines3.common.vec_env import VecMonitor, VecNormalize  # noqa: E402
+from stable_baselines3 import PPO
+from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-from ewf_env.core.formation_env import EWFFormationEnv  # noqa: E402
-from ewf_env.core.wrappers import FormationEnvFactory, ZeroScaleResidual  # noqa: E402
-from ewf_env.suite import SuiteFieldSampler, suite_field_seeds, suite_fields, suite_n_uavs, suite_scenario  # noqa: E402
-from ewf_env.training import AgentVecEnv, SubprocAgentVecEnv  # noqa: E402
+from ewf_env.core.formation_env import EWFFormationEnv
+from ewf_env.core.wrappers import FormationEnvFactory, ZeroScaleResidual
+from ewf_env.suite import SuiteFieldSampler, suite_field_seeds, suite_fields, suite_n_uavs, suite_scenario
+from ewf_env.training import AgentVecEnv, SubprocAgentVecEnv
 
 ROOT = Path(__file__).resolve().parent.parent
 ZERO = np.zeros(2, dtype=np.float32)
@@ -38,8 +38,14 @@ def small_venv(k=2, max_cycles=40, residual_scale=None, scenario_fns=None):
 
 def collision_scenario(obstacles=((2.0, 15.0, 1.5),)):
     """3 UAVs; uav_1 starts 0.5 m from an obstacle's surface and touches it within a step or two."""
-    return dict(start_positions=[[0, 0], [0, 15], [0, -15]], goal=[500, 0], obstacles=[list(o) for o in obstacles],
-                max_cycles=50, d_safe_obstacle=5.0, d_sense_obstacle=20.0)
+    return dict(
+        start_positions=[[0, 0], [0, 15], [0, -15]],
+        goal=[500, 0],
+        obstacles=[list(o) for o in obstacles],
+        max_cycles=50,
+        d_safe_obstacle=5.0,
+        d_sense_obstacle=20.0,
+    )
 
 
 # -- suite fields with a fixed N --------------------------------------------------------------------
@@ -154,8 +160,9 @@ def test_new_field_every_episode_and_fixed_n_is_enforced():
     with pytest.raises(ValueError, match="num_envs is fixed"):
         bad.reset()
     with pytest.raises(ValueError, match="identical per-agent spaces"):
-        AgentVecEnv([FormationEnvFactory(), FormationEnvFactory(k_obstacles=2)],
-                    scenario_fns=[easy_sampler(), easy_sampler()])
+        AgentVecEnv(
+            [FormationEnvFactory(), FormationEnvFactory(k_obstacles=2)], scenario_fns=[easy_sampler(), easy_sampler()]
+        )
 
 
 def test_get_attr_set_attr_env_method_env_is_wrapped():
@@ -180,8 +187,9 @@ def test_subprocess_vec_env_matches_in_process(in_main):
     sampler = easy_sampler()
     factory = FormationEnvFactory(max_cycles=8)
     local = AgentVecEnv([factory] * 2, scenario_fns=sampler)
-    remote = SubprocAgentVecEnv([partial(AgentVecEnv, [factory], scenario_fns=sampler) for _ in range(2)],
-                                in_main=in_main)
+    remote = SubprocAgentVecEnv(
+        [partial(AgentVecEnv, [factory], scenario_fns=sampler) for _ in range(2)], in_main=in_main
+    )
     assert len(remote.processes) == (1 if in_main else 2)
     try:
         assert remote.num_envs == local.num_envs == 6
@@ -208,8 +216,16 @@ def test_subprocess_vec_env_matches_in_process(in_main):
 # -- seeding and the expert ------------------------------------------------------------------------
 def _ppo_params(seed: int) -> list[np.ndarray]:
     venv = VecNormalize(VecMonitor(small_venv(max_cycles=30)))
-    model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=2, seed=seed, device="cpu",
-                policy_kwargs=dict(net_arch=[16], log_std_init=-1.5))
+    model = PPO(
+        "MlpPolicy",
+        venv,
+        n_steps=32,
+        batch_size=64,
+        n_epochs=2,
+        seed=seed,
+        device="cpu",
+        policy_kwargs=dict(net_arch=[16], log_std_init=-1.5),
+    )
     model.learn(256)
     params = [p.detach().numpy().copy() for p in model.policy.parameters()]
     venv.close()
@@ -310,8 +326,12 @@ def test_reward_flag_reaches_the_envs_and_names_bad_weights(tmp_path, capsys):
     cfg = tmp_path / "cfg.json"
     cfg.write_text(json.dumps({"reward": {"w_goal": 3}}))
     assert train.parse_args(["--config", str(cfg)]).reward == {"w_goal": 3.0}
-    for bad, words in (("w_bogus=1", "unknown reward weight 'w_bogus'"), ("w_goal", "not NAME=VALUE"),
-                       ("w_goal=-1", "w_goal must be a finite number >= 0"), ("w_goal=nan", "finite")):
+    for bad, words in (
+        ("w_bogus=1", "unknown reward weight 'w_bogus'"),
+        ("w_goal", "not NAME=VALUE"),
+        ("w_goal=-1", "w_goal must be a finite number >= 0"),
+        ("w_goal=nan", "finite"),
+    ):
         with pytest.raises(SystemExit):
             train.parse_args(["--reward", bad])
         assert words in capsys.readouterr().err
@@ -324,14 +344,55 @@ def test_train_short_run_and_the_harness_loads_it(tmp_path):
 
     out = tmp_path / "run"
     train = _train_module()
-    argv = ["--tier", "easy", "--n-uavs", "3", "--max-cycles", "60", "--envs", "2", "--timesteps", "2000",
-            "--n-steps", "64", "--batch-size", "128", "--n-epochs", "2", "--eval-freq", "900", "--eval-episodes", "2",
-            "--checkpoint-freq", "1200", "--residual-scale", "0.5", "--seed", "3", "--out", str(out), "--verbose", "0"]
+    argv = [
+        "--tier",
+        "easy",
+        "--n-uavs",
+        "3",
+        "--max-cycles",
+        "60",
+        "--envs",
+        "2",
+        "--timesteps",
+        "2000",
+        "--n-steps",
+        "64",
+        "--batch-size",
+        "128",
+        "--n-epochs",
+        "2",
+        "--eval-freq",
+        "900",
+        "--eval-episodes",
+        "2",
+        "--checkpoint-freq",
+        "1200",
+        "--residual-scale",
+        "0.5",
+        "--seed",
+        "3",
+        "--out",
+        str(out),
+        "--verbose",
+        "0",
+    ]
     assert train.main(argv) == 0
-    for name in ("model.zip", "vecnormalize.pkl", "vecnormalize.json", "config.json", "summary.json",
-                 "learning_curve.png", "diagnostics.png", "log/progress.csv", "eval/evaluations.npz",
-                 "train.monitor.csv", "best/model.zip", "best/vecnormalize.pkl", "best/vecnormalize.json",
-                 "best/config.json"):
+    for name in (
+        "model.zip",
+        "vecnormalize.pkl",
+        "vecnormalize.json",
+        "config.json",
+        "summary.json",
+        "learning_curve.png",
+        "diagnostics.png",
+        "log/progress.csv",
+        "eval/evaluations.npz",
+        "train.monitor.csv",
+        "best/model.zip",
+        "best/vecnormalize.pkl",
+        "best/vecnormalize.json",
+        "best/config.json",
+    ):
         assert (out / name).exists(), name
     assert list((out / "checkpoints").glob("ppo_*_steps.zip")) and list((out / "tb").iterdir())
     ckpt_stats = sorted((out / "checkpoints").glob("ppo_vecnormalize_*_steps.pkl"))
@@ -369,8 +430,13 @@ def test_train_short_run_and_the_harness_loads_it(tmp_path):
     args = train.parse_args(["--config", str(out / "config.json"), "--out", str(tmp_path / "again")])
     assert args.n_uavs == [3] and args.residual_scale == 0.5 and args.net_arch == [128, 128] and args.seed == 3
     ckpt = sorted((out / "checkpoints").glob("ppo_*_steps.zip"))[0]
-    assert train.main(argv[:-4] + ["--timesteps", "1000", "--resume", str(ckpt), "--out", str(out),
-                                   "--verbose", "0", "--no-progress-bar"]) == 0
+    assert (
+        train.main(
+            argv[:-4]
+            + ["--timesteps", "1000", "--resume", str(ckpt), "--out", str(out), "--verbose", "0", "--no-progress-bar"]
+        )
+        == 0
+    )
     assert list(out.glob("train_from*.monitor.csv")) and list(out.glob("eval_from*/evaluations.npz"))
 
 
@@ -382,9 +448,7 @@ SHIPPED_MODELS = sorted((ROOT / "assets" / "models").glob("*/model.zip"))
 
 @pytest.mark.parametrize("shipped", SHIPPED_MODELS, ids=[p.parent.name for p in SHIPPED_MODELS])
 def test_shipped_model_flies_a_hard_field(shipped):
-    from baselines.learned import ResidualModelPolicy
-
-    from baselines.learned import model_env
+    from baselines.learned import ResidualModelPolicy, model_env
 
     env = model_env("hard_example", shipped)  # with the observation fields the model was trained on
     policy = ResidualModelPolicy(env, shipped)
@@ -502,9 +566,35 @@ def test_residual_loader_holds_actions_like_training(tmp_path):
 @pytest.mark.filterwarnings("ignore:rich is experimental")
 def test_train_with_action_repeat_records_it(tmp_path):
     out = tmp_path / "rep"
-    argv = ["--tier", "easy", "--n-uavs", "3", "--max-cycles", "60", "--envs", "2", "--timesteps", "300",
-            "--n-steps", "32", "--batch-size", "64", "--n-epochs", "1", "--eval-freq", "0", "--checkpoint-freq", "0",
-            "--action-repeat", "3", "--out", str(out), "--verbose", "0", "--no-progress-bar"]
+    argv = [
+        "--tier",
+        "easy",
+        "--n-uavs",
+        "3",
+        "--max-cycles",
+        "60",
+        "--envs",
+        "2",
+        "--timesteps",
+        "300",
+        "--n-steps",
+        "32",
+        "--batch-size",
+        "64",
+        "--n-epochs",
+        "1",
+        "--eval-freq",
+        "0",
+        "--checkpoint-freq",
+        "0",
+        "--action-repeat",
+        "3",
+        "--out",
+        str(out),
+        "--verbose",
+        "0",
+        "--no-progress-bar",
+    ]
     assert _train_module().main(argv) == 0
     assert json.loads((out / "config.json").read_text())["action_repeat"] == 3
     summary = json.loads((out / "summary.json").read_text())

@@ -33,10 +33,38 @@ def _train_module():
 # -- TrainConfig ------------------------------------------------------------------------------------
 ARGVS = [
     [],
-    ["--tier", "open", "--n-uavs", "5,6,7", "--reward", "w_goal=2, w_collision=200", "--time-budget", "2.5",
-     "--observation-frame", "body", "--residual-gate", "threat", "--no-norm-reward", "--k-neighbours", "9"],
-    ["--algo", "sac", "--resume", "runs/x/checkpoints/sac_100_steps.zip", "--out", "/tmp/somewhere",
-     "--net-arch", "64", "--target-kl", "0.02", "--no-progress-bar", "--max-cycles", "300"],
+    [
+        "--tier",
+        "open",
+        "--n-uavs",
+        "5,6,7",
+        "--reward",
+        "w_goal=2, w_collision=200",
+        "--time-budget",
+        "2.5",
+        "--observation-frame",
+        "body",
+        "--residual-gate",
+        "threat",
+        "--no-norm-reward",
+        "--k-neighbours",
+        "9",
+    ],
+    [
+        "--algo",
+        "sac",
+        "--resume",
+        "runs/x/checkpoints/sac_100_steps.zip",
+        "--out",
+        "/tmp/somewhere",
+        "--net-arch",
+        "64",
+        "--target-kl",
+        "0.02",
+        "--no-progress-bar",
+        "--max-cycles",
+        "300",
+    ],
 ]
 
 
@@ -69,9 +97,14 @@ def test_config_defaults_and_checks():
     assert cfg.out == Path("runs/ppo_hard_s0") and cfg.batch_size == 1024 and cfg.learning_rate == 3e-4
     assert TrainConfig(algo="sac").batch_size == 256
     assert TrainConfig(n_uavs="8, 12", net_arch="[64,64]").n_uavs == [8, 12]
-    for bad, words in (({"envs": 0}, "--envs must be >= 1"), ({"tier": "nope"}, "--tier"),
-                       ({"reward": "w_bogus=1"}, "unknown reward weight"), ({"timesteps": "many"}, "--timesteps"),
-                       ({"progress_bar": "yes"}, "true or false"), ({"residual_scale": 5}, "[0, 4]")):
+    for bad, words in (
+        ({"envs": 0}, "--envs must be >= 1"),
+        ({"tier": "nope"}, "--tier"),
+        ({"reward": "w_bogus=1"}, "unknown reward weight"),
+        ({"timesteps": "many"}, "--timesteps"),
+        ({"progress_bar": "yes"}, "true or false"),
+        ({"residual_scale": 5}, "[0, 4]"),
+    ):
         with pytest.raises(ValueError, match=words.replace("[", r"\[")):
             TrainConfig(**bad)
     with pytest.raises(ValueError, match=r"cfg.json: unknown option\(s\) \['bogus'\]"):
@@ -87,8 +120,11 @@ def test_config_file_errors_name_the_file(tmp_path, capsys):
         TrainConfig.from_json(tmp_path / "missing.json")
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"envs": 0}))
-    for path, words in ((broken, "broken.json: not a JSON file"), (bad, "--envs must be >= 1"),
-                        (tmp_path / "missing.json", "missing.json")):
+    for path, words in (
+        (broken, "broken.json: not a JSON file"),
+        (bad, "--envs must be >= 1"),
+        (tmp_path / "missing.json", "missing.json"),
+    ):
         with pytest.raises(SystemExit):
             parse_args(["--config", str(path)])
         assert words in capsys.readouterr().err
@@ -132,9 +168,13 @@ def test_statistics_match_vecnormalize_bit_for_bit_and_rebuild_it(tmp_path):
 
 def test_statistics_file_errors_name_the_file(tmp_path):
     good = read_json(HARD_MODEL / "vecnormalize.json")
-    cases = {"text.json": "{oops", "list.json": "[1, 2]", "version.json": json.dumps({**good.to_dict(), "version": 9}),
-             "short.json": json.dumps({**good.to_dict(), "obs_rms": {"mean": [0.0], "var": [1.0, 2.0], "count": 1}}),
-             "nokey.json": json.dumps({k: v for k, v in good.to_dict().items() if k != "clip_obs"})}
+    cases = {
+        "text.json": "{oops",
+        "list.json": "[1, 2]",
+        "version.json": json.dumps({**good.to_dict(), "version": 9}),
+        "short.json": json.dumps({**good.to_dict(), "obs_rms": {"mean": [0.0], "var": [1.0, 2.0], "count": 1}}),
+        "nokey.json": json.dumps({k: v for k, v in good.to_dict().items() if k != "clip_obs"}),
+    }
     for name, text in cases.items():
         (tmp_path / name).write_text(text)
         with pytest.raises(ValueError, match=f"{name}: "):
@@ -197,8 +237,10 @@ def test_loader_errors_name_the_file(tmp_path):
         ResidualModelPolicy(env, folder)
     (folder / "vecnormalize.json").unlink()
     (folder / "vecnormalize.pkl").write_bytes(b"\x80\x04\x95garbage")
-    with pytest.warns(UserWarning, match="runs code"), \
-            pytest.raises(ValueError, match="vecnormalize.pkl: not a readable"):
+    with (
+        pytest.warns(UserWarning, match="runs code"),
+        pytest.raises(ValueError, match="vecnormalize.pkl: not a readable"),
+    ):
         ResidualModelPolicy(env, folder)
     (folder / "vecnormalize.pkl").unlink()
     short = json.loads((HARD_MODEL / "vecnormalize.json").read_text())
@@ -255,8 +297,12 @@ def fresh_modules(monkeypatch):
 def _without(monkeypatch, top: str) -> None:
     """Make ``import top`` fail as if it were not installed; stable_baselines3 (which imports
     torch) and the training modules are imported afresh."""
-    for name in [m for m in sys.modules if m.split(".")[0] in (top, "stable_baselines3")
-                 or m in ("ewf_env.training.vec_env", "ewf_env.training.subproc", "ewf_env.training.callbacks")]:
+    for name in [
+        m
+        for m in sys.modules
+        if m.split(".")[0] in (top, "stable_baselines3")
+        or m in ("ewf_env.training.vec_env", "ewf_env.training.subproc", "ewf_env.training.callbacks")
+    ]:
         monkeypatch.delitem(sys.modules, name)
     monkeypatch.setitem(sys.modules, top, None)
 

@@ -24,7 +24,7 @@ def small_frames(n: int = 6, h: int = 24, w: int = 32) -> list[np.ndarray]:
     frames = []
     for k in range(n):
         f = np.full((h, w, 3), 30 * k, np.uint8)
-        f[4:10, 2 + 4 * k:6 + 4 * k] = (255, 0, 0)
+        f[4:10, 2 + 4 * k : 6 + 4 * k] = (255, 0, 0)
         frames.append(f)
     return frames
 
@@ -34,6 +34,7 @@ def zeros(env) -> dict:
 
 
 # -- save_video ---------------------------------------------------------------------------------
+
 
 def test_save_video_writes_a_readable_gif_with_every_frame(tmp_path):
     frames = small_frames()
@@ -70,19 +71,23 @@ def test_mp4_without_an_encoder_writes_a_gif_and_says_what_to_install(tmp_path, 
         assert im.n_frames == 3
 
 
-@pytest.mark.parametrize("frames, name, match", [
-    ([], "a.gif", "at least one frame"),
-    ([np.zeros((4, 4, 3), np.uint8), np.zeros((4, 5, 3), np.uint8)], "a.gif", "frame 1 has shape"),
-    ([np.zeros((4, 4), np.uint8)], "a.gif", r"\(H, W, 3\) uint8"),
-    ([np.zeros((4, 4, 3), np.float32)], "a.gif", r"\(H, W, 3\) uint8"),
-    ([np.zeros((4, 4, 3), np.uint8)], "a.avi", "must end in"),
-])
+@pytest.mark.parametrize(
+    "frames, name, match",
+    [
+        ([], "a.gif", "at least one frame"),
+        ([np.zeros((4, 4, 3), np.uint8), np.zeros((4, 5, 3), np.uint8)], "a.gif", "frame 1 has shape"),
+        ([np.zeros((4, 4), np.uint8)], "a.gif", r"\(H, W, 3\) uint8"),
+        ([np.zeros((4, 4, 3), np.float32)], "a.gif", r"\(H, W, 3\) uint8"),
+        ([np.zeros((4, 4, 3), np.uint8)], "a.avi", "must end in"),
+    ],
+)
 def test_save_video_rejects_bad_input(tmp_path, frames, name, match):
     with pytest.raises(ValueError, match=match):
         save_video(frames, tmp_path / name)
 
 
 # -- the overlay --------------------------------------------------------------------------------
+
 
 def test_scale_bar_length_is_a_round_number():
     assert scale_bar_length(250.0) == 50.0
@@ -100,10 +105,10 @@ def test_draw_labels_draws_the_time_top_left_and_the_bar_bottom_left():
     b = draw_labels(blank.copy(), 56.78, mpp)
     dark = a.min(axis=2) < 128
     assert dark[: h // 6, : w // 4].sum() > 30  # the time label
-    assert dark[-h // 6:, : w // 3].sum() > 160  # the bar and its label
-    assert not dark[h // 6: -h // 6].any() and not dark[:, w // 2:].any()  # nothing elsewhere
+    assert dark[-h // 6 :, : w // 3].sum() > 160  # the bar and its label
+    assert not dark[h // 6 : -h // 6].any() and not dark[:, w // 2 :].any()  # nothing elsewhere
     changed = np.any(a != b, axis=2)  # only the time differs
-    assert changed[: h // 6, : w // 4].any() and not changed[h // 6:].any()
+    assert changed[: h // 6, : w // 4].any() and not changed[h // 6 :].any()
     # the bar: one dark row of 100 m / 0.625 m/px + 1 pixels, from the margin on
     row = dark[h - LABEL_MARGIN - 2]
     cols = np.nonzero(row)[0]
@@ -121,11 +126,12 @@ def test_rendered_frames_carry_the_labels(monkeypatch):
     env.close()
     h, w = labelled.shape[:2]
     changed = np.any(labelled != bare, axis=2)
-    assert changed[: h // 6, : w // 4].any() and changed[-h // 6:, : w // 3].any()
-    assert not changed[h // 6: -h // 6].any() and not changed[:, w // 2:].any()
+    assert changed[: h // 6, : w // 4].any() and changed[-h // 6 :, : w // 3].any()
+    assert not changed[h // 6 : -h // 6].any() and not changed[:, w // 2 :].any()
 
 
 # -- recording ----------------------------------------------------------------------------------
+
 
 def test_frame_recorder_keeps_reset_every_k_steps_and_the_last():
     env = parallel_env("paper", render_mode="rgb_array", max_cycles=25)
@@ -164,6 +170,7 @@ def test_paper_video_flag_records_without_changing_the_flight(tmp_path):
 
 
 # -- human mode ---------------------------------------------------------------------------------
+
 
 def test_human_mode_with_a_non_interactive_backend_warns_once(monkeypatch):
     monkeypatch.setattr(render, "_warned_no_display", False)

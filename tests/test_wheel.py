@@ -37,12 +37,14 @@ def test_wheel_installs_and_reproduces_the_paper_outside_the_checkout(tmp_path):
     _run([str(py), "-m", "pip", "install", "-q", str(wheel)], cwd=tmp_path)
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
-    check = ("import ewf_env, importlib.resources as r; from ewf_env import parallel_env, scenario_names;"
-             "assert 'paper' in scenario_names(), scenario_names();"
-             "e = parallel_env('paper'); e.reset(seed=0); e.close();"
-             "m = r.files('ewf_env.assets') / 'models' / 'recommended';"
-             "assert (m / 'model.zip').is_file() and (m / 'config.json').is_file();"
-             "print(ewf_env.__file__)")
+    check = (
+        "import ewf_env, importlib.resources as r; from ewf_env import parallel_env, scenario_names;"
+        "assert 'paper' in scenario_names(), scenario_names();"
+        "e = parallel_env('paper'); e.reset(seed=0); e.close();"
+        "m = r.files('ewf_env.assets') / 'models' / 'recommended';"
+        "assert (m / 'model.zip').is_file() and (m / 'config.json').is_file();"
+        "print(ewf_env.__file__)"
+    )
     where = _run([str(py), "-c", check], cwd=elsewhere)
     assert str(ROOT) not in where and "site-packages" in where
     _run([str(py), "-m", "ewf_env.paper", "--out", "paper_out"], cwd=elsewhere)

@@ -89,7 +89,7 @@ def test_no_obstacle_is_missed_inside_its_sensing_range(obstacle):
     """Default 32 rays: every paper obstacle whose surface is within sensing range is hit by at
     least two rays from any position (alone in the world: a nearer obstacle may hide it)."""
     world = BulletWorld()
-    world.build(5, PAPER.uav_radius, PAPER.altitude, PAPER.obstacles[obstacle:obstacle + 1])
+    world.build(5, PAPER.uav_radius, PAPER.altitude, PAPER.obstacles[obstacle : obstacle + 1])
     obstacle_index = 0
     x, y, r = PAPER.obstacles[obstacle]
     ang = np.linspace(0, 2 * np.pi, 97, endpoint=False)

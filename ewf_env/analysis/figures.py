@@ -14,9 +14,9 @@ display is touched.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -31,8 +31,13 @@ from .rollout import Trajectory
 
 DPI = 120
 LOG_FLOOR = 1e-4  # m, formation errors below this are drawn at the floor of the log axis
-FIG_NAMES = ("fig7_trajectories.png", "fig8_elastic_structure.png", "fig9_speed_heading.png",
-             "fig10_ewf.png", "fig11_formation_error.png")
+FIG_NAMES = (
+    "fig7_trajectories.png",
+    "fig8_elastic_structure.png",
+    "fig9_speed_heading.png",
+    "fig10_ewf.png",
+    "fig11_formation_error.png",
+)
 
 
 def uav_colour(i: int) -> str:
@@ -90,14 +95,20 @@ def structure_edges(scenario: Scenario) -> list[tuple[int, int]]:
         return formation_edges(n)
     offsets = scenario.formation_offsets
     if offsets is None:
-        offsets = formation_offsets(scenario.formation_shape, n, scenario.formation_spacing,
-                                    scenario.v_half_angle)
+        offsets = formation_offsets(scenario.formation_shape, n, scenario.formation_spacing, scenario.v_half_angle)
     return spanning_edges(np.asarray(offsets, dtype=float))
 
 
-def figure_geometry(traj: Trajectory, scenario: Scenario | None = None, *, d_safe_obstacle: float | None = None,
-                    d_sense_obstacle: float | None = None, v_min: float | None = None,
-                    v_max: float | None = None, edges: Sequence[tuple[int, int]] | None = None) -> FigureGeometry:
+def figure_geometry(
+    traj: Trajectory,
+    scenario: Scenario | None = None,
+    *,
+    d_safe_obstacle: float | None = None,
+    d_sense_obstacle: float | None = None,
+    v_min: float | None = None,
+    v_max: float | None = None,
+    edges: Sequence[tuple[int, int]] | None = None,
+) -> FigureGeometry:
     """The ranges, speed limits and edges the figures draw, from ``scenario`` (the one flown, e.g.
     ``env.scenario``); keywords given override it. Without a scenario: the surface ranges recorded
     in ``traj`` (``run_episode`` records the scenario's), else the :class:`Scenario` defaults (Table 1),
@@ -114,8 +125,10 @@ def figure_geometry(traj: Trajectory, scenario: Scenario | None = None, *, d_saf
         edges = formation_edges(n) if scenario is None else structure_edges(scenario)
     return FigureGeometry(
         ranges=obstacle_ranges(np.asarray(traj.obstacles, dtype=float).reshape(-1, 3), safe, sense),
-        d_safe_obstacle=safe, d_sense_obstacle=sense,
-        v_min=float(base.v_min if v_min is None else v_min), v_max=float(base.v_max if v_max is None else v_max),
+        d_safe_obstacle=safe,
+        d_sense_obstacle=sense,
+        v_min=float(base.v_min if v_min is None else v_min),
+        v_max=float(base.v_max if v_max is None else v_max),
         edges=[(int(a), int(b)) for a, b in edges],
         scenario_name="paper" if scenario is None else scenario.name,
     )
@@ -176,7 +189,7 @@ def range_labels(obstacles: np.ndarray, ranges: np.ndarray) -> tuple[str, str]:
     same radius (the paper's 50 m and 100 m), else the surface ranges."""
     radii = obstacles[:, 2]
     if len(radii) == 0 or np.all(radii == radii[0]):
-        safe, sense = (ranges[0] if len(ranges) else (0.0, 0.0))
+        safe, sense = ranges[0] if len(ranges) else (0.0, 0.0)
         where = "centre"
     else:
         safe, sense = ranges[0] - radii[0]
@@ -189,14 +202,34 @@ def draw_obstacles(ax: Axes, traj: Trajectory, ranges: np.ndarray, labels: bool 
     safe_label, sense_label = range_labels(np.asarray(traj.obstacles, dtype=float).reshape(-1, 3), ranges)
     for m, ((x, y, r), (safe, sense)) in enumerate(zip(traj.obstacles, ranges)):
         first = labels and m == 0
-        ax.add_patch(Circle((x, y), r, facecolor="0.55", edgecolor="0.3", zorder=1,
-                            label="obstacle" if first else None))
-        ax.add_patch(Circle((x, y), safe, fill=False, edgecolor="0.35", linestyle="--", lw=1.0, zorder=1,
-                            label=safe_label if first else None))
-        ax.add_patch(Circle((x, y), sense, fill=False, edgecolor="0.5", linestyle=":", lw=1.2, zorder=1,
-                            label=sense_label if first else None))
-        ax.annotate(f"O{m + 1}", (x, y), ha="center", va="center", fontsize=8, color="white",
-                    zorder=2)
+        ax.add_patch(
+            Circle((x, y), r, facecolor="0.55", edgecolor="0.3", zorder=1, label="obstacle" if first else None)
+        )
+        ax.add_patch(
+            Circle(
+                (x, y),
+                safe,
+                fill=False,
+                edgecolor="0.35",
+                linestyle="--",
+                lw=1.0,
+                zorder=1,
+                label=safe_label if first else None,
+            )
+        )
+        ax.add_patch(
+            Circle(
+                (x, y),
+                sense,
+                fill=False,
+                edgecolor="0.5",
+                linestyle=":",
+                lw=1.2,
+                zorder=1,
+                label=sense_label if first else None,
+            )
+        )
+        ax.annotate(f"O{m + 1}", (x, y), ha="center", va="center", fontsize=8, color="white", zorder=2)
 
 
 def plan_limits(traj: Trajectory, ranges: np.ndarray, margin: float = 20.0) -> tuple[tuple, tuple]:
@@ -226,10 +259,8 @@ def plan_axes(fig: Figure, traj: Trajectory, ranges: np.ndarray) -> Axes:
 
 def mark_start_goal(ax: Axes, traj: Trajectory) -> None:
     start = traj.position[0]
-    ax.scatter(start[:, 0], start[:, 1], s=22, marker="o", facecolor="white", edgecolor="k", zorder=4,
-               label="start")
-    ax.scatter(*traj.goal, s=160, marker="*", color="gold", edgecolor="k", zorder=4,
-               label="goal of $P_{GC}$")
+    ax.scatter(start[:, 0], start[:, 1], s=22, marker="o", facecolor="white", edgecolor="k", zorder=4, label="start")
+    ax.scatter(*traj.goal, s=160, marker="*", color="gold", edgecolor="k", zorder=4, label="goal of $P_{GC}$")
 
 
 def mark_collisions(ax: Axes, traj: Trajectory) -> None:
@@ -259,8 +290,14 @@ def snapshot_steps(traj: Trajectory, count: int) -> np.ndarray:
     return np.unique(np.round(np.linspace(0, last, count)).astype(int))
 
 
-def draw_structure(ax: Axes, xy: np.ndarray, show: np.ndarray, edges: Sequence[tuple[int, int]],
-                   label: str | None = None, **line: object) -> None:
+def draw_structure(
+    ax: Axes,
+    xy: np.ndarray,
+    show: np.ndarray,
+    edges: Sequence[tuple[int, int]],
+    label: str | None = None,
+    **line: object,
+) -> None:
     """One line per edge between shown slots; ``label`` goes on the first only, for one legend entry."""
     for a, b in edges:
         if show[a] and show[b]:
@@ -279,19 +316,51 @@ def fig8_elastic_structure(traj: Trajectory, geometry: FigureGeometry, count: in
     for n_snap, k in enumerate(snapshot_steps(traj, count)):
         first = n_snap == 0
         show = flying[k]
-        draw_structure(ax, traj.formation_position[k], show, edges, color="0.4", lw=0.9, ls="--", zorder=3,
-                       label="virtual structure (formation positions)" if first else None)
-        ax.scatter(*traj.formation_position[k][show].T, s=10, facecolor="white", edgecolor="0.4", lw=0.6,
-                   zorder=3)
-        draw_structure(ax, traj.position[k], show, edges, color="k", lw=1.4, zorder=4,
-                       label="formation structure (UAVs)" if first else None)
+        draw_structure(
+            ax,
+            traj.formation_position[k],
+            show,
+            edges,
+            color="0.4",
+            lw=0.9,
+            ls="--",
+            zorder=3,
+            label="virtual structure (formation positions)" if first else None,
+        )
+        ax.scatter(*traj.formation_position[k][show].T, s=10, facecolor="white", edgecolor="0.4", lw=0.6, zorder=3)
+        draw_structure(
+            ax,
+            traj.position[k],
+            show,
+            edges,
+            color="k",
+            lw=1.4,
+            zorder=4,
+            label="formation structure (UAVs)" if first else None,
+        )
         for i in np.nonzero(show)[0]:
-            ax.scatter(*traj.position[k, i], s=22, color=uav_colour(i), edgecolor="k", lw=0.4, zorder=5,
-                       label=uav_label(i) if first else None)
+            ax.scatter(
+                *traj.position[k, i],
+                s=22,
+                color=uav_colour(i),
+                edgecolor="k",
+                lw=0.4,
+                zorder=5,
+                label=uav_label(i) if first else None,
+            )
         top = traj.position[k][show]
-        ax.annotate(f"{traj.time[k]:.0f} s", (top[:, 0].mean(), top[:, 1].max()), xytext=(0, 6),
-                    textcoords="offset points", ha="center", va="bottom", fontsize=8, color="0.15",
-                    zorder=6, bbox=dict(boxstyle="round,pad=0.1", fc="white", ec="none", alpha=0.7))
+        ax.annotate(
+            f"{traj.time[k]:.0f} s",
+            (top[:, 0].mean(), top[:, 1].max()),
+            xytext=(0, 6),
+            textcoords="offset points",
+            ha="center",
+            va="bottom",
+            fontsize=8,
+            color="0.15",
+            zorder=6,
+            bbox=dict(boxstyle="round,pad=0.1", fc="white", ec="none", alpha=0.7),
+        )
     ax.scatter(*traj.goal, s=160, marker="*", color="gold", edgecolor="k", zorder=4, label="goal of $P_{GC}$")
     ax.set_title(titled("Elastic behaviour of the formation structure (paper Fig. 8)", geometry))
     fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncol=6, fontsize=8)
@@ -320,8 +389,15 @@ def fig9_speed_heading(traj: Trajectory, geometry: FigureGeometry) -> Figure:
     plot_per_uav(ax_v, traj.time, traj.speed, mask)
     for v, name in ((v_max, "$V_{max}$"), (v_min, "$V_{min}$")):
         ax_v.axhline(v, color="k", ls="--", lw=1.0)
-        ax_v.annotate(f"{name} = {v:g} m/s", (traj.time[-1], v), xytext=(-4, 3), textcoords="offset points",
-                      ha="right", va="bottom", fontsize=8)
+        ax_v.annotate(
+            f"{name} = {v:g} m/s",
+            (traj.time[-1], v),
+            xytext=(-4, 3),
+            textcoords="offset points",
+            ha="right",
+            va="bottom",
+            fontsize=8,
+        )
     pad = 0.1 * (v_max - v_min)
     ax_v.set_ylim(v_min - pad, v_max + 2 * pad)
     ax_v.set_ylabel("speed (m/s)")
@@ -354,8 +430,15 @@ def fig11_formation_error(traj: Trajectory, geometry: FigureGeometry) -> Figure:
     ax_log.set_yscale("log")
     ax_log.set_ylim(LOG_FLOOR * 0.7, None)
     ax_log.axhline(CONVERGENCE_TOLERANCE, color="k", ls="--", lw=1.0)
-    ax_log.annotate(f"{CONVERGENCE_TOLERANCE:g} m", (traj.time[-1], CONVERGENCE_TOLERANCE), xytext=(-4, 3),
-                    textcoords="offset points", ha="right", va="bottom", fontsize=8)
+    ax_log.annotate(
+        f"{CONVERGENCE_TOLERANCE:g} m",
+        (traj.time[-1], CONVERGENCE_TOLERANCE),
+        xytext=(-4, 3),
+        textcoords="offset points",
+        ha="right",
+        va="bottom",
+        fontsize=8,
+    )
     ax_log.set_ylabel(f"distance (m), clipped at {LOG_FLOOR:g}")
     ax_log.set_title(titled("Distance from each UAV to its formation position (paper Fig. 11)", geometry))
     ax_log.legend(loc="lower center", fontsize=8, ncol=5)
@@ -365,10 +448,18 @@ def fig11_formation_error(traj: Trajectory, geometry: FigureGeometry) -> Figure:
     return fig
 
 
-def paper_figures(traj: Trajectory, out_dir: Path, scenario: Scenario | None = None, *,
-                  d_safe_obstacle: float | None = None, d_sense_obstacle: float | None = None,
-                  v_min: float | None = None, v_max: float | None = None, snapshots: int = 12,
-                  edges: Sequence[tuple[int, int]] | None = None) -> list[Path]:
+def paper_figures(
+    traj: Trajectory,
+    out_dir: Path,
+    scenario: Scenario | None = None,
+    *,
+    d_safe_obstacle: float | None = None,
+    d_sense_obstacle: float | None = None,
+    v_min: float | None = None,
+    v_max: float | None = None,
+    snapshots: int = 12,
+    edges: Sequence[tuple[int, int]] | None = None,
+) -> list[Path]:
     """Write the five PNGs of Figs. 7-11 into ``out_dir`` and return their paths in figure order.
 
     ``scenario`` is the one flown (``env.scenario``): its obstacle surface ranges (added to each
@@ -378,8 +469,15 @@ def paper_figures(traj: Trajectory, out_dir: Path, scenario: Scenario | None = N
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    geometry = figure_geometry(traj, scenario, d_safe_obstacle=d_safe_obstacle, d_sense_obstacle=d_sense_obstacle,
-                               v_min=v_min, v_max=v_max, edges=edges)
+    geometry = figure_geometry(
+        traj,
+        scenario,
+        d_safe_obstacle=d_safe_obstacle,
+        d_sense_obstacle=d_sense_obstacle,
+        v_min=v_min,
+        v_max=v_max,
+        edges=edges,
+    )
     figs = (
         fig7_trajectories(traj, geometry),
         fig8_elastic_structure(traj, geometry, snapshots),

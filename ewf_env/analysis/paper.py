@@ -22,29 +22,33 @@ from typing import Any
 
 import numpy as np
 
-from ..core.formation_env import EWFFormationEnv
 from ..core.expert import EWFExpert
+from ..core.formation_env import EWFFormationEnv
 from ..core.scenario import Scenario, load_scenario
 from .rollout import Trajectory, run_episode
 
 # Table 2: minimum distances among all UAVs (m). The printed header reads UAV1 UAV3 UAV4 UAV5 UAV2
 # but the rows are symmetric only with the columns in the order UAV1..UAV5 (diagonal omitted).
-PAPER_TABLE2 = np.array([
-    [np.nan, 10.3306, 20.5457, 13.4608, 7.7961],
-    [10.3306, np.nan, 9.1619, 8.7658, 7.5794],
-    [20.5457, 9.1619, np.nan, 9.0212, 10.6476],
-    [13.4608, 8.7658, 9.0212, np.nan, 8.0797],
-    [7.7961, 7.5794, 10.6476, 8.0797, np.nan],
-])
+PAPER_TABLE2 = np.array(
+    [
+        [np.nan, 10.3306, 20.5457, 13.4608, 7.7961],
+        [10.3306, np.nan, 9.1619, 8.7658, 7.5794],
+        [20.5457, 9.1619, np.nan, 9.0212, 10.6476],
+        [13.4608, 8.7658, 9.0212, np.nan, 8.0797],
+        [7.7961, 7.5794, 10.6476, 8.0797, np.nan],
+    ]
+)
 # Table 3: minimum distances from each UAV to the obstacles (m), obstacles x UAVs, centre distances.
 # Obstacle 5's UAV4 and UAV5 entries are both 67.1168 in the paper, probably a copy error.
-PAPER_TABLE3 = np.array([
-    [68.0039, 69.0378, 72.0843, 74.8391, 65.5779],
-    [79.3504, 71.2546, 70.6542, 79.6127, 70.7104],
-    [67.2488, 62.9329, 67.7533, 70.5871, 72.8652],
-    [69.8312, 65.0306, 68.3574, 75.5162, 67.5151],
-    [65.3589, 81.0273, 78.2590, 67.1168, 67.1168],
-])
+PAPER_TABLE3 = np.array(
+    [
+        [68.0039, 69.0378, 72.0843, 74.8391, 65.5779],
+        [79.3504, 71.2546, 70.6542, 79.6127, 70.7104],
+        [67.2488, 62.9329, 67.7533, 70.5871, 72.8652],
+        [69.8312, 65.0306, 68.3574, 75.5162, 67.5151],
+        [65.3589, 81.0273, 78.2590, 67.1168, 67.1168],
+    ]
+)
 PAPER_SAFE_UAV = 5.0
 PAPER_SAFE_OBSTACLE_CENTRE = 50.0
 # The paper's "converge" (Fig. 11), read as every UAV back within 0.1 m of its formation position.
@@ -64,7 +68,8 @@ def is_paper_geometry(sc: Scenario) -> bool:
     one the paper's Tables 2-3 were measured on. Other fields (readings such as ``anchor``) may differ."""
     paper = load_scenario("paper")
     return (
-        sc.n_uavs == paper.n_uavs and sc.n_obstacles == paper.n_obstacles
+        sc.n_uavs == paper.n_uavs
+        and sc.n_obstacles == paper.n_obstacles
         and np.array_equal(sc.start_positions, paper.start_positions)
         and np.array_equal(_broadcast(sc.start_headings, sc.n_uavs), _broadcast(paper.start_headings, paper.n_uavs))
         and np.array_equal(sc.obstacles, paper.obstacles)
@@ -109,8 +114,11 @@ def recovery(traj: Trajectory, tolerance: float = CONVERGENCE_TOLERANCE) -> dict
     """When every UAV was last farther than ``tolerance`` from its formation position."""
     err = traj.formation_error
     last_bad = np.nonzero(np.any(err > tolerance, axis=1))[0]
-    t_rec = round(float(traj.time[last_bad[-1] + 1]), 4) if last_bad.size and last_bad[-1] + 1 < err.shape[0] else (
-        None if last_bad.size else 0.0)
+    t_rec = (
+        round(float(traj.time[last_bad[-1] + 1]), 4)
+        if last_bad.size and last_bad[-1] + 1 < err.shape[0]
+        else (None if last_bad.size else 0.0)
+    )
     goal_t = None if traj.goal_step is None else traj.goal_step * traj.dt
     return {
         "recovered_at": t_rec,
@@ -159,8 +167,10 @@ def summarise(traj: Trajectory, scenario: Scenario | None = None) -> dict[str, A
         "table3_mean_abs_diff": None if diff3 is None else round(float(np.nanmean(diff3)), 4),
     }
     if not compare:
-        comparison["paper_comparison"] = (f"skipped: scenario {sc.name!r} does not fly the paper's Table 1 "
-                                          "geometry (start positions and headings, obstacles, goal)")
+        comparison["paper_comparison"] = (
+            f"skipped: scenario {sc.name!r} does not fly the paper's Table 1 "
+            "geometry (start positions and headings, obstacles, goal)"
+        )
     return {
         "agents": traj.agents,
         "table2": nan_to_none(uu),
@@ -186,8 +196,9 @@ def summarise(traj: Trajectory, scenario: Scenario | None = None) -> dict[str, A
     }
 
 
-def run_scenario(scenario: str | Path | dict | Scenario = "paper", seed: int = 0, video_every: int | None = None,
-                 **overrides: Any) -> tuple[Trajectory, dict[str, Any], Scenario, list[np.ndarray]]:
+def run_scenario(
+    scenario: str | Path | dict | Scenario = "paper", seed: int = 0, video_every: int | None = None, **overrides: Any
+) -> tuple[Trajectory, dict[str, Any], Scenario, list[np.ndarray]]:
     """Fly ``scenario`` (plus ``overrides``) with the observation-only EWF expert and summarise it.
 
     Returns the trajectory, the summary, the scenario flown (``env.scenario``) and, with
@@ -226,8 +237,10 @@ def _table(title: str, ours: list, paper: list | None, rows: list[str], cols: li
     lines = [title, " " * 10 + "".join(f"{c:>20}" for c in cols)]
     for k, (r, a) in enumerate(zip(rows, ours)):
         b = [None] * len(a) if paper is None else paper[k]
-        cells = "".join("".rjust(20) if x is None
-                        else (f"{x:9.2f}" if y is None else f"{x:9.2f} ({y:7.2f})").rjust(20) for x, y in zip(a, b))
+        cells = "".join(
+            "".rjust(20) if x is None else (f"{x:9.2f}" if y is None else f"{x:9.2f} ({y:7.2f})").rjust(20)
+            for x, y in zip(a, b)
+        )
         lines.append(f"{r:<10}" + cells)
     return "\n".join(lines)
 
@@ -245,15 +258,23 @@ def report(s: dict[str, Any], scenario: Scenario | None = None) -> str:
     if s["paper_table2"] is not None:
         note = []
         if s.get("overrides"):
-            note = ["  (flown with the overrides " + ", ".join(f"{k}={v!r}" for k, v in s["overrides"].items())
-                    + "; the paper's values are for Table 1 as printed)"]
+            note = [
+                "  (flown with the overrides "
+                + ", ".join(f"{k}={v!r}" for k, v in s["overrides"].items())
+                + "; the paper's values are for Table 1 as printed)"
+            ]
         tables = [
             _table("Table 2: minimum UAV-UAV distance, m: ours (paper)", s["table2"], s["paper_table2"], uavs, uavs),
             f"  mean |ours - paper| = {s['table2_mean_abs_diff']} m",
             *note,
             "",
-            _table("Table 3: minimum UAV-obstacle centre distance, m: ours (paper)", s["table3"], s["paper_table3"],
-                   obst, uavs),
+            _table(
+                "Table 3: minimum UAV-obstacle centre distance, m: ours (paper)",
+                s["table3"],
+                s["paper_table3"],
+                obst,
+                uavs,
+            ),
             f"  mean |ours - paper| = {s['table3_mean_abs_diff']} m",
             *note,
             "",
@@ -262,19 +283,32 @@ def report(s: dict[str, Any], scenario: Scenario | None = None) -> str:
         tables = [
             _table(f"Table 2: minimum UAV-UAV distance, m (scenario {sc.name!r})", s["table2"], None, uavs, uavs),
             "",
-            _table(f"Table 3: minimum UAV-obstacle centre distance, m (scenario {sc.name!r})", s["table3"], None,
-                   obst, uavs),
+            _table(
+                f"Table 3: minimum UAV-obstacle centre distance, m (scenario {sc.name!r})",
+                s["table3"],
+                None,
+                obst,
+                uavs,
+            ),
             "",
             f"paper comparison {s['paper_comparison']}",
             "",
         ]
     if obstacle_key.endswith("_centre"):
-        obstacle_lines = [(f"min UAV-obstacle centre distance: {_metres(s['min_uav_obstacle'])} "
-                           f"(safety range {obstacle_threshold:g} m)")]
+        obstacle_lines = [
+            (
+                f"min UAV-obstacle centre distance: {_metres(s['min_uav_obstacle'])} "
+                f"(safety range {obstacle_threshold:g} m)"
+            )
+        ]
     else:
-        obstacle_lines = [f"min UAV-obstacle centre distance: {_metres(s['min_uav_obstacle'])}",
-                          (f"min UAV-obstacle surface distance: {_metres(s['min_uav_obstacle_surface'])} "
-                           f"(safety range {obstacle_threshold:g} m)")]
+        obstacle_lines = [
+            f"min UAV-obstacle centre distance: {_metres(s['min_uav_obstacle'])}",
+            (
+                f"min UAV-obstacle surface distance: {_metres(s['min_uav_obstacle_surface'])} "
+                f"(safety range {obstacle_threshold:g} m)"
+            ),
+        ]
     out = [
         *tables,
         f"min UAV-UAV distance:            {_metres(s['min_uav_uav'])} (safety range {sc.d_safe_uav:g} m)",
@@ -313,23 +347,55 @@ def _positive_float(text: str) -> float:
 def main(argv: list[str] | None = None) -> int:
     from ..core.scenario import ScenarioError, scenario_names
 
-    parser = argparse.ArgumentParser(prog="python -m ewf_env.paper", description=__doc__.split("\n\n")[0],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("scenario", nargs="?", default=None,
-                        help=f"a shipped scenario ({', '.join(scenario_names())}) or a JSON path; default paper")
-    parser.add_argument("--scenario", dest="scenario_option", metavar="SCENARIO", default=None,
-                        help="the same as the positional argument")
+    parser = argparse.ArgumentParser(
+        prog="python -m ewf_env.paper",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "scenario",
+        nargs="?",
+        default=None,
+        help=f"a shipped scenario ({', '.join(scenario_names())}) or a JSON path; default paper",
+    )
+    parser.add_argument(
+        "--scenario",
+        dest="scenario_option",
+        metavar="SCENARIO",
+        default=None,
+        help="the same as the positional argument",
+    )
     parser.add_argument("--out", type=Path, default=Path("results/paper"), help="output folder")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
-                        help="scenario overrides, e.g. anchor=centroid look_ahead=10 (JSON values)")
-    parser.add_argument("--video", type=Path, default=None, metavar="PATH",
-                        help="also save the episode as a video: .mp4 (imageio-ffmpeg or an ffmpeg binary; "
-                             "else a .gif is written with a warning) or .gif; paper.json is unchanged")
-    parser.add_argument("--video-every", type=_positive_int, default=VIDEO_EVERY, metavar="K",
-                        help=f"keep one frame in K steps (default {VIDEO_EVERY})")
-    parser.add_argument("--video-fps", type=_positive_float, default=VIDEO_FPS, metavar="FPS",
-                        help=f"frames a second of the video (default {VIDEO_FPS:g})")
+    parser.add_argument(
+        "--set",
+        nargs="*",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="scenario overrides, e.g. anchor=centroid look_ahead=10 (JSON values)",
+    )
+    parser.add_argument(
+        "--video",
+        type=Path,
+        default=None,
+        metavar="PATH",
+        help="also save the episode as a video: .mp4 (imageio-ffmpeg or an ffmpeg binary; "
+        "else a .gif is written with a warning) or .gif; paper.json is unchanged",
+    )
+    parser.add_argument(
+        "--video-every",
+        type=_positive_int,
+        default=VIDEO_EVERY,
+        metavar="K",
+        help=f"keep one frame in K steps (default {VIDEO_EVERY})",
+    )
+    parser.add_argument(
+        "--video-fps",
+        type=_positive_float,
+        default=VIDEO_FPS,
+        metavar="FPS",
+        help=f"frames a second of the video (default {VIDEO_FPS:g})",
+    )
     args = parser.parse_args(argv)
     if args.scenario is not None and args.scenario_option is not None and args.scenario != args.scenario_option:
         parser.error(f"two scenarios given: {args.scenario!r} and --scenario {args.scenario_option!r}")
@@ -348,7 +414,8 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     try:
         traj, summary, scenario, frames = run_scenario(
-            source, video_every=None if args.video is None else args.video_every, **overrides)
+            source, video_every=None if args.video is None else args.video_every, **overrides
+        )
     except ScenarioError as err:
         parser.error(str(err))
     summary["wall_clock_s"] = round(time.perf_counter() - t0, 3)
@@ -367,8 +434,11 @@ def main(argv: list[str] | None = None) -> int:
         from ..core.video import save_video
 
         written = save_video(frames, args.video, fps=args.video_fps)
-        print("wrote", written, f"({len(frames)} frames, one in {args.video_every} steps, "
-              f"{written.stat().st_size / 1e6:.2f} MB)")
+        print(
+            "wrote",
+            written,
+            f"({len(frames)} frames, one in {args.video_every} steps, {written.stat().st_size / 1e6:.2f} MB)",
+        )
     print("wrote", args.out / "paper.json", f"({summary['wall_clock_s']} s)")
     return 0
 

@@ -45,8 +45,12 @@ RECOVERY_MARGIN_S = 5.0
 
 
 def eligible(row: dict) -> bool:
-    return bool(row["all_checks"]) and row["recovered_at"] is not None and row["time_to_goal"] is not None \
+    return (
+        bool(row["all_checks"])
+        and row["recovered_at"] is not None
+        and row["time_to_goal"] is not None
         and row["time_to_goal"] - row["recovered_at"] >= RECOVERY_MARGIN_S
+    )
 
 
 def score(summary: dict) -> float:
@@ -58,11 +62,18 @@ def score(summary: dict) -> float:
 
 
 def _row(overrides: dict, s: dict, wall: float) -> dict:
-    return {"overrides": overrides, "score": round(score(s), 3),
-            "table2_mad": s["table2_mean_abs_diff"], "table3_mad": s["table3_mean_abs_diff"],
-            "min_uav_uav": s["min_uav_uav"], "min_uav_obstacle": s["min_uav_obstacle"],
-            "time_to_goal": s["time_to_goal"], "recovered_at": s["recovered_at"],
-            "all_checks": all(s["checks"].values()), "wall_s": round(wall, 2)}
+    return {
+        "overrides": overrides,
+        "score": round(score(s), 3),
+        "table2_mad": s["table2_mean_abs_diff"],
+        "table3_mad": s["table3_mean_abs_diff"],
+        "min_uav_uav": s["min_uav_uav"],
+        "min_uav_obstacle": s["min_uav_obstacle"],
+        "time_to_goal": s["time_to_goal"],
+        "recovered_at": s["recovered_at"],
+        "all_checks": all(s["checks"].values()),
+        "wall_s": round(wall, 2),
+    }
 
 
 def robustness(anchor: str, side_rule: str, seeds: int, out: Path) -> list[dict]:
@@ -77,15 +88,29 @@ def robustness(anchor: str, side_rule: str, seeds: int, out: Path) -> list[dict]
             r = _row(over, s, time.perf_counter() - t0)
             scores.append(r["score"])
             ok &= eligible(r)
-        rows.append({"look_ahead": k, "case22_angle": e, "mean_score": round(float(np.mean(scores)), 3),
-                     "sd_score": round(float(np.std(scores)), 3), "eligible_on_every_seed": ok})
+        rows.append(
+            {
+                "look_ahead": k,
+                "case22_angle": e,
+                "mean_score": round(float(np.mean(scores)), 3),
+                "sd_score": round(float(np.std(scores)), 3),
+                "eligible_on_every_seed": ok,
+            }
+        )
         print(rows[-1], flush=True)
     rows.sort(key=lambda r: (not r["eligible_on_every_seed"], r["mean_score"]))
     (out / "robustness.json").write_text(json.dumps(rows, indent=2))
-    lines = [f"Stage 2: anchor={anchor}, side_rule={side_rule}, {seeds} starts jittered by +-5 cm", "",
-             "| K (m) | e (rad) | mean score (m) | sd (m) | eligible on every seed |", "|---|---|---|---|---|"]
-    lines += [f"| {r['look_ahead']} | {r['case22_angle']} | {r['mean_score']} | {r['sd_score']} | "
-              f"{r['eligible_on_every_seed']} |" for r in rows]
+    lines = [
+        f"Stage 2: anchor={anchor}, side_rule={side_rule}, {seeds} starts jittered by +-5 cm",
+        "",
+        "| K (m) | e (rad) | mean score (m) | sd (m) | eligible on every seed |",
+        "|---|---|---|---|---|",
+    ]
+    lines += [
+        f"| {r['look_ahead']} | {r['case22_angle']} | {r['mean_score']} | {r['sd_score']} | "
+        f"{r['eligible_on_every_seed']} |"
+        for r in rows
+    ]
     (out / "robustness.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return rows
@@ -111,12 +136,17 @@ def main(argv: list[str] | None = None) -> int:
         rows.append(_row(overrides, s, time.perf_counter() - t0))
         print(rows[-1], flush=True)
     (args.out / "readings.json").write_text(json.dumps(rows, indent=2))
-    lines = ["| reading | mean abs diff T2+T3 (m) | T2 (m) | T3 (m) | min UAV-UAV (m) | min UAV-obstacle centre (m) | time to goal (s) | recovered at (s) | all checks | eligible |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| reading | mean abs diff T2+T3 (m) | T2 (m) | T3 (m) | min UAV-UAV (m) | min UAV-obstacle centre (m) "
+        "| time to goal (s) | recovered at (s) | all checks | eligible |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in sorted(rows, key=lambda r: (not eligible(r), r["score"])):
         name = ", ".join(f"{k}={v}" for k, v in r["overrides"].items())
-        lines.append(f"| {name} | {r['score']} | {r['table2_mad']} | {r['table3_mad']} | {r['min_uav_uav']} | "
-                     f"{r['min_uav_obstacle']} | {r['time_to_goal']} | {r['recovered_at']} | {r['all_checks']} | {eligible(r)} |")
+        lines.append(
+            f"| {name} | {r['score']} | {r['table2_mad']} | {r['table3_mad']} | {r['min_uav_uav']} | "
+            f"{r['min_uav_obstacle']} | {r['time_to_goal']} | {r['recovered_at']} | {r['all_checks']} | {eligible(r)} |"
+        )
     (args.out / "readings.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     if args.seeds > 0:

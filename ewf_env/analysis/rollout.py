@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -62,12 +62,23 @@ class Trajectory:
 
 def _snapshot(env: EWFFormationEnv) -> tuple:
     form = env.position + env.perception.to_formation
-    return (env.position.copy(), env.heading.copy(), env.speed.copy(), env.expert.e_uav.copy(),
-            env.expert.case.copy(), form, env.alive.copy())
+    return (
+        env.position.copy(),
+        env.heading.copy(),
+        env.speed.copy(),
+        env.expert.e_uav.copy(),
+        env.expert.case.copy(),
+        form,
+        env.alive.copy(),
+    )
 
 
-def run_episode(env: EWFFormationEnv, policy: Policy, seed: int | None = None,
-                on_step: Callable[[EWFFormationEnv], None] | None = None) -> Trajectory:
+def run_episode(
+    env: EWFFormationEnv,
+    policy: Policy,
+    seed: int | None = None,
+    on_step: Callable[[EWFFormationEnv], None] | None = None,
+) -> Trajectory:
     """Reset ``env`` with ``seed`` and fly ``policy`` (observations -> actions) to the episode end."""
     obs, _ = env.reset(seed=seed)
     snaps = [_snapshot(env)]
@@ -93,12 +104,23 @@ def run_episode(env: EWFFormationEnv, policy: Policy, seed: int | None = None,
     cols = list(zip(*snaps))
     sc = env.scenario
     return Trajectory(
-        dt=sc.dt, agents=list(env.possible_agents), obstacles=sc.obstacles.copy(), goal=sc.goal.copy(),
-        position=np.array(cols[0]), heading=np.array(cols[1]), speed=np.array(cols[2]),
-        ewf=np.array(cols[3]), speed_case=np.array(cols[4]), formation_position=np.array(cols[5]),
-        alive=np.array(cols[6]), rewards={k: np.array(v) for k, v in rewards.items()},
-        collisions=collisions, goal_step=goal_step, steps=env.t,
-        d_safe_obstacle=sc.d_safe_obstacle, d_sense_obstacle=sc.d_sense_obstacle,
+        dt=sc.dt,
+        agents=list(env.possible_agents),
+        obstacles=sc.obstacles.copy(),
+        goal=sc.goal.copy(),
+        position=np.array(cols[0]),
+        heading=np.array(cols[1]),
+        speed=np.array(cols[2]),
+        ewf=np.array(cols[3]),
+        speed_case=np.array(cols[4]),
+        formation_position=np.array(cols[5]),
+        alive=np.array(cols[6]),
+        rewards={k: np.array(v) for k, v in rewards.items()},
+        collisions=collisions,
+        goal_step=goal_step,
+        steps=env.t,
+        d_safe_obstacle=sc.d_safe_obstacle,
+        d_sense_obstacle=sc.d_sense_obstacle,
     )
 
 

@@ -78,8 +78,13 @@ def validate_actions(actions: Any, agents: Sequence[str], index: Mapping[str, in
     except (TypeError, ValueError):
         arr = None
     # one test for everything: NaN fails every comparison, inf fails the bound
-    if (arr is None or arr.dtype.kind not in _REAL_KINDS or arr.shape != (len(agents), 2)
-            or not (np.abs(arr) <= 1.0 + 1e-6).all() or any(map(_not_real, rows))):
+    if (
+        arr is None
+        or arr.dtype.kind not in _REAL_KINDS
+        or arr.shape != (len(agents), 2)
+        or not (np.abs(arr) <= 1.0 + 1e-6).all()
+        or any(map(_not_real, rows))
+    ):
         for a, act in zip(agents, rows):  # slow path: name the offending agent
             _check_one(a, act)
     arr = arr.astype(float)
@@ -92,16 +97,23 @@ def validate_actions(actions: Any, agents: Sequence[str], index: Mapping[str, in
     return out
 
 
-def residual_commands(residual: np.ndarray, expert_heading: np.ndarray, expert_speed: np.ndarray,
-                      heading_scale: float, speed_scale: float, v_min: float, v_max: float
-                      ) -> tuple[np.ndarray, np.ndarray]:
+def residual_commands(
+    residual: np.ndarray,
+    expert_heading: np.ndarray,
+    expert_speed: np.ndarray,
+    heading_scale: float,
+    speed_scale: float,
+    v_min: float,
+    v_max: float,
+) -> tuple[np.ndarray, np.ndarray]:
     """Residual mode: (gated) residuals (N, 2) + the expert's commands -> (heading, speed) commands.
     A UAV whose heading residual is exactly 0 gets the expert's heading bit for bit (``wrap_angle``
     of ``theta + 0`` is not always ``theta`` in floating point)."""
     heading = expert_heading
     if heading_scale > 0 and residual[:, 0].any():
-        heading = np.where(residual[:, 0] == 0.0, expert_heading,
-                           wrap_angle(expert_heading + heading_scale * residual[:, 0]))
+        heading = np.where(
+            residual[:, 0] == 0.0, expert_heading, wrap_angle(expert_heading + heading_scale * residual[:, 0])
+        )
     speed = np.minimum(np.maximum(expert_speed + speed_scale * residual[:, 1], v_min), v_max)
     return heading, speed
 

@@ -28,10 +28,9 @@ from .scenario import Scenario, load_scenario
 from .sensing import exact_threats, nearest_neighbours, ray_threats
 from .world import BulletWorld
 
+
 def _norm(v: np.ndarray) -> np.ndarray:
     return np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1])
-
-
 
 
 class EWFFormationEnv(ParallelEnv):
@@ -97,7 +96,8 @@ class EWFFormationEnv(ParallelEnv):
 
     **Episode end**: a UAV that touches an obstacle or another UAV terminates (and leaves
     ``agents`` in that step); every UAV terminates when the formation's centre, as the live UAVs
-    place it (mean of P_i - offset_i; P_GC while all fly), is within ``goal_radius`` of the goal; every UAV is truncated after ``max_cycles`` steps.
+    place it (mean of P_i - offset_i; P_GC while all fly), is within ``goal_radius`` of the goal;
+    every UAV is truncated after ``max_cycles`` steps.
 
     **Success** (``uav_success()``, ``ewf_env.core.outcome``, the harness's definition): a UAV
     succeeds when the goal is reached and it never touched anything, never entered a safety range
@@ -112,6 +112,12 @@ class EWFFormationEnv(ParallelEnv):
       Shipped models record the fields they need (config.json ``"observation"``) and
       ``baselines.learned.model_env`` builds an env with them; a mismatch raises an error naming
       the field.
+    - v0 in ewf-env 0.2: the same observations, with finite ``Box`` bounds (``observation_bounds``:
+      one Box per layout, so checkers stop warning); reset infos carry the step infos' keys;
+      ``numeric_infos``; actions for agents that already left are ignored. SB3 models saved
+      with the old infinite bounds load with ``PPO.load(path)`` (as ``baselines.learned`` does);
+      ``PPO.load(path, env=...)`` compares bounds too, so pass
+      ``custom_objects={"observation_space": env.observation_space(agent)}``.
 
     **Infos** (after each step): ``reward_terms``, ``expert_heading``, ``expert_speed``,
     ``ewf`` (E_uav), ``speed_case`` (1, 21, 22), ``heading_cmd``, ``speed_cmd`` (what was flown),
@@ -153,10 +159,17 @@ class EWFFormationEnv(ParallelEnv):
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
         self.agents: list[str] = []
         self.guidance = GuidanceParams(
-            look_ahead=sc.look_ahead, case22_angle=sc.case22_angle, v_ref=sc.v_ref,
-            v_min=sc.v_min, v_max=sc.v_max, d_safe_uav=sc.d_safe_uav, d_sense_uav=sc.d_sense_uav,
-            d_safe_obstacle=sc.d_safe_obstacle, d_sense_obstacle=sc.d_sense_obstacle,
-            e_g=sc.e_g, side_rule=sc.side_rule,
+            look_ahead=sc.look_ahead,
+            case22_angle=sc.case22_angle,
+            v_ref=sc.v_ref,
+            v_min=sc.v_min,
+            v_max=sc.v_max,
+            d_safe_uav=sc.d_safe_uav,
+            d_sense_uav=sc.d_sense_uav,
+            d_safe_obstacle=sc.d_safe_obstacle,
+            d_sense_obstacle=sc.d_sense_obstacle,
+            e_g=sc.e_g,
+            side_rule=sc.side_rule,
         )
         self.layout = make_layout(sc)
         obs_space = self.layout.space()
@@ -166,8 +179,9 @@ class EWFFormationEnv(ParallelEnv):
         self.state_space = spaces.Box(-np.inf, np.inf, shape=(6 * n + 3,), dtype=np.float32)
         self.ray_angles = 2.0 * np.pi * np.arange(sc.n_rays) / sc.n_rays
         self.ray_length = sc.rays_reach
-        self._offsets_local = structure_offsets(sc.formation_offsets, sc.formation_shape, n, sc.formation_spacing,
-                                                sc.v_half_angle)
+        self._offsets_local = structure_offsets(
+            sc.formation_offsets, sc.formation_shape, n, sc.formation_spacing, sc.v_half_angle
+        )
         self._not_self = ~np.eye(n, dtype=bool)
         self._all_pairs = np.ones((n, n), dtype=bool)
         self._rows = np.arange(n)[:, None]
@@ -217,15 +231,25 @@ class EWFFormationEnv(ParallelEnv):
         self._perceive()
         self._dest_distance = _norm(self.destinations - self.position)
         self._contact = np.zeros(n, dtype=bool)
-        uu_depth, uo_depth = safety_depths(self.true_uav_distances, self.true_obstacle_distances,
-                                           sc.d_safe_uav, sc.d_safe_obstacle)
+        uu_depth, uo_depth = safety_depths(
+            self.true_uav_distances, self.true_obstacle_distances, sc.d_safe_uav, sc.d_safe_obstacle
+        )
         self._inside = (uu_depth > 0.0) | (uo_depth > 0.0)
         self._intrusion = self._inside.copy()
         self._goal_error: np.ndarray | None = None
         obs = self._observe()
         e = self.expert
-        infos = self._infos(self.agents, e, dict.fromkeys(REWARD_TERMS, np.zeros(n)), e.heading, e.speed,
-                            _norm(self.perception.to_formation), np.zeros(n, dtype=bool), None, None)
+        infos = self._infos(
+            self.agents,
+            e,
+            dict.fromkeys(REWARD_TERMS, np.zeros(n)),
+            e.heading,
+            e.speed,
+            _norm(self.perception.to_formation),
+            np.zeros(n, dtype=bool),
+            None,
+            None,
+        )
         return {a: obs[self._index[a]] for a in self.agents}, infos
 
     def step(self, actions: dict[str, Any]):
@@ -241,14 +265,20 @@ class EWFFormationEnv(ParallelEnv):
             residual = action
             if sc.residual_gate == "threat":  # acts only where a threat is sensed (E_uav < 1)
                 residual = action * (1.0 - expert.e_uav)[:, None]
-            heading_cmd, speed_cmd = residual_commands(residual, expert.heading, expert.speed, sc.residual_heading_scale,
-                                                       sc.residual_speed_scale, sc.v_min, sc.v_max)
+            heading_cmd, speed_cmd = residual_commands(
+                residual,
+                expert.heading,
+                expert.speed,
+                sc.residual_heading_scale,
+                sc.residual_speed_scale,
+                sc.v_min,
+                sc.v_max,
+            )
         else:
             heading_cmd, speed_cmd = self.absolute_commands(action)
 
         new_pos, new_head, new_speed = step_kinematics(
-            self.position, self.heading, self.speed, heading_cmd, speed_cmd,
-            sc.dt, sc.tau_heading, sc.tau_speed,
+            self.position, self.heading, self.speed, heading_cmd, speed_cmd, sc.dt, sc.tau_heading, sc.tau_speed
         )
         all_alive = bool(alive.all())
         if all_alive:
@@ -274,8 +304,11 @@ class EWFFormationEnv(ParallelEnv):
         # centre of the formation (not of the survivors' slots) once some have left
         goal_reached = False
         if alive.any():
-            centre = self.position.sum(axis=0) / self.n if all_alive else \
-                (self.position[alive] - self.offsets[alive]).mean(axis=0)
+            centre = (
+                self.position.sum(axis=0) / self.n
+                if all_alive
+                else (self.position[alive] - self.offsets[alive]).mean(axis=0)
+            )
             goal_reached = math.dist(centre.tolist(), sc.goal.tolist()) <= sc.goal_radius
         uu_depth, uo_depth = safety_depths(d_uu, d_uo, sc.d_safe_uav, sc.d_safe_obstacle)
         inside = (uu_depth > 0.0) | (uo_depth > 0.0)
@@ -287,11 +320,29 @@ class EWFFormationEnv(ParallelEnv):
             self._goal_error = np.where(alive & ~collided, form_err, np.nan)
         approach = None
         if sc.w_closest_approach != 0.0:
-            approach = predicted_approach(self.position, self._own_dir * self.speed[:, None], np.isfinite(d_uu),
-                                          sc.obstacles, self.alive, sc.d_safe_uav, sc.d_safe_obstacle)
+            approach = predicted_approach(
+                self.position,
+                self._own_dir * self.speed[:, None],
+                np.isfinite(d_uu),
+                sc.obstacles,
+                self.alive,
+                sc.d_safe_uav,
+                sc.d_safe_obstacle,
+            )
         expert_action = None if sc.action_mode == "residual" else self.absolute_actions(expert.heading, expert.speed)
-        terms = reward_terms(sc, form_err, uu_depth, uo_depth, inside, entered, approach, collided,
-                             self._dest_distance - dest, action_deviation(action, expert_action), goal_reached)
+        terms = reward_terms(
+            sc,
+            form_err,
+            uu_depth,
+            uo_depth,
+            inside,
+            entered,
+            approach,
+            collided,
+            self._dest_distance - dest,
+            action_deviation(action, expert_action),
+            goal_reached,
+        )
         self._dest_distance = dest
         self.goal_reached = goal_reached
         reward = sum(terms.values())
@@ -312,9 +363,18 @@ class EWFFormationEnv(ParallelEnv):
             self.render()
         return observations, rewards, terminations, truncations, infos
 
-    def _infos(self, agents: list[str], expert: ExpertCommand, terms: dict[str, np.ndarray], heading_cmd: np.ndarray,
-               speed_cmd: np.ndarray, form_err: np.ndarray, collided: np.ndarray,
-               touch_uu: np.ndarray | None, touch_uo: np.ndarray | None) -> dict[str, dict[str, Any]]:
+    def _infos(
+        self,
+        agents: list[str],
+        expert: ExpertCommand,
+        terms: dict[str, np.ndarray],
+        heading_cmd: np.ndarray,
+        speed_cmd: np.ndarray,
+        form_err: np.ndarray,
+        collided: np.ndarray,
+        touch_uu: np.ndarray | None,
+        touch_uo: np.ndarray | None,
+    ) -> dict[str, dict[str, Any]]:
         """Per-agent infos of the step that flew ``expert``'s command (plus the residual); reset gives
         the same keys (zero reward terms, the expert's commands)."""
         names = self.possible_agents
@@ -336,7 +396,9 @@ class EWFFormationEnv(ParallelEnv):
                 "speed_cmd": v_cmd[i],
                 "formation_error": err_l[i],
                 "collided_with": [names[j] for j in np.nonzero(touch_uu[i])[0]]
-                + [f"obstacle_{m}" for m in np.nonzero(touch_uo[i])[0]] if collided_l[i] else [],
+                + [f"obstacle_{m}" for m in np.nonzero(touch_uo[i])[0]]
+                if collided_l[i]
+                else [],
             }
             if self.numeric_infos:  # numbers only, for clients that turn infos into tensors (TorchRL)
                 info.update({f"reward_{k}": v for k, v in info.pop("reward_terms").items()})
@@ -347,8 +409,17 @@ class EWFFormationEnv(ParallelEnv):
     def state(self) -> np.ndarray:
         if not hasattr(self, "position"):
             raise RuntimeError("state() before reset(): call reset() first")
-        per_uav = np.stack([self.position[:, 0], self.position[:, 1], self.speed,
-                            np.cos(self.heading), np.sin(self.heading), self.alive.astype(float)], axis=1)
+        per_uav = np.stack(
+            [
+                self.position[:, 0],
+                self.position[:, 1],
+                self.speed,
+                np.cos(self.heading),
+                np.sin(self.heading),
+                self.alive.astype(float),
+            ],
+            axis=1,
+        )
         return np.concatenate([per_uav.ravel(), self.anchor, [self.t / self.max_cycles]]).astype(np.float32)
 
     def uav_success(self) -> np.ndarray:
@@ -459,17 +530,24 @@ class EWFFormationEnv(ParallelEnv):
         ray_dist, ray_hit, ray_normal = self._world.cast_rays(pos, alive, self.ray_angles, self.ray_length, surface)
         self.ray_distances, self.ray_hits = ray_dist, ray_hit
         if sc.sensing == "rays":
-            ob_rel, ob_mask = ray_threats(pos, self.ray_angles, ray_dist, ray_hit, ray_normal,
-                                          sc.k_obstacles, sc.threat_estimate)
+            ob_rel, ob_mask = ray_threats(
+                pos, self.ray_angles, ray_dist, ray_hit, ray_normal, sc.k_obstacles, sc.threat_estimate
+            )
         else:
             ob_rel, ob_mask = exact_threats(pos, obst, alive, sc.d_sense_obstacle, sc.k_obstacles)
 
         self.perception = Perception(
-            position=pos, heading=self.heading, speed=self.speed,
-            to_formation=anchor + self.offsets - pos, direction=direction,
+            position=pos,
+            heading=self.heading,
+            speed=self.speed,
+            to_formation=anchor + self.offsets - pos,
+            direction=direction,
             to_destination=self.destinations - pos,
-            neighbour_rel=nb_rel, neighbour_vel=nb_vel, neighbour_mask=nb_mask,
-            obstacle_rel=ob_rel, obstacle_mask=ob_mask,
+            neighbour_rel=nb_rel,
+            neighbour_vel=nb_vel,
+            neighbour_mask=nb_mask,
+            obstacle_rel=ob_rel,
+            obstacle_mask=ob_mask,
         )
         self.expert: ExpertCommand = expert_command(self.perception, self.guidance, own_dir)
         self._own_dir = own_dir

@@ -63,8 +63,13 @@ def observation_bounds(sc) -> ObservationBounds:
     v = float(sc.v_max)
     position = MAX_COORDINATE + MAX_LENGTH + v * 1.0 * MAX_CYCLES
     # why 1.01: a float32 margin, so that a value exactly at a bound is inside the Box
-    return ObservationBounds(position=1.01 * position, speed=1.01 * v, offset=1.01 * (2.0 * position + MAX_LENGTH),
-                             separation=1.01 * 2.0 * position, obstacle=1.01 * 2.0 * MAX_LENGTH)
+    return ObservationBounds(
+        position=1.01 * position,
+        speed=1.01 * v,
+        offset=1.01 * (2.0 * position + MAX_LENGTH),
+        separation=1.01 * 2.0 * position,
+        obstacle=1.01 * 2.0 * MAX_LENGTH,
+    )
 
 
 def _sym(low: np.ndarray, high: np.ndarray, index, bound: float) -> None:
@@ -113,9 +118,17 @@ class ObservationLayout(_Fields):
     @property
     def fields(self) -> list[tuple[str, int]]:
         return [
-            ("position", 2), ("speed", 1), ("heading", 2), ("to_formation", 2), ("direction", 2),
-            ("to_look_ahead", 2), ("to_destination", 2), ("neighbours", 5 * self.k_neighbours),
-            ("obstacles", 3 * self.k_obstacles), ("rays", self.n_rays), ("expert", 4),
+            ("position", 2),
+            ("speed", 1),
+            ("heading", 2),
+            ("to_formation", 2),
+            ("direction", 2),
+            ("to_look_ahead", 2),
+            ("to_destination", 2),
+            ("neighbours", 5 * self.k_neighbours),
+            ("obstacles", 3 * self.k_obstacles),
+            ("rays", self.n_rays),
+            ("expert", 4),
         ]
 
     def space(self) -> spaces.Box:
@@ -140,13 +153,20 @@ class ObservationLayout(_Fields):
         low[ob[2::3]], high[ob[2::3]] = 0.0, 1.0
         low[s["rays"]], high[s["rays"]] = 0.0, 1.0
         e = s["expert"].start
-        low[e:e + 2], high[e:e + 2] = -1.0, 1.0
+        low[e : e + 2], high[e : e + 2] = -1.0, 1.0
         low[e + 2], high[e + 2] = self.v_min, self.v_max
         low[e + 3], high[e + 3] = 0.0, 1.0
         return spaces.Box(low, high, dtype=np.float32)
 
-    def encode(self, p: Perception, rays: np.ndarray, expert_heading: np.ndarray,
-               expert_speed: np.ndarray, expert_e: np.ndarray, heading_vector: np.ndarray | None = None) -> np.ndarray:
+    def encode(
+        self,
+        p: Perception,
+        rays: np.ndarray,
+        expert_heading: np.ndarray,
+        expert_speed: np.ndarray,
+        expert_e: np.ndarray,
+        heading_vector: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Write a Perception (and rays, expert command) into an (N, size) float32 array.
 
         ``heading_vector``: (N, 2) [cos, sin] of ``p.heading`` if the caller already has it."""
@@ -159,7 +179,7 @@ class ObservationLayout(_Fields):
             out[:, h] = np.cos(p.heading)
             out[:, h + 1] = np.sin(p.heading)
         else:
-            out[:, h:h + 2] = heading_vector
+            out[:, h : h + 2] = heading_vector
         out[:, s["to_formation"]] = p.to_formation
         out[:, s["direction"]] = p.direction
         out[:, s["to_look_ahead"]] = p.to_formation + self.look_ahead * p.direction
@@ -188,11 +208,17 @@ class ObservationLayout(_Fields):
         ob = o[:, s["obstacles"]].reshape(n, self.k_obstacles, 3)
         head = o[:, s["heading"]]
         return Perception(
-            position=o[:, s["position"]], heading=np.arctan2(head[:, 1], head[:, 0]),
-            speed=o[:, s["speed"]][:, 0], to_formation=o[:, s["to_formation"]],
-            direction=o[:, s["direction"]], to_destination=o[:, s["to_destination"]],
-            neighbour_rel=nb[..., 0:2], neighbour_vel=nb[..., 2:4], neighbour_mask=nb[..., 4] > 0.5,
-            obstacle_rel=ob[..., 0:2], obstacle_mask=ob[..., 2] > 0.5,
+            position=o[:, s["position"]],
+            heading=np.arctan2(head[:, 1], head[:, 0]),
+            speed=o[:, s["speed"]][:, 0],
+            to_formation=o[:, s["to_formation"]],
+            direction=o[:, s["direction"]],
+            to_destination=o[:, s["to_destination"]],
+            neighbour_rel=nb[..., 0:2],
+            neighbour_vel=nb[..., 2:4],
+            neighbour_mask=nb[..., 4] > 0.5,
+            obstacle_rel=ob[..., 0:2],
+            obstacle_mask=ob[..., 2] > 0.5,
         )
 
 
@@ -244,9 +270,17 @@ class BodyObservationLayout(_Fields):
 
     @property
     def fields(self) -> list[tuple[str, int]]:
-        return [("speed", 1), ("to_formation", 2), ("direction", 2), ("to_look_ahead", 2), ("to_destination", 2),
-                ("neighbours", 8 * self.k_neighbours), ("obstacles", 6 * self.k_obstacles), ("rays", self.n_rays),
-                ("expert", 4)]
+        return [
+            ("speed", 1),
+            ("to_formation", 2),
+            ("direction", 2),
+            ("to_look_ahead", 2),
+            ("to_destination", 2),
+            ("neighbours", 8 * self.k_neighbours),
+            ("obstacles", 6 * self.k_obstacles),
+            ("rays", self.n_rays),
+            ("expert", 4),
+        ]
 
     def space(self) -> spaces.Box:
         b = self.bounds or ObservationBounds()
@@ -273,13 +307,20 @@ class BodyObservationLayout(_Fields):
         low[ob[5::6]], high[ob[5::6]] = 0.0, b.obstacle * math.sqrt(2.0) / do
         low[s["rays"]], high[s["rays"]] = 0.0, 1.0
         e = s["expert"].start
-        low[e:e + 2], high[e:e + 2] = -1.0, 1.0
+        low[e : e + 2], high[e : e + 2] = -1.0, 1.0
         low[e + 2], high[e + 2] = 0.0, b.speed / v
         low[e + 3], high[e + 3] = 0.0, 1.0
         return spaces.Box(low, high, dtype=np.float32)
 
-    def encode(self, p: Perception, rays: np.ndarray, expert_heading: np.ndarray,
-               expert_speed: np.ndarray, expert_e: np.ndarray, heading_vector: np.ndarray | None = None) -> np.ndarray:
+    def encode(
+        self,
+        p: Perception,
+        rays: np.ndarray,
+        expert_heading: np.ndarray,
+        expert_speed: np.ndarray,
+        expert_e: np.ndarray,
+        heading_vector: np.ndarray | None = None,
+    ) -> np.ndarray:
         n, s = p.position.shape[0], self.slices_cached
         hv = heading_vector if heading_vector is not None else np.stack([np.cos(p.heading), np.sin(p.heading)], 1)
         c, sn = hv[:, 0], hv[:, 1]
@@ -296,15 +337,25 @@ class BodyObservationLayout(_Fields):
         out[:, s["to_look_ahead"]] = body(p.to_formation + self.look_ahead * p.direction) / self.look_ahead
         dest = body(p.to_destination)
         d = np.maximum(np.hypot(dest[:, 0], dest[:, 1]), 1e-9)
-        out[:, s["to_destination"]] = dest * (np.minimum(d, self.destination_scale) / d / self.destination_scale)[:, None]
+        out[:, s["to_destination"]] = (
+            dest * (np.minimum(d, self.destination_scale) / d / self.destination_scale)[:, None]
+        )
 
         nb = out[:, s["neighbours"]].reshape(n, self.k_neighbours, 8)
         if self.k_neighbours:
             rel, vel, mask = body(p.neighbour_rel), body(p.neighbour_vel), p.neighbour_mask
             t, dstar = closest_approach(rel, vel, CPA_HORIZON)
-            feats = np.concatenate([rel / self.d_sense_uav, vel / self.v_ref, np.ones(mask.shape + (1,)),
-                                    (closing_speed(rel, vel) / self.v_ref)[..., None], (t / CPA_HORIZON)[..., None],
-                                    (dstar / self.d_sense_uav)[..., None]], axis=-1)
+            feats = np.concatenate(
+                [
+                    rel / self.d_sense_uav,
+                    vel / self.v_ref,
+                    np.ones(mask.shape + (1,)),
+                    (closing_speed(rel, vel) / self.v_ref)[..., None],
+                    (t / CPA_HORIZON)[..., None],
+                    (dstar / self.d_sense_uav)[..., None],
+                ],
+                axis=-1,
+            )
             nb[:] = np.where(mask[..., None], feats, 0.0)
         ob = out[:, s["obstacles"]].reshape(n, self.k_obstacles, 6)
         if self.k_obstacles:
@@ -312,9 +363,16 @@ class BodyObservationLayout(_Fields):
             vel = np.zeros_like(rel)
             vel[..., 0] = -p.speed[:, None]  # a static point seen from the body frame
             t, dstar = closest_approach(rel, vel, CPA_HORIZON)
-            feats = np.concatenate([rel / self.d_sense_obstacle, np.ones(mask.shape + (1,)),
-                                    (closing_speed(rel, vel) / self.v_ref)[..., None], (t / CPA_HORIZON)[..., None],
-                                    (dstar / self.d_sense_obstacle)[..., None]], axis=-1)
+            feats = np.concatenate(
+                [
+                    rel / self.d_sense_obstacle,
+                    np.ones(mask.shape + (1,)),
+                    (closing_speed(rel, vel) / self.v_ref)[..., None],
+                    (t / CPA_HORIZON)[..., None],
+                    (dstar / self.d_sense_obstacle)[..., None],
+                ],
+                axis=-1,
+            )
             ob[:] = np.where(mask[..., None], feats, 0.0)
         out[:, s["rays"]] = body_rays(rays, p.heading)
         e = s["expert"].start
@@ -329,7 +387,8 @@ class BodyObservationLayout(_Fields):
         raise NotImplementedError(
             "body-frame observations carry no absolute position, so they cannot be decoded into the "
             "inertial Perception the scripted policies act on: fly scripted policies with "
-            "observation_frame='inertial'")
+            "observation_frame='inertial'"
+        )
 
 
 def body_rays(rays: np.ndarray, heading: np.ndarray) -> np.ndarray:
@@ -348,6 +407,15 @@ def make_layout(sc) -> ObservationLayout | BodyObservationLayout:
     """The observation layout of a scenario (``observation_frame``), bounded by ``observation_bounds``."""
     bounds = observation_bounds(sc)
     if sc.observation_frame == "body":
-        return BodyObservationLayout(sc.neighbours, sc.k_obstacles, sc.n_rays, sc.v_ref, sc.look_ahead,
-                                     sc.formation_spacing, sc.d_sense_uav, sc.d_sense_obstacle, bounds)
+        return BodyObservationLayout(
+            sc.neighbours,
+            sc.k_obstacles,
+            sc.n_rays,
+            sc.v_ref,
+            sc.look_ahead,
+            sc.formation_spacing,
+            sc.d_sense_uav,
+            sc.d_sense_obstacle,
+            bounds,
+        )
     return ObservationLayout(sc.neighbours, sc.k_obstacles, sc.n_rays, sc.v_min, sc.v_max, sc.look_ahead, bounds)

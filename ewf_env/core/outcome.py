@@ -18,8 +18,13 @@ import numpy as np
 RECOVERY_TOLERANCE = 0.5  # m from the formation position at the goal step
 
 
-def uav_success(goal: bool, contact: np.ndarray, intrusion: np.ndarray, goal_error: np.ndarray | None,
-                tolerance: float = RECOVERY_TOLERANCE) -> np.ndarray:
+def uav_success(
+    goal: bool,
+    contact: np.ndarray,
+    intrusion: np.ndarray,
+    goal_error: np.ndarray | None,
+    tolerance: float = RECOVERY_TOLERANCE,
+) -> np.ndarray:
     """(N,) bool: which UAVs succeeded (see the module docstring).
 
     ``contact`` and ``intrusion``: (N,) bool over the whole episode; ``goal_error``: (N,) distance

@@ -19,9 +19,21 @@ if TYPE_CHECKING:
     from .formation_env import EWFFormationEnv
 
 FRAME_SIZE = (640, 360)  # width, height in pixels
-UAV_COLOURS = np.array([[31, 119, 180], [255, 127, 14], [44, 160, 44], [214, 39, 40], [148, 103, 189],
-                        [140, 86, 75], [227, 119, 194], [127, 127, 127], [188, 189, 34], [23, 190, 207]],
-                       dtype=np.uint8)
+UAV_COLOURS = np.array(
+    [
+        [31, 119, 180],
+        [255, 127, 14],
+        [44, 160, 44],
+        [214, 39, 40],
+        [148, 103, 189],
+        [140, 86, 75],
+        [227, 119, 194],
+        [127, 127, 127],
+        [188, 189, 34],
+        [23, 190, 207],
+    ],
+    dtype=np.uint8,
+)
 LABEL_MARGIN = 8  # px from the frame edge to the time label and the scale bar
 SCALE_BAR_FRACTION = 0.25  # the bar is the longest 1, 2 or 5 x 10^k m that fits in this share of the width
 NON_INTERACTIVE_BACKENDS = ("agg", "pdf", "svg", "ps", "cairo", "template", "pgf")
@@ -114,16 +126,18 @@ def draw_labels(img: np.ndarray, time_s: float, metres_per_px: float) -> np.ndar
     return img
 
 
-def render_frame(env: "EWFFormationEnv", size: tuple[int, int] = FRAME_SIZE) -> np.ndarray:
+def render_frame(env: EWFFormationEnv, size: tuple[int, int] = FRAME_SIZE) -> np.ndarray:
     """An (H, W, 3) uint8 frame centred on the live UAVs, at least 2.5 obstacle sensing ranges wide
     and wide enough that every live UAV's sensing circle is in view, with the time and a scale bar."""
     sc = env.scenario
     alive = env.alive
     live = env.position[alive] if alive.any() else env.position
     centre = live.mean(axis=0)
-    width = max(2.5 * (sc.d_sense_obstacle + float(sc.obstacles[:, 2].max(initial=0.0))),
-                4.0 * float(np.ptp(env.position[:, 0])) + 4 * sc.d_sense_uav,
-                2.2 * (float(np.abs(live[:, 1] - centre[1]).max()) + sc.d_sense_uav) * size[0] / size[1])
+    width = max(
+        2.5 * (sc.d_sense_obstacle + float(sc.obstacles[:, 2].max(initial=0.0))),
+        4.0 * float(np.ptp(env.position[:, 0])) + 4 * sc.d_sense_uav,
+        2.2 * (float(np.abs(live[:, 1] - centre[1]).max()) + sc.d_sense_uav) * size[0] / size[1],
+    )
     extent = (width, width * size[1] / size[0])
     img = env.world.camera_image(centre, extent, size)
     cv = _Canvas(img, centre, extent)
@@ -171,9 +185,12 @@ def show_frame(frame: np.ndarray, figure=None):
     if reason is not None:
         if not _warned_no_display:
             _warned_no_display = True
-            warnings.warn(f'render_mode="human" shows nothing here: {reason}. Use render_mode="rgb_array" '
-                          "and save the frames, e.g. with ewf_env.core.video.save_video(frames, path).",
-                          UserWarning, stacklevel=2)
+            warnings.warn(
+                f'render_mode="human" shows nothing here: {reason}. Use render_mode="rgb_array" '
+                "and save the frames, e.g. with ewf_env.core.video.save_video(frames, path).",
+                UserWarning,
+                stacklevel=2,
+            )
         return figure
     import matplotlib.pyplot as plt
 

@@ -38,31 +38,70 @@ from __future__ import annotations
 
 import numpy as np
 
-REWARD_TERMS = ("formation", "uav_safety", "obstacle_safety", "intrusion", "entry", "closest_approach",
-                "collision", "progress", "action", "goal")
+REWARD_TERMS = (
+    "formation",
+    "uav_safety",
+    "obstacle_safety",
+    "intrusion",
+    "entry",
+    "closest_approach",
+    "collision",
+    "progress",
+    "action",
+    "goal",
+)
 CPA_HORIZON = 5.0  # s: encounters predicted further ahead are not penalised
 CPA_MARGIN = 0.5  # x d_safe_uav: how far outside a safety range a predicted pass is penalised
 
 REWARD_PROFILES: dict[str, dict[str, float]] = {
-    "default": {"w_formation": 0.05, "w_uav_safety": 1.0, "w_obstacle_safety": 0.2, "w_intrusion": 0.0,
-                "w_entry": 0.0, "w_closest_approach": 0.0, "w_collision": 100.0, "w_progress": 0.5,
-                "w_action": 0.05, "w_goal": 10.0},
-    "safety": {"w_formation": 0.002, "w_uav_safety": 2.0, "w_obstacle_safety": 1.0, "w_intrusion": 1.0,
-               "w_entry": 50.0, "w_closest_approach": 0.2, "w_collision": 200.0, "w_progress": 0.05,
-               "w_action": 0.2, "w_goal": 10.0},
+    "default": {
+        "w_formation": 0.05,
+        "w_uav_safety": 1.0,
+        "w_obstacle_safety": 0.2,
+        "w_intrusion": 0.0,
+        "w_entry": 0.0,
+        "w_closest_approach": 0.0,
+        "w_collision": 100.0,
+        "w_progress": 0.5,
+        "w_action": 0.05,
+        "w_goal": 10.0,
+    },
+    "safety": {
+        "w_formation": 0.002,
+        "w_uav_safety": 2.0,
+        "w_obstacle_safety": 1.0,
+        "w_intrusion": 1.0,
+        "w_entry": 50.0,
+        "w_closest_approach": 0.2,
+        "w_collision": 200.0,
+        "w_progress": 0.05,
+        "w_action": 0.2,
+        "w_goal": 10.0,
+    },
 }
 
 
-def safety_depths(d_uu: np.ndarray, d_uo: np.ndarray, d_safe_uav: float, d_safe_obstacle: float
-                  ) -> tuple[np.ndarray, np.ndarray]:
+def safety_depths(
+    d_uu: np.ndarray, d_uo: np.ndarray, d_safe_uav: float, d_safe_obstacle: float
+) -> tuple[np.ndarray, np.ndarray]:
     """(N,) summed depths inside the UAV safety ranges (centre distances d_uu (N, N), inf for no
     pair) and the obstacle safety ranges (surface distances d_uo (N, M))."""
     return (np.maximum(0.0, d_safe_uav - d_uu).sum(axis=1), np.maximum(0.0, d_safe_obstacle - d_uo).sum(axis=1))
 
 
-def reward_terms(sc, formation_error: np.ndarray, uav_depth: np.ndarray, obstacle_depth: np.ndarray,
-                 inside: np.ndarray, entered: np.ndarray, approach: np.ndarray | None, collided: np.ndarray,
-                 progress: np.ndarray, action_deviation: np.ndarray, goal_reached: bool) -> dict[str, np.ndarray]:
+def reward_terms(
+    sc,
+    formation_error: np.ndarray,
+    uav_depth: np.ndarray,
+    obstacle_depth: np.ndarray,
+    inside: np.ndarray,
+    entered: np.ndarray,
+    approach: np.ndarray | None,
+    collided: np.ndarray,
+    progress: np.ndarray,
+    action_deviation: np.ndarray,
+    goal_reached: bool,
+) -> dict[str, np.ndarray]:
     """Every term of the table above, (N,) each, weighted by the scenario's ``w_<term>`` fields;
     ``approach`` is the unweighted ``predicted_approach`` (None when its weight is 0)."""
     n = formation_error.shape[0]
@@ -75,7 +114,7 @@ def reward_terms(sc, formation_error: np.ndarray, uav_depth: np.ndarray, obstacl
         "closest_approach": np.zeros(n) if approach is None else -sc.w_closest_approach * approach,
         "collision": -sc.w_collision * collided,
         "progress": sc.w_progress * progress,
-        "action": -sc.w_action * np.sum(action_deviation ** 2, axis=1),
+        "action": -sc.w_action * np.sum(action_deviation**2, axis=1),
         "goal": np.full(n, sc.w_goal if goal_reached else 0.0),
     }
 
@@ -97,15 +136,23 @@ def closing_speed(rel: np.ndarray, vel: np.ndarray) -> np.ndarray:
     return -(rel[..., 0] * vel[..., 0] + rel[..., 1] * vel[..., 1]) / np.maximum(d, 1e-9)
 
 
-def approach_penalty(d_star: np.ndarray, t_star: np.ndarray, d_safe: float, margin: float,
-                     horizon: float = CPA_HORIZON) -> np.ndarray:
+def approach_penalty(
+    d_star: np.ndarray, t_star: np.ndarray, d_safe: float, margin: float, horizon: float = CPA_HORIZON
+) -> np.ndarray:
     """The predicted-approach penalty of each encounter (see the module docstring), >= 0."""
     return np.clip((d_safe + margin - d_star) / margin, 0.0, 2.0) * (1.0 - t_star / horizon)
 
 
-def predicted_approach(position: np.ndarray, velocity: np.ndarray, pair_mask: np.ndarray, obstacles: np.ndarray,
-                       alive: np.ndarray, d_safe_uav: float, d_safe_obstacle: float,
-                       horizon: float = CPA_HORIZON) -> np.ndarray:
+def predicted_approach(
+    position: np.ndarray,
+    velocity: np.ndarray,
+    pair_mask: np.ndarray,
+    obstacles: np.ndarray,
+    alive: np.ndarray,
+    d_safe_uav: float,
+    d_safe_obstacle: float,
+    horizon: float = CPA_HORIZON,
+) -> np.ndarray:
     """(N,) the ``closest_approach`` value of every UAV (before its weight), from the true
     positions (N, 2), velocities (N, 2), the live-pair mask (N, N) (False on the diagonal),
     obstacles (M, 3) and the live mask (N,)."""

@@ -178,8 +178,9 @@ def _numeric(value: Any) -> bool:
     return True
 
 
-def _array(name: str, value: Any, shape: tuple[int | None, ...] | None, lo: Any = None, hi: Any = None,
-           what: str = "") -> np.ndarray:
+def _array(
+    name: str, value: Any, shape: tuple[int | None, ...] | None, lo: Any = None, hi: Any = None, what: str = ""
+) -> np.ndarray:
     """``value`` as a finite float array of ``shape`` (None: any), with entries in [lo, hi] (scalars,
     or one per column) when given: ``what`` (and scalar bounds) word that range in the message."""
     kind = "a numeric array" + ("" if shape is None else f" of shape {shape}")
@@ -203,8 +204,15 @@ def _array(name: str, value: Any, shape: tuple[int | None, ...] | None, lo: Any 
     return arr
 
 
-def _number(sc: Scenario, name: str, lo: float | None = None, hi: float | None = None,
-            lo_open: bool = False, hi_open: bool = False, integer: bool = False) -> None:
+def _number(
+    sc: Scenario,
+    name: str,
+    lo: float | None = None,
+    hi: float | None = None,
+    lo_open: bool = False,
+    hi_open: bool = False,
+    integer: bool = False,
+) -> None:
     v = getattr(sc, name)
     if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
         _fail(name, "a number", v)
@@ -247,8 +255,10 @@ def validate(sc: Scenario) -> Scenario:
     if sc.v_min > sc.v_max:
         _fail("v_min", f"<= v_max ({sc.v_max:g})", sc.v_min)
     _number(sc, "v_ref", sc.v_min, sc.v_max)
-    for name, lo, hi, what in (("start_headings", -MAX_HEADING, MAX_HEADING, "angles (rad)"),
-                               ("start_speeds", 0.0, sc.v_max, "speeds (m/s, up to v_max)")):
+    for name, lo, hi, what in (
+        ("start_headings", -MAX_HEADING, MAX_HEADING, "angles (rad)"),
+        ("start_speeds", 0.0, sc.v_max, "speeds (m/s, up to v_max)"),
+    ):
         arr = np.atleast_1d(_array(name, getattr(sc, name), None, lo, hi, what))
         if arr.ndim != 1 or arr.size not in (1, n):
             _fail(name, f"a scalar or {n} values (one per UAV)", getattr(sc, name))
@@ -256,31 +266,43 @@ def validate(sc: Scenario) -> Scenario:
     _number(sc, "tau_speed", 0.0, MAX_TIME_CONSTANT, lo_open=True)
     _number(sc, "tau_heading", 0.0, MAX_TIME_CONSTANT, lo_open=True)
     if sc.dt > min(sc.tau_speed, sc.tau_heading):
-        _fail("dt", f"<= min(tau_speed, tau_heading) = {min(sc.tau_speed, sc.tau_heading):g} "
-              "(the Euler step of Eq. 33 overshoots otherwise)", sc.dt)
+        _fail(
+            "dt",
+            f"<= min(tau_speed, tau_heading) = {min(sc.tau_speed, sc.tau_heading):g} "
+            "(the Euler step of Eq. 33 overshoots otherwise)",
+            sc.dt,
+        )
     _number(sc, "uav_radius", 0.0, MAX_UAV_RADIUS, lo_open=True)
     _number(sc, "altitude", 0.0, MAX_ALTITUDE, lo_open=True)
     _choice(sc, "formation_shape", FORMATION_SHAPES)
     _number(sc, "formation_spacing", MIN_LENGTH, MAX_LENGTH)
     _number(sc, "v_half_angle", 0.0, math.pi / 2, lo_open=True, hi_open=True)
     if sc.formation_offsets is not None:
-        sc.formation_offsets = _array("formation_offsets", sc.formation_offsets, (n, 2), -MAX_LENGTH, MAX_LENGTH,
-                                      "offsets (m)")
+        sc.formation_offsets = _array(
+            "formation_offsets", sc.formation_offsets, (n, 2), -MAX_LENGTH, MAX_LENGTH, "offsets (m)"
+        )
     _number(sc, "look_ahead", MIN_LENGTH, MAX_LENGTH)
     _number(sc, "case22_angle", 0.0, math.pi / 4, lo_open=True)
     _number(sc, "e_g", 0.0, 1.0)
     _choice(sc, "anchor", ANCHORS)
     sc.goal = _array("goal", sc.goal, (2,), *xy)
-    for name in ("goal_radius", "d_safe_uav", "d_sense_uav", "d_safe_obstacle", "d_sense_obstacle") + \
-            (() if sc.comm_range is None else ("comm_range",)):
+    for name in ("goal_radius", "d_safe_uav", "d_sense_uav", "d_safe_obstacle", "d_sense_obstacle") + (
+        () if sc.comm_range is None else ("comm_range",)
+    ):
         _number(sc, name, MIN_LENGTH, MAX_LENGTH)
     if sc.d_safe_uav >= sc.d_sense_uav:
         _fail("d_safe_uav", f"< d_sense_uav ({sc.d_sense_uav:g})", sc.d_safe_uav)
     if sc.d_safe_obstacle >= sc.d_sense_obstacle:
         _fail("d_safe_obstacle", f"< d_sense_obstacle ({sc.d_sense_obstacle:g})", sc.d_safe_obstacle)
     c, r = (-MAX_COORDINATE, MAX_COORDINATE), (MIN_LENGTH, MAX_LENGTH)
-    sc.obstacles = _array("obstacles", sc.obstacles, (None, 3), (c[0], c[0], r[0]), (c[1], c[1], r[1]),
-                          f"rows (x, y, radius) with x, y in [{c[0]:g}, {c[1]:g}] m, radius in [{r[0]:g}, {r[1]:g}] m")
+    sc.obstacles = _array(
+        "obstacles",
+        sc.obstacles,
+        (None, 3),
+        (c[0], c[0], r[0]),
+        (c[1], c[1], r[1]),
+        f"rows (x, y, radius) with x, y in [{c[0]:g}, {c[1]:g}] m, radius in [{r[0]:g}, {r[1]:g}] m",
+    )
     _choice(sc, "sensing", SENSING_MODES)
     _choice(sc, "threat_estimate", THREAT_ESTIMATES)
     if sc.ray_length is not None:  # the default, d_sense_obstacle + the largest radius, is <= 2 MAX_LENGTH
@@ -347,8 +369,7 @@ def _read(source: str | Path) -> dict[str, Any]:
         path = SCENARIO_DIR / f"{source}.json"
         if not path.exists():
             raise ScenarioError(
-                f"unknown scenario {str(source)!r}: use one of {scenario_names()}, "
-                "a path to a JSON file, or a dict"
+                f"unknown scenario {str(source)!r}: use one of {scenario_names()}, a path to a JSON file, or a dict"
             )
     if path.is_dir():
         raise ScenarioError(f"scenario path {str(path)!r} is a directory, not a JSON file")
@@ -362,8 +383,9 @@ def _read(source: str | Path) -> dict[str, Any]:
     except OSError as err:
         raise ScenarioError(f"scenario file {str(path)!r} cannot be read: {err}") from None
     if not isinstance(data, dict):
-        raise ScenarioError(f"scenario file {str(path)!r} holds a JSON {type(data).__name__}, "
-                            "not an object of scenario fields")
+        raise ScenarioError(
+            f"scenario file {str(path)!r} holds a JSON {type(data).__name__}, not an object of scenario fields"
+        )
     return data
 
 
@@ -393,7 +415,10 @@ def residual_scales(scale: float | None) -> dict[str, float]:
     if scale is None:
         return {}
     if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not 0.0 <= scale <= 4.0:
-        raise ScenarioError(f"residual_scale must be a number in [0, 4] (4: a heading residual of up to pi), "
-                            f"got {scale!r}")
-    return {"residual_heading_scale": Scenario.residual_heading_scale * scale,
-            "residual_speed_scale": Scenario.residual_speed_scale * scale}
+        raise ScenarioError(
+            f"residual_scale must be a number in [0, 4] (4: a heading residual of up to pi), got {scale!r}"
+        )
+    return {
+        "residual_heading_scale": Scenario.residual_heading_scale * scale,
+        "residual_speed_scale": Scenario.residual_speed_scale * scale,
+    }

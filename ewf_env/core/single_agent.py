@@ -18,7 +18,8 @@ for bit). Needs only gymnasium (not stable_baselines3).
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import gymnasium
 import numpy as np
@@ -35,8 +36,15 @@ class SingleUAVEnv(gymnasium.Env):
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 25}
 
-    def __init__(self, scenario: Any = "paper", learner: int = 0, scenario_fn: Callable[[int], Any] | None = None,
-                 render_mode: str | None = None, residual_scale: float | None = None, **overrides: Any) -> None:
+    def __init__(
+        self,
+        scenario: Any = "paper",
+        learner: int = 0,
+        scenario_fn: Callable[[int], Any] | None = None,
+        render_mode: str | None = None,
+        residual_scale: float | None = None,
+        **overrides: Any,
+    ) -> None:
         overrides = {**residual_scales(residual_scale), **overrides}
         self.overrides = dict(overrides, render_mode=render_mode)
         self.scenario_fn = scenario_fn
@@ -56,8 +64,9 @@ class SingleUAVEnv(gymnasium.Env):
         # (wrap_angle(theta + 0 * a) is not theta bit for bit); see ewf_env.core.wrappers.ZeroScaleResidual
         self._keep = np.array([sc.residual_heading_scale != 0.0, sc.residual_speed_scale != 0.0])
         if not 0 <= self.learner_index < len(env.possible_agents):
-            raise ValueError(f"learner {self.learner_index} does not exist: the scenario has "
-                             f"{len(env.possible_agents)} UAVs")
+            raise ValueError(
+                f"learner {self.learner_index} does not exist: the scenario has {len(env.possible_agents)} UAVs"
+            )
         self.learner = env.possible_agents[self.learner_index]
         return env
 
@@ -93,4 +102,3 @@ class SingleUAVEnv(gymnasium.Env):
 
     def close(self) -> None:
         self.par_env.close()
-

@@ -86,8 +86,9 @@ def _write_imageio_ffmpeg(frames: list[np.ndarray], path: Path, fps: float) -> N
     import imageio_ffmpeg
 
     first = _even(frames[0])
-    writer = imageio_ffmpeg.write_frames(str(path), (first.shape[1], first.shape[0]), fps=fps,
-                                         codec="libx264", pix_fmt_out="yuv420p", macro_block_size=2)
+    writer = imageio_ffmpeg.write_frames(
+        str(path), (first.shape[1], first.shape[0]), fps=fps, codec="libx264", pix_fmt_out="yuv420p", macro_block_size=2
+    )
     writer.send(None)  # seed the generator
     try:
         for f in frames:
@@ -145,8 +146,12 @@ def save_video(frames: Iterable[np.ndarray], path: str | Path, fps: float = 10.0
             _write_matplotlib_ffmpeg(frames, path, fps)
             return path
         gif = path.with_suffix(".gif")
-        warnings.warn(f"no MP4 encoder found (imageio-ffmpeg is not installed and there is no ffmpeg on "
-                      f"PATH): writing {gif} instead; for MP4: {INSTALL_HINT}", UserWarning, stacklevel=2)
+        warnings.warn(
+            f"no MP4 encoder found (imageio-ffmpeg is not installed and there is no ffmpeg on "
+            f"PATH): writing {gif} instead; for MP4: {INSTALL_HINT}",
+            UserWarning,
+            stacklevel=2,
+        )
         path = gif
     _write_gif(frames, path, fps)
     return path
@@ -179,10 +184,12 @@ class FrameRecorder:
 
     def policy(self, act: Callable[[dict], dict]) -> Callable[[dict], dict]:
         """``act`` that first records the frame at reset (the first call after ``reset``)."""
+
         def wrapped(obs: dict) -> dict:
             if self.env.t == 0:
                 self.record()
             return act(obs)
+
         return wrapped
 
     def on_step(self, env: EWFFormationEnv) -> None:

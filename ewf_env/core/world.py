@@ -97,8 +97,9 @@ class BulletWorld:
         self.obstacle_ids = []
         for x, y, r in obstacles:
             col = p.createCollisionShape(pybullet.GEOM_CAPSULE, radius=r, height=2.0 * altitude)
-            vis = p.createVisualShape(pybullet.GEOM_CYLINDER, radius=r, length=2.0 * altitude,
-                                      rgbaColor=[0.45, 0.45, 0.45, 1])
+            vis = p.createVisualShape(
+                pybullet.GEOM_CYLINDER, radius=r, length=2.0 * altitude, rgbaColor=[0.45, 0.45, 0.45, 1]
+            )
             self.obstacle_ids.append(p.createMultiBody(0.0, col, vis, [x, y, altitude]))
         n_bodies = max(self.uav_ids + self.obstacle_ids, default=-1) + 2
         self._body_to_uav = np.full(n_bodies, -1, dtype=np.int64)
@@ -151,8 +152,14 @@ class BulletWorld:
                 uo[ub, self._body_to_obstacle[a]] = True
         return uu, uo
 
-    def ray_candidates(self, positions: np.ndarray, alive: np.ndarray, angles: np.ndarray,
-                       length: float, surface: np.ndarray | None = None) -> np.ndarray:
+    def ray_candidates(
+        self,
+        positions: np.ndarray,
+        alive: np.ndarray,
+        angles: np.ndarray,
+        length: float,
+        surface: np.ndarray | None = None,
+    ) -> np.ndarray:
         """(N, R) mask of the rays that can reach an obstacle surface within ``length``.
 
         ``surface`` (N, M), the UAV-to-surface distances, may be passed when already computed.
@@ -165,8 +172,13 @@ class BulletWorld:
             return mask
         rad = self.obstacles[None, :, 2]
         if surface is None:
-            surface = np.hypot(self.obstacles[None, :, 0] - positions[:, None, 0],
-                               self.obstacles[None, :, 1] - positions[:, None, 1]) - rad
+            surface = (
+                np.hypot(
+                    self.obstacles[None, :, 0] - positions[:, None, 0],
+                    self.obstacles[None, :, 1] - positions[:, None, 1],
+                )
+                - rad
+            )
         ui, oi = np.nonzero((surface <= length) & alive[:, None])
         if ui.size == 0:
             return mask
@@ -183,8 +195,14 @@ class BulletWorld:
         np.logical_or.at(mask, ui, hit)
         return mask
 
-    def cast_rays(self, positions: np.ndarray, alive: np.ndarray, angles: np.ndarray,
-                  length: float, surface: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def cast_rays(
+        self,
+        positions: np.ndarray,
+        alive: np.ndarray,
+        angles: np.ndarray,
+        length: float,
+        surface: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Horizontal rays from every UAV at the inertial ``angles`` (one ``rayTestBatch`` call).
 
         Returns (N, R) hit distances (``length`` where nothing is hit), (N, R) obstacle index of
@@ -258,11 +276,9 @@ class BulletWorld:
         # A far, narrow perspective camera is orthographic to within 0.1 %: the TinyRenderer
         # draws nothing with a hand-made orthographic matrix.
         distance = 20.0 * max(half_w, half_h)
-        view = p.computeViewMatrix([cx, cy, self.altitude + distance], [cx, cy, self.altitude],
-                                   [0.0, 1.0, 0.0])
+        view = p.computeViewMatrix([cx, cy, self.altitude + distance], [cx, cy, self.altitude], [0.0, 1.0, 0.0])
         fov = float(np.degrees(2.0 * np.arctan(half_h / distance)))
         proj = p.computeProjectionMatrixFOV(fov, half_w / half_h, distance * 0.5, distance * 1.5)
-        _, _, rgba, _, _ = p.getCameraImage(width_px, height_px, view, proj,
-                                            renderer=pybullet.ER_TINY_RENDERER)
+        _, _, rgba, _, _ = p.getCameraImage(width_px, height_px, view, proj, renderer=pybullet.ER_TINY_RENDERER)
         img = np.asarray(rgba, dtype=np.uint8).reshape(height_px, width_px, 4)
         return img[:, :, :3].copy()

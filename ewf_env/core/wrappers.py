@@ -121,8 +121,13 @@ class FormationEnvFactory:
     the env in ``ActionRepeat`` (each action held for that many 0.02 s steps). ``overrides`` are further
     scenario fields or ``max_cycles``; they win over the field's own values. Picklable."""
 
-    def __init__(self, residual_scale: float | None = None, action_repeat: int = 1,
-                 probe_target: float | None = None, **overrides: Any) -> None:
+    def __init__(
+        self,
+        residual_scale: float | None = None,
+        action_repeat: int = 1,
+        probe_target: float | None = None,
+        **overrides: Any,
+    ) -> None:
         if int(action_repeat) != action_repeat or action_repeat < 1:
             raise ValueError(f"action_repeat must be an integer >= 1, got {action_repeat!r}")
         self.action_repeat = int(action_repeat)

@@ -6,10 +6,7 @@ import numpy as np
 
 
 def elastic_weighting_factor(
-    distance: np.ndarray | float,
-    d_safe: np.ndarray | float,
-    d_sense: np.ndarray | float,
-    e_g: float = 0.5,
+    distance: np.ndarray | float, d_safe: np.ndarray | float, d_sense: np.ndarray | float, e_g: float = 0.5
 ) -> np.ndarray:
     """E for a UAV at ``distance`` from one threat (Definition 4.1, Eqs. 27-28).
 

@@ -40,8 +40,10 @@ class GuidanceParams:
         """(d_safe, d_sense) of each threat slot: k UAV slots, then m obstacle slots."""
         key = (self, k, m)
         if key not in _SLOT_CACHE:
-            _SLOT_CACHE[key] = (np.array([self.d_safe_uav] * k + [self.d_safe_obstacle] * m),
-                                np.array([self.d_sense_uav] * k + [self.d_sense_obstacle] * m))
+            _SLOT_CACHE[key] = (
+                np.array([self.d_safe_uav] * k + [self.d_safe_obstacle] * m),
+                np.array([self.d_sense_uav] * k + [self.d_sense_obstacle] * m),
+            )
         return _SLOT_CACHE[key]
 
 
@@ -148,8 +150,7 @@ def expert_command(p: Perception, g: GuidanceParams, own_dir: np.ndarray | None 
     if own_dir is None:  # the caller may pass heading_vectors(p.heading) it already has
         own_dir = heading_vectors(p.heading)
     r_form, v_c, case = formation_command(
-        p.to_formation, p.direction, p.heading, g.look_ahead, g.case22_angle,
-        g.v_ref, g.v_min, g.v_max,
+        p.to_formation, p.direction, p.heading, g.look_ahead, g.case22_angle, g.v_ref, g.v_min, g.v_max
     )
     t = threat_slots(p, g, own_dir)
     e_threat = np.where(t.mask, elastic_weighting_factor(t.dist, t.d_safe, t.d_sense, g.e_g), 1.0)

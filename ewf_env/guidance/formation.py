@@ -24,9 +24,7 @@ def _centred(offsets: np.ndarray) -> np.ndarray:
     return offsets - offsets.mean(axis=0, keepdims=True)
 
 
-def formation_offsets(
-    shape: str, n: int, spacing: float, v_half_angle: float = np.pi / 6
-) -> np.ndarray:
+def formation_offsets(shape: str, n: int, spacing: float, v_half_angle: float = np.pi / 6) -> np.ndarray:
     """Formation positions relative to the geometric centre, in the structure frame (x forward).
 
     The offsets sum to zero, so the geometric centre of UAVs flying exactly in formation is the
@@ -87,8 +85,9 @@ def formation_offsets(
     return _centred(np.asarray(pts, dtype=float))
 
 
-def structure_offsets(offsets: np.ndarray | None, shape: str, n: int, spacing: float,
-                      v_half_angle: float = np.pi / 6) -> np.ndarray:
+def structure_offsets(
+    offsets: np.ndarray | None, shape: str, n: int, spacing: float, v_half_angle: float = np.pi / 6
+) -> np.ndarray:
     """The formation's slots relative to its geometric centre in the structure frame: given
     ``offsets`` (a scenario's own ``formation_offsets``) centred, else the ``shape``'s."""
     if offsets is not None:
@@ -96,8 +95,7 @@ def structure_offsets(offsets: np.ndarray | None, shape: str, n: int, spacing: f
     return formation_offsets(shape, n, spacing, v_half_angle)
 
 
-def structure_frame(start_centre: np.ndarray, goal: np.ndarray, local_offsets: np.ndarray
-                    ) -> tuple[float, np.ndarray]:
+def structure_frame(start_centre: np.ndarray, goal: np.ndarray, local_offsets: np.ndarray) -> tuple[float, np.ndarray]:
     """(heading, slot offsets) of a structure that flies from ``start_centre`` to ``goal``: the
     heading of the line between them and the local offsets rotated onto it (Sec. 2.1). The UAVs'
     destinations are ``goal + offsets``."""
@@ -119,9 +117,7 @@ def geometric_center(positions: np.ndarray, alive: np.ndarray | None = None) -> 
     return positions[alive].mean(axis=0)
 
 
-def centroid_anchor(
-    positions: np.ndarray, offsets: np.ndarray, heard: np.ndarray
-) -> np.ndarray:
+def centroid_anchor(positions: np.ndarray, offsets: np.ndarray, heard: np.ndarray) -> np.ndarray:
     """Each UAV's estimate of the structure anchor from the UAVs it hears (Eq. 6, decentralised).
 
     ``heard[i, j]`` is True when UAV i has UAV j's position (Assumption 2.2), including j = i.

@@ -35,10 +35,17 @@ def fly_expert(scenario: Any, seed: int = 0) -> dict[str, Any]:
         contacts += sum(bool(i["collided_with"]) for i in infos.values())
         min_obst = min(min_obst, float(env.true_obstacle_distances.min(initial=math.inf)))
         min_uav = min(min_uav, float(env.true_uav_distances.min(initial=math.inf)))
-    out = {"goal": bool(env.goal_reached), "contacts": contacts, "steps": env.t,
-           "max_cycles": env.max_cycles, "n_uavs": env.n, "n_obstacles": env.scenario.n_obstacles,
-           "min_obstacle_surface": min_obst, "min_uav_distance": min_uav,
-           "success": bool(env.goal_reached) and contacts == 0}
+    out = {
+        "goal": bool(env.goal_reached),
+        "contacts": contacts,
+        "steps": env.t,
+        "max_cycles": env.max_cycles,
+        "n_uavs": env.n,
+        "n_obstacles": env.scenario.n_obstacles,
+        "min_obstacle_surface": min_obst,
+        "min_uav_distance": min_uav,
+        "success": bool(env.goal_reached) and contacts == 0,
+    }
     env.close()
     return out
 
@@ -53,8 +60,7 @@ def _write_assets(directory: Path) -> list[Path]:
     for tier in TIERS:
         sc = suite_scenario(tier, SPLITS["test"][0])
         sc["name"] = f"{tier}_example"
-        sc["description"] = f"suite_scenario({tier!r}, {SPLITS['test'][0]}), the first test seed: " \
-            + sc["description"]
+        sc["description"] = f"suite_scenario({tier!r}, {SPLITS['test'][0]}), the first test seed: " + sc["description"]
         out.append(_dump(sc, directory / f"{tier}_example.json"))
     out.append(_dump(swarm_scenario(), directory / "swarm50.json"))
     return out
@@ -85,8 +91,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--tier", choices=TIERS, default="hard")
     parser.add_argument("--seed", type=int, default=None, help="one seed (default: the first test seed)")
     parser.add_argument("--out", type=Path, help="write the scenario JSON here")
-    parser.add_argument("--write-assets", action="store_true",
-                        help="regenerate assets/scenarios/{easy,medium,hard}_example.json and swarm50.json")
+    parser.add_argument(
+        "--write-assets",
+        action="store_true",
+        help="regenerate assets/scenarios/{easy,medium,hard}_example.json and swarm50.json",
+    )
     parser.add_argument("--fly", action="store_true", help="fly the expert on --episodes seeds of --split")
     parser.add_argument("--split", choices=list(SPLITS), default="test")
     parser.add_argument("--episodes", type=int, default=20)
@@ -129,9 +138,12 @@ def _fly_main(args) -> int:
     ok = sum(r["success"] for r in rows)
     goal = sum(r["goal"] for r in rows)
     clean = sum(r["contacts"] == 0 for r in rows)
-    print(f"{args.tier} {args.split} seeds {seeds[0]}..{seeds[-1]} ({len(rows)}): expert success "
-          f"{ok}/{len(rows)} = {ok / max(len(rows), 1):.0%} (goal {goal}, no contact {clean}), "
-          f"wall {wall:.1f} s with {args.workers} worker(s)", file=sys.stderr)
+    print(
+        f"{args.tier} {args.split} seeds {seeds[0]}..{seeds[-1]} ({len(rows)}): expert success "
+        f"{ok}/{len(rows)} = {ok / max(len(rows), 1):.0%} (goal {goal}, no contact {clean}), "
+        f"wall {wall:.1f} s with {args.workers} worker(s)",
+        file=sys.stderr,
+    )
     return 0
 
 

@@ -12,8 +12,16 @@ from .solvability import is_solvable, min_gap
 from .tiers import COMMON, MARGIN, OPEN_TIER, ROUND, TIME_MARGIN, TRIES
 
 
-def _fits(x: float, y: float, r: float, placed: list[list[float]], keep_out: np.ndarray,
-          gap: float, sense: float, length: float) -> bool:
+def _fits(
+    x: float,
+    y: float,
+    r: float,
+    placed: list[list[float]],
+    keep_out: np.ndarray,
+    gap: float,
+    sense: float,
+    length: float,
+) -> bool:
     """The rule for one candidate (path frame): gaps to the placed obstacles, clear of the keep-out
     points (starts, slots, goal), between start and goal."""
     if not MARGIN <= x <= length - MARGIN:
@@ -60,8 +68,9 @@ def generate(
     def try_place(draw) -> bool:
         for _ in range(TRIES):
             cand = draw()
-            if all(_fits(x, y, r, placed + cand[:k], keep_out, gap, sense, path_length)
-                   for k, (x, y, r) in enumerate(cand)):
+            if all(
+                _fits(x, y, r, placed + cand[:k], keep_out, gap, sense, path_length) for k, (x, y, r) in enumerate(cand)
+            ):
                 placed.extend(cand)
                 return True
         return False
@@ -98,12 +107,14 @@ def generate(
     to_goal = goal - starts.mean(axis=0)  # as the env's reset sees it
     heading = round(float(math.atan2(to_goal[1], to_goal[0])), 6)
     dropped = 2 * gates + rest - obst.shape[0]
-    desc = (f"{name}: {n_uavs} UAVs in a {shape} (spacing {spacing:.1f} m, lateral extent "
-            f"{w_lat:.1f} m, width W_f {w_f:.1f} m), path {path_length:.0f} m at "
-            f"{math.degrees(angle):.0f} deg, {obst.shape[0]} obstacles ({2 * placed_gates} in "
-            f"{placed_gates} gates, {placed_near} near the path, {placed_free} elsewhere; "
-            f"{dropped} dropped), field width {field_width:.0f} m, "
-            f"d_safe/d_sense obstacle {d_safe:g}/{sense:g} m, min gap {gap:g} m.")
+    desc = (
+        f"{name}: {n_uavs} UAVs in a {shape} (spacing {spacing:.1f} m, lateral extent "
+        f"{w_lat:.1f} m, width W_f {w_f:.1f} m), path {path_length:.0f} m at "
+        f"{math.degrees(angle):.0f} deg, {obst.shape[0]} obstacles ({2 * placed_gates} in "
+        f"{placed_gates} gates, {placed_near} near the path, {placed_free} elsewhere; "
+        f"{dropped} dropped), field width {field_width:.0f} m, "
+        f"d_safe/d_sense obstacle {d_safe:g}/{sense:g} m, min gap {gap:g} m."
+    )
     scenario = {
         "description": desc,
         "name": name,
@@ -126,8 +137,9 @@ def generate(
     return scenario
 
 
-def open_field(rng: np.random.Generator, n_uavs: int, n_obstacles: int, angle: float,
-               name: str = "open") -> dict[str, Any]:
+def open_field(
+    rng: np.random.Generator, n_uavs: int, n_obstacles: int, angle: float, name: str = "open"
+) -> dict[str, Any]:
     """A field of the ``open`` tier (``OPEN_TIER``): ``n_uavs`` UAVs in the paper's V, up to
     ``n_obstacles`` cylinders placed by rejection sampling (an obstacle that finds no place in
     ``TRIES`` draws is dropped; the description records it), the layout rotated by ``angle``."""
@@ -139,9 +151,11 @@ def open_field(rng: np.random.Generator, n_uavs: int, n_obstacles: int, angle: f
     for _ in range(n_obstacles):
         for _ in range(TRIES):
             x, y = rng.uniform(*spec["along"]), rng.uniform(-half_band, half_band)
-            if (np.hypot(local[:, 0] - x, local[:, 1] - y).min() >= spec["start_clearance"] + MARGIN
-                    and math.hypot(goal_local[0] - x, goal_local[1] - y) >= spec["goal_clearance"] + MARGIN
-                    and all(math.hypot(x - ox, y - oy) >= spec["min_separation"] + MARGIN for ox, oy in placed)):
+            if (
+                np.hypot(local[:, 0] - x, local[:, 1] - y).min() >= spec["start_clearance"] + MARGIN
+                and math.hypot(goal_local[0] - x, goal_local[1] - y) >= spec["goal_clearance"] + MARGIN
+                and all(math.hypot(x - ox, y - oy) >= spec["min_separation"] + MARGIN for ox, oy in placed)
+            ):
                 placed.append((x, y))
                 break
     obst = np.array([[x, y, radius] for x, y in placed], dtype=float).reshape(-1, 3)
@@ -151,12 +165,19 @@ def open_field(rng: np.random.Generator, n_uavs: int, n_obstacles: int, angle: f
     goal = rotate(goal_local, angle).round(ROUND)
     to_goal = goal - starts.mean(axis=0)
     heading = round(float(math.atan2(to_goal[1], to_goal[0])), 6)
-    f = {**COMMON, "d_safe_obstacle": spec["d_safe_obstacle"], "d_sense_obstacle": spec["d_sense_obstacle"],
-         "k_neighbours": spec["k_neighbours"], "v_half_angle": spec["v_half_angle"]}
-    desc = (f"{name}: {n_uavs} UAVs in the paper's V (12 m, 30 deg), path {spec['path_length']:.0f} m at "
-            f"{math.degrees(angle):.0f} deg, {obst.shape[0]} obstacles of radius {radius:g} m "
-            f"({n_obstacles - obst.shape[0]} dropped), d_safe/d_sense obstacle "
-            f"{spec['d_safe_obstacle']:g}/{spec['d_sense_obstacle']:g} m from the surface.")
+    f = {
+        **COMMON,
+        "d_safe_obstacle": spec["d_safe_obstacle"],
+        "d_sense_obstacle": spec["d_sense_obstacle"],
+        "k_neighbours": spec["k_neighbours"],
+        "v_half_angle": spec["v_half_angle"],
+    }
+    desc = (
+        f"{name}: {n_uavs} UAVs in the paper's V (12 m, 30 deg), path {spec['path_length']:.0f} m at "
+        f"{math.degrees(angle):.0f} deg, {obst.shape[0]} obstacles of radius {radius:g} m "
+        f"({n_obstacles - obst.shape[0]} dropped), d_safe/d_sense obstacle "
+        f"{spec['d_safe_obstacle']:g}/{spec['d_sense_obstacle']:g} m from the surface."
+    )
     return {
         "description": desc,
         "name": name,

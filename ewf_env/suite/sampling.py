@@ -26,8 +26,9 @@ def _window(split: str, start: int, stop: int | None) -> range:
     seeds = SPLITS[split]
     stop = seeds.stop if stop is None else stop
     if not (seeds.start <= start < stop <= seeds.stop):
-        raise ValueError(f"seed window {start}..{stop - 1} is not inside split {split!r} "
-                         f"({seeds.start}..{seeds.stop - 1})")
+        raise ValueError(
+            f"seed window {start}..{stop - 1} is not inside split {split!r} ({seeds.start}..{seeds.stop - 1})"
+        )
     return range(start, stop)
 
 
@@ -37,8 +38,14 @@ def _as_counts(n_uavs: int | Iterable[int] | None) -> frozenset[int] | None:
     return frozenset([int(n_uavs)] if isinstance(n_uavs, (int, np.integer)) else (int(n) for n in n_uavs))
 
 
-def suite_field_seeds(tier: str, split: str, n_uavs: int | Iterable[int] | None = None, n: int | None = None,
-                      start: int | None = None, stop: int | None = None) -> list[int]:
+def suite_field_seeds(
+    tier: str,
+    split: str,
+    n_uavs: int | Iterable[int] | None = None,
+    n: int | None = None,
+    start: int | None = None,
+    stop: int | None = None,
+) -> list[int]:
     """Seeds of ``split`` in ``[start, stop)`` (default: the whole split), in order, whose suite
     field has ``n_uavs`` UAVs (an int or a set; None: any), at most ``n`` of them."""
     counts = _as_counts(n_uavs)
@@ -50,13 +57,21 @@ def suite_field_seeds(tier: str, split: str, n_uavs: int | Iterable[int] | None 
             if n is not None and len(out) >= n:
                 break
     if n is not None and len(out) < n:
-        raise ValueError(f"only {len(out)} fields of {tier}/{split} in {window.start}..{window.stop - 1} "
-                         f"have {sorted(counts or [])} UAVs; asked for {n}")
+        raise ValueError(
+            f"only {len(out)} fields of {tier}/{split} in {window.start}..{window.stop - 1} "
+            f"have {sorted(counts or [])} UAVs; asked for {n}"
+        )
     return out
 
 
-def suite_fields(tier: str, split: str, n_uavs: int | Iterable[int] | None = None, n: int = 1,
-                 start: int | None = None, stop: int | None = None) -> list[dict[str, Any]]:
+def suite_fields(
+    tier: str,
+    split: str,
+    n_uavs: int | Iterable[int] | None = None,
+    n: int = 1,
+    start: int | None = None,
+    stop: int | None = None,
+) -> list[dict[str, Any]]:
     """The first ``n`` suite scenarios (dicts) of ``split`` in ``[start, stop)`` with ``n_uavs`` UAVs.
 
     The UAV count is "forced" by skipping seeds, not by changing the generator: ``suite_scenario``
@@ -75,8 +90,15 @@ class SuiteFieldSampler:
     field stream is reproducible from the episode seeds and never leaves the window. ``overrides``
     (e.g. ``max_cycles``) are applied to every field. Picklable (for ``SubprocAgentVecEnv``)."""
 
-    def __init__(self, tier: str, split: str = "train", n_uavs: int | Iterable[int] | None = None,
-                 start: int | None = None, stop: int | None = None, **overrides: Any) -> None:
+    def __init__(
+        self,
+        tier: str,
+        split: str = "train",
+        n_uavs: int | Iterable[int] | None = None,
+        start: int | None = None,
+        stop: int | None = None,
+        **overrides: Any,
+    ) -> None:
         if tier not in TIERS:
             raise ValueError(f"tier must be one of {list(TIERS)}, got {tier!r}")
         self.tier, self.split = tier, split
@@ -104,5 +126,7 @@ class SuiteFieldSampler:
 
     def __repr__(self) -> str:
         n = "any" if self.counts is None else sorted(self.counts)
-        return (f"SuiteFieldSampler({self.tier!r}, {self.split!r}, n_uavs={n}, seeds "
-                f"{self.window.start}..{self.window.stop - 1})")
+        return (
+            f"SuiteFieldSampler({self.tier!r}, {self.split!r}, n_uavs={n}, seeds "
+            f"{self.window.start}..{self.window.stop - 1})"
+        )

@@ -29,9 +29,20 @@ def suite_scenario(tier: str, seed: int) -> dict[str, Any]:
     gates = int(rng.integers(spec["gates"][0], spec["gates"][1] + 1))
     angle = float(rng.uniform(-math.pi, math.pi))
     return generate(
-        rng, n, shape, spacing, length, spec["field_width"], count, spec["radius"],
-        near_path=spec["near_path"], gates=gates, gate_gap=spec["gate_gap"], angle=angle,
-        name=f"{tier}_{seed}", d_sense_obstacle=spec["d_sense_obstacle"],
+        rng,
+        n,
+        shape,
+        spacing,
+        length,
+        spec["field_width"],
+        count,
+        spec["radius"],
+        near_path=spec["near_path"],
+        gates=gates,
+        gate_gap=spec["gate_gap"],
+        angle=angle,
+        name=f"{tier}_{seed}",
+        d_sense_obstacle=spec["d_sense_obstacle"],
     )
 
 
@@ -42,15 +53,29 @@ def suite_seeds(tier: str, split: str, episodes: int, offset: int = 0) -> list[i
         raise ValueError(f"split must be one of {list(SPLITS)}, got {split!r}")
     seeds = SPLITS[split]
     if episodes < 0 or offset < 0 or offset + episodes > len(seeds):
-        raise ValueError(f"split {split!r} has {len(seeds)} seeds ({seeds.start}..{seeds.stop - 1}); "
-                         f"asked for {episodes} from offset {offset}")
-    return list(seeds[offset:offset + episodes])
+        raise ValueError(
+            f"split {split!r} has {len(seeds)} seeds ({seeds.start}..{seeds.stop - 1}); "
+            f"asked for {episodes} from offset {offset}"
+        )
+    return list(seeds[offset : offset + episodes])
 
 
 def swarm_scenario(seed: int = 0) -> dict[str, Any]:
     """``assets/scenarios/swarm50.json``: 50 UAVs in a box past a modest obstacle field, +x."""
     rng = np.random.default_rng(np.random.SeedSequence([SWARM_STREAM, seed]))
-    sc = generate(rng, 50, "box", 12.0, 1200.0, 600.0, 12, (10.0, 20.0), near_path=0.25,
-                  name="swarm50", d_sense_obstacle=50.0, k_neighbours=6)
+    sc = generate(
+        rng,
+        50,
+        "box",
+        12.0,
+        1200.0,
+        600.0,
+        12,
+        (10.0, 20.0),
+        near_path=0.25,
+        name="swarm50",
+        d_sense_obstacle=50.0,
+        k_neighbours=6,
+    )
     sc["description"] = "Scale: " + sc["description"]
     return sc

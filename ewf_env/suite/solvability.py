@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -63,24 +62,27 @@ def solvability_violations(scenario: Any) -> list[str]:
             break
         surf = np.hypot(*(pts[:, None, :] - xy[None, :, :]).transpose(2, 0, 1)) - r[None, :]
         p, k = np.nonzero(surf < sc.d_sense_obstacle - 1e-9)
-        out += [f"obstacle {b} surface {surf[a, b]:.2f} m from {label} {a} (< d_sense_obstacle "
-                f"{sc.d_sense_obstacle:g} m)" for a, b in zip(p, k)]
+        out += [
+            f"obstacle {b} surface {surf[a, b]:.2f} m from {label} {a} (< d_sense_obstacle {sc.d_sense_obstacle:g} m)"
+            for a, b in zip(p, k)
+        ]
     centre = starts.mean(axis=0)
     axis = sc.goal - centre
     length = float(np.hypot(*axis))
     if obst.shape[0] and length > 0:
         along = (xy - centre) @ (axis / length)
         for b in np.nonzero((along < 0.0) | (along > length))[0]:
-            out.append(f"obstacle {b} is not between start and goal (along-track {along[b]:.1f} m of "
-                       f"{length:.1f} m)")
+            out.append(f"obstacle {b} is not between start and goal (along-track {along[b]:.1f} m of {length:.1f} m)")
     elif obst.shape[0]:
         out.append("start centre and goal coincide: no start-to-goal segment")
     for label, pts in (("start positions", starts), ("destination slots", slots)):
         if pts.shape[0] > 1:
             d = np.hypot(*(pts[:, None, :] - pts[None, :, :]).transpose(2, 0, 1))
             i, j = np.nonzero(np.triu(d < sc.d_safe_uav - 1e-9, 1))
-            out += [f"{label} {a} and {b} are {d[a, b]:.2f} m apart (< d_safe_uav {sc.d_safe_uav:g} m)"
-                    for a, b in zip(i, j)]
+            out += [
+                f"{label} {a} and {b} are {d[a, b]:.2f} m apart (< d_safe_uav {sc.d_safe_uav:g} m)"
+                for a, b in zip(i, j)
+            ]
     return out
 
 

@@ -20,9 +20,15 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-_LAZY = {"AgentVecEnv": "vec_env", "formation_success": "vec_env", "uav_flags": "vec_env",
-         "SubprocAgentVecEnv": "subproc", "TrainConfig": "config", "NormalizationStats": "stats",
-         "require_train": "optional"}
+_LAZY = {
+    "AgentVecEnv": "vec_env",
+    "formation_success": "vec_env",
+    "uav_flags": "vec_env",
+    "SubprocAgentVecEnv": "subproc",
+    "TrainConfig": "config",
+    "NormalizationStats": "stats",
+    "require_train": "optional",
+}
 
 
 def __getattr__(name: str) -> Any:

@@ -22,14 +22,34 @@ def algo_kwargs(cfg) -> dict[str, Any]:
     common = dict(learning_rate=cfg.learning_rate, gamma=cfg.gamma, batch_size=cfg.batch_size)
     if cfg.algo == "ppo":
         # ortho_init (SB3's default) gives the action head gain 0.01: the first residuals are ~0
-        policy = dict(net_arch=dict(pi=cfg.net_arch, vf=cfg.net_arch), activation_fn=torch.nn.Tanh,
-                      log_std_init=cfg.log_std_init, ortho_init=True)
-        return dict(common, n_steps=cfg.n_steps, n_epochs=cfg.n_epochs, gae_lambda=cfg.gae_lambda,
-                    clip_range=cfg.clip_range, ent_coef=cfg.ent_coef, vf_coef=cfg.vf_coef,
-                    max_grad_norm=cfg.max_grad_norm, target_kl=cfg.target_kl, policy_kwargs=policy)
+        policy = dict(
+            net_arch=dict(pi=cfg.net_arch, vf=cfg.net_arch),
+            activation_fn=torch.nn.Tanh,
+            log_std_init=cfg.log_std_init,
+            ortho_init=True,
+        )
+        return dict(
+            common,
+            n_steps=cfg.n_steps,
+            n_epochs=cfg.n_epochs,
+            gae_lambda=cfg.gae_lambda,
+            clip_range=cfg.clip_range,
+            ent_coef=cfg.ent_coef,
+            vf_coef=cfg.vf_coef,
+            max_grad_norm=cfg.max_grad_norm,
+            target_kl=cfg.target_kl,
+            policy_kwargs=policy,
+        )
     policy = dict(net_arch=cfg.net_arch, activation_fn=torch.nn.ReLU)
-    return dict(common, buffer_size=cfg.buffer_size, learning_starts=cfg.learning_starts, tau=cfg.tau,
-                train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps, policy_kwargs=policy)
+    return dict(
+        common,
+        buffer_size=cfg.buffer_size,
+        learning_starts=cfg.learning_starts,
+        tau=cfg.tau,
+        train_freq=cfg.train_freq,
+        gradient_steps=cfg.gradient_steps,
+        policy_kwargs=policy,
+    )
 
 
 def algo_class(name: str):
@@ -41,8 +61,15 @@ def algo_class(name: str):
 
 def new_model(cfg, venv):
     """A fresh model on ``venv``; SAC starts exactly at the expert (mean residual 0)."""
-    model = algo_class(cfg.algo)("MlpPolicy", venv, tensorboard_log=str(Path(cfg.out) / "tb"), seed=cfg.seed,
-                                 device=cfg.device, verbose=cfg.verbose, **algo_kwargs(cfg))
+    model = algo_class(cfg.algo)(
+        "MlpPolicy",
+        venv,
+        tensorboard_log=str(Path(cfg.out) / "tb"),
+        seed=cfg.seed,
+        device=cfg.device,
+        verbose=cfg.verbose,
+        **algo_kwargs(cfg),
+    )
     if cfg.algo == "sac":
         import torch
 

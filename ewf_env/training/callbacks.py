@@ -115,13 +115,25 @@ def make_callbacks(cfg, train_num_envs: int, eval_env, config_file: Path, eval_d
     if cfg.critic_warmup > 0 and cfg.algo == "ppo":
         callbacks.append(CriticWarmup(cfg.critic_warmup))
     if cfg.checkpoint_freq > 0:
-        callbacks.append(Checkpoints(max(cfg.checkpoint_freq // train_num_envs, 1), str(out / "checkpoints"),
-                                     name_prefix=cfg.algo, save_vecnormalize=True,
-                                     save_replay_buffer=cfg.algo == "sac"))
+        callbacks.append(
+            Checkpoints(
+                max(cfg.checkpoint_freq // train_num_envs, 1),
+                str(out / "checkpoints"),
+                name_prefix=cfg.algo,
+                save_vecnormalize=True,
+                save_replay_buffer=cfg.algo == "sac",
+            )
+        )
     evaluator = None
     if cfg.eval_freq > 0:
-        evaluator = TimedEval(eval_env, callback_on_new_best=SaveBest(out / "best", config_file),
-                              n_eval_episodes=eval_env.num_envs, eval_freq=max(cfg.eval_freq // train_num_envs, 1),
-                              log_path=str(out / eval_dir), deterministic=True, verbose=cfg.verbose)
+        evaluator = TimedEval(
+            eval_env,
+            callback_on_new_best=SaveBest(out / "best", config_file),
+            n_eval_episodes=eval_env.num_envs,
+            eval_freq=max(cfg.eval_freq // train_num_envs, 1),
+            log_path=str(out / eval_dir),
+            deterministic=True,
+            verbose=cfg.verbose,
+        )
         callbacks.append(evaluator)
     return callbacks, evaluator

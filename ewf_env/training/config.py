@@ -28,8 +28,12 @@ ALGO_DEFAULTS = {  # options whose default depends on the algorithm (None on the
     "sac": {"batch_size": 256, "learning_rate": 3e-4},
 }
 JSON_EXTRAS = ("observation", "resolved")  # what a saved config.json holds beside the options
-GROUPS = {"run": "run", "env": "environment", "eval": "evaluation and checkpoints (frequencies in agent-steps)",
-          "algo": "algorithm (PPO unless marked SAC)"}
+GROUPS = {
+    "run": "run",
+    "env": "environment",
+    "eval": "evaluation and checkpoints (frequencies in agent-steps)",
+    "algo": "algorithm (PPO unless marked SAC)",
+}
 
 
 def opt(default: Any, help: str, group: str, choices: list[str] | None = None, cli: Any = None, **kw: Any):
@@ -45,46 +49,88 @@ def opt(default: Any, help: str, group: str, choices: list[str] | None = None, c
 class TrainConfig:
     # -- run
     algo: str = opt("ppo", "the SB3 algorithm", "run", ["ppo", "sac"])
-    timesteps: int = opt(1_000_000, "agent-steps to train (one UAV for one 0.02 s step is one timestep); with "
-                         "--resume, this many more", "run")
+    timesteps: int = opt(
+        1_000_000,
+        "agent-steps to train (one UAV for one 0.02 s step is one timestep); with --resume, this many more",
+        "run",
+    )
     seed: int = opt(0, "seeds python, numpy, torch and the field streams", "run")
     out: Path | None = opt(None, "output folder (None: runs/ALGO_TIER_sSEED)", "run")
     config: Path | None = opt(None, "JSON file of option values (e.g. a saved config.json)", "run")
-    resume: Path | None = opt(None, "continue from a checkpoint .zip (its *_vecnormalize_*.json or .pkl beside it) "
-                              "or a folder with model.zip + vecnormalize.json (or .pkl)", "run")
-    time_budget: float | None = opt(None, "stop after this many minutes of wall clock (the budget of an ablation "
-                                    "arm), or at --timesteps", "run")
+    resume: Path | None = opt(
+        None,
+        "continue from a checkpoint .zip (its *_vecnormalize_*.json or .pkl beside it) "
+        "or a folder with model.zip + vecnormalize.json (or .pkl)",
+        "run",
+    )
+    time_budget: float | None = opt(
+        None, "stop after this many minutes of wall clock (the budget of an ablation arm), or at --timesteps", "run"
+    )
     device: str = opt("cpu", "torch device", "run")
-    torch_threads: int = opt(1, "torch intra-op threads (the result depends on it; 1 leaves the cores to the envs)",
-                             "run")
+    torch_threads: int = opt(
+        1, "torch intra-op threads (the result depends on it; 1 leaves the cores to the envs)", "run"
+    )
     progress_bar: bool = opt(True, "tqdm/rich bar", "run")
     verbose: int = opt(1, "SB3 verbosity", "run")
     # -- environment
     tier: str = opt("hard", "suite tier of the fields", "env", ["easy", "medium", "hard", "open"])
-    observation_frame: str = opt("inertial", "observation layout (ewf_env.core.observation): inertial, or body "
-                                 "(egocentric, O(1), closest approach)", "env", ["inertial", "body"])
-    k_neighbours: int | None = opt(None, "neighbour slots (None: the field's own); slots no UAV fills are masked",
-                                   "env")
-    reward_profile: str = opt("default", "reward weights' defaults (ewf_env.core.rewards); --reward overrides "
-                              "single weights", "env", ["default", "safety"])
-    residual_gate: str = opt("none", "threat: the residual is multiplied by (1 - E_uav), acting only where a "
-                             "threat is sensed", "env", ["none", "threat"])
-    objective: str = opt("env", "env: the env's reward; heading-offset: the learnability probe "
-                         "(ewf_env.training.probe)", "env", ["env", "heading-offset"])
-    n_uavs: list[int] = opt([10], "UAV count(s) of the fields, comma-separated; env k of each process flies the "
-                            "k-th count (cyclically), every episode on a new field with that count", "env", cli="10")
+    observation_frame: str = opt(
+        "inertial",
+        "observation layout (ewf_env.core.observation): inertial, or body (egocentric, O(1), closest approach)",
+        "env",
+        ["inertial", "body"],
+    )
+    k_neighbours: int | None = opt(
+        None, "neighbour slots (None: the field's own); slots no UAV fills are masked", "env"
+    )
+    reward_profile: str = opt(
+        "default",
+        "reward weights' defaults (ewf_env.core.rewards); --reward overrides single weights",
+        "env",
+        ["default", "safety"],
+    )
+    residual_gate: str = opt(
+        "none",
+        "threat: the residual is multiplied by (1 - E_uav), acting only where a threat is sensed",
+        "env",
+        ["none", "threat"],
+    )
+    objective: str = opt(
+        "env",
+        "env: the env's reward; heading-offset: the learnability probe (ewf_env.training.probe)",
+        "env",
+        ["env", "heading-offset"],
+    )
+    n_uavs: list[int] = opt(
+        [10],
+        "UAV count(s) of the fields, comma-separated; env k of each process flies the "
+        "k-th count (cyclically), every episode on a new field with that count",
+        "env",
+        cli="10",
+    )
     max_cycles: int | None = opt(None, "episode step limit (None: the field's own)", "env")
-    action_repeat: int = opt(1, "hold each action for this many 0.02 s env steps (ewf_env.core.wrappers."
-                             "ActionRepeat); a timestep is then one decision of one UAV; the harness's loader holds "
-                             "the model's actions the same way", "env")
-    reward: dict[str, float] = opt({}, "reward weights for training and validation, e.g. "
-                                   "'w_obstacle_safety=1,w_collision=200' (any scenario w_* field; unset ones keep "
-                                   "the scenario defaults)", "env", cli="")
-    residual_scale: float = opt(1.0, "multiplier of the residual scales (pi/4 rad, 2 m/s); 0 = the expert exactly",
-                                "env")
+    action_repeat: int = opt(
+        1,
+        "hold each action for this many 0.02 s env steps (ewf_env.core.wrappers."
+        "ActionRepeat); a timestep is then one decision of one UAV; the harness's loader holds "
+        "the model's actions the same way",
+        "env",
+    )
+    reward: dict[str, float] = opt(
+        {},
+        "reward weights for training and validation, e.g. "
+        "'w_obstacle_safety=1,w_collision=200' (any scenario w_* field; unset ones keep "
+        "the scenario defaults)",
+        "env",
+        cli="",
+    )
+    residual_scale: float = opt(
+        1.0, "multiplier of the residual scales (pi/4 rad, 2 m/s); 0 = the expert exactly", "env"
+    )
     envs: int = opt(4, "formation envs per process", "env")
-    subproc: int = opt(1, "processes running envs, --envs each (1: this process only; N>1: this one + N-1 workers)",
-                       "env")
+    subproc: int = opt(
+        1, "processes running envs, --envs each (1: this process only; N>1: this one + N-1 workers)", "env"
+    )
     val_start: int = opt(90_000, "train-split seeds below it train, from it up validate (EvalCallback)", "env")
     # -- evaluation and checkpoints
     eval_freq: int = opt(1_000_000, "evaluate every this many agent-steps (0: never)", "eval")
@@ -94,8 +140,9 @@ class TrainConfig:
     learning_rate: float | None = opt(None, "Adam step size (None: 3e-4)", "algo")
     gamma: float = opt(0.99, "discount (per 0.02 s step)", "algo")
     net_arch: list[int] = opt([128, 128], "hidden layer sizes of actor and critic", "algo", cli="128,128")
-    log_std_init: float = opt(-1.5, "initial log std of the Gaussian residual (-1.5: std 0.22, early rollouts stay "
-                              "near the expert)", "algo")
+    log_std_init: float = opt(
+        -1.5, "initial log std of the Gaussian residual (-1.5: std 0.22, early rollouts stay near the expert)", "algo"
+    )
     norm_reward: bool = opt(True, "VecNormalize rewards", "algo")
     n_steps: int = opt(256, "rollout steps per sub-environment", "algo")
     batch_size: int | None = opt(None, "minibatch size (None: 1024 PPO, 256 SAC)", "algo")
@@ -108,8 +155,9 @@ class TrainConfig:
     target_kl: float | None = opt(None, "stop an update's epochs past this KL (None: never)", "algo")
     critic_warmup: int = opt(0, "PPO: the first this many updates train the critic only (actor frozen)", "algo")
     buffer_size: int = opt(300_000, "SAC replay buffer", "algo")
-    learning_starts: int = opt(0, "SAC: uniform random actions before learning (0: random residuals would leave "
-                               "the expert)", "algo")
+    learning_starts: int = opt(
+        0, "SAC: uniform random actions before learning (0: random residuals would leave the expert)", "algo"
+    )
     train_freq: int = opt(1, "SAC: vec-env steps between updates", "algo")
     gradient_steps: int = opt(2, "SAC: gradient steps per update", "algo")
     tau: float = opt(0.005, "SAC: target smoothing", "algo")
@@ -229,8 +277,9 @@ def build_parser(doc: str | None = None) -> argparse.ArgumentParser:
     description, the rest the epilog (train.py passes its docstring)."""
     doc = doc or "Train a residual policy (train.py)."
     parts = doc.split("\n\n", 1)
-    p = argparse.ArgumentParser(description=parts[0], epilog=parts[1] if len(parts) > 1 else None,
-                                formatter_class=_Formatter)
+    p = argparse.ArgumentParser(
+        description=parts[0], epilog=parts[1] if len(parts) > 1 else None, formatter_class=_Formatter
+    )
     groups = {key: p.add_argument_group(title) for key, title in GROUPS.items()}
     for f in fields(TrainConfig):
         meta, kind = f.metadata, str(f.type).split(" |")[0]

@@ -126,10 +126,12 @@ def plot_diagnostics(out: Path) -> Path | None:
                 for k in sorted(c for c in data if c.startswith(key)):
                     ok = np.isfinite(data[k])
                     if ok.any() and np.nanmax(np.abs(data[k])) > 0:
-                        ax.plot(t[ok], data[k][ok], label=k[len(key):])
+                        ax.plot(t[ok], data[k][ok], label=k[len(key) :])
             else:
-                extra = {"success/episode": ["success/uav"], "residual/heading_mean": ["residual/speed_mean",
-                                                                                       "residual/abs_mean"]}
+                extra = {
+                    "success/episode": ["success/uav"],
+                    "residual/heading_mean": ["residual/speed_mean", "residual/abs_mean"],
+                }
                 for k in [key] + extra.get(key, []):
                     if k in data and np.isfinite(data[k]).any():
                         ok = np.isfinite(data[k])

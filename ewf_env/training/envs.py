@@ -18,9 +18,13 @@ def env_overrides(cfg) -> dict[str, Any]:
     """Scenario fields every env gets (the residual scales, reward weights and, if given, max_cycles)."""
     from ewf_env.core.scenario import residual_scales
 
-    out: dict[str, Any] = {"action_mode": "residual", **residual_scales(cfg.residual_scale),
-                           "observation_frame": cfg.observation_frame, "reward_profile": cfg.reward_profile,
-                           "residual_gate": cfg.residual_gate}
+    out: dict[str, Any] = {
+        "action_mode": "residual",
+        **residual_scales(cfg.residual_scale),
+        "observation_frame": cfg.observation_frame,
+        "reward_profile": cfg.reward_profile,
+        "residual_gate": cfg.residual_gate,
+    }
     if cfg.k_neighbours is not None:
         out["k_neighbours"] = cfg.k_neighbours
     if cfg.max_cycles is not None:
@@ -73,8 +77,9 @@ def make_train_venv(cfg):
     if cfg.subproc == 1:
         return AgentVecEnv([factory] * cfg.envs, scenario_fns=samplers(0))
     # N-1 worker processes + this one (its envs step while the workers step theirs)
-    return SubprocAgentVecEnv([partial(AgentVecEnv, [factory] * cfg.envs, scenario_fns=samplers(p))
-                               for p in range(cfg.subproc)], in_main=True)
+    return SubprocAgentVecEnv(
+        [partial(AgentVecEnv, [factory] * cfg.envs, scenario_fns=samplers(p)) for p in range(cfg.subproc)], in_main=True
+    )
 
 
 def make_eval_venv(cfg):

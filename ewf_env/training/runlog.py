@@ -38,10 +38,13 @@ def monitor_episodes(path: Path) -> dict[str, np.ndarray] | None:
         rows = list(csv.DictReader(line for line in fh if not line.startswith("#")))
     if not rows:
         return None
-    return {"steps": segment_start(path) + np.cumsum([float(r["l"]) for r in rows]),
-            "returns": np.array([float(r["r"]) for r in rows]),
-            "successes": (np.array([r["is_success"] == "True" for r in rows], dtype=float)
-                          if "is_success" in rows[0] else None)}
+    return {
+        "steps": segment_start(path) + np.cumsum([float(r["l"]) for r in rows]),
+        "returns": np.array([float(r["r"]) for r in rows]),
+        "successes": (
+            np.array([r["is_success"] == "True" for r in rows], dtype=float) if "is_success" in rows[0] else None
+        ),
+    }
 
 
 def rolling_window(n: int, cap: int = ROLLING_CAP) -> int:
@@ -73,17 +76,21 @@ def plot_learning_curve(out: Path) -> Path | None:
         ax1.plot(t, r.mean(axis=1), "o-", label=f"validation return, mean +- std ({path.parent.name})")
         ax1.fill_between(t, r.mean(axis=1) - r.std(axis=1), r.mean(axis=1) + r.std(axis=1), alpha=0.2)
         if "successes" in data.files and len(data["successes"]):
-            ax2.plot(t[-len(data["successes"]):], 100 * np.asarray(data["successes"], dtype=float).mean(axis=1),
-                     "o-", label=f"validation success % ({path.parent.name})")
+            ax2.plot(
+                t[-len(data["successes"]) :],
+                100 * np.asarray(data["successes"], dtype=float).mean(axis=1),
+                "o-",
+                label=f"validation success % ({path.parent.name})",
+            )
     for path in monitors:
         episodes = monitor_episodes(path)
         if episodes is None:
             continue
         steps, ret, ok = episodes["steps"], episodes["returns"], episodes["successes"]
         w = rolling_window(len(ret))
-        ax1.plot(steps[w - 1:], rolling_mean(ret, w), alpha=0.7, label=f"training return ({path.name}, rolling {w})")
+        ax1.plot(steps[w - 1 :], rolling_mean(ret, w), alpha=0.7, label=f"training return ({path.name}, rolling {w})")
         if ok is not None:
-            ax2.plot(steps[w - 1:], 100 * rolling_mean(ok, w), alpha=0.7, label=f"training success % (rolling {w})")
+            ax2.plot(steps[w - 1 :], 100 * rolling_mean(ok, w), alpha=0.7, label=f"training success % (rolling {w})")
     repeat = action_repeat(out)
     xlabel = "agent-steps" if repeat == 1 else f"agent-decisions (each held {repeat} x 0.02 s)"
     ax1.set_xlabel(xlabel)

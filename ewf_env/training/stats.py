@@ -76,31 +76,49 @@ class NormalizationStats:
         return reward.astype(np.float32)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"format": FORMAT, "version": VERSION, "norm_obs": bool(self.norm_obs),
-                "norm_reward": bool(self.norm_reward), "clip_obs": float(self.clip_obs),
-                "clip_reward": float(self.clip_reward), "epsilon": float(self.epsilon), "gamma": float(self.gamma),
-                "obs_rms": {"mean": self.obs_mean.tolist(), "var": self.obs_var.tolist(), "count": self.obs_count},
-                "ret_rms": {"mean": self.ret_mean, "var": self.ret_var, "count": self.ret_count}}
+        return {
+            "format": FORMAT,
+            "version": VERSION,
+            "norm_obs": bool(self.norm_obs),
+            "norm_reward": bool(self.norm_reward),
+            "clip_obs": float(self.clip_obs),
+            "clip_reward": float(self.clip_reward),
+            "epsilon": float(self.epsilon),
+            "gamma": float(self.gamma),
+            "obs_rms": {"mean": self.obs_mean.tolist(), "var": self.obs_var.tolist(), "count": self.obs_count},
+            "ret_rms": {"mean": self.ret_mean, "var": self.ret_var, "count": self.ret_count},
+        }
 
     @classmethod
     def from_dict(cls, d: Any, source: str | Path = "<dict>") -> NormalizationStats:
         """Checked: a ``ValueError`` naming ``source`` for anything that is not version-1 statistics."""
         try:
             if not isinstance(d, dict) or d.get("format") != FORMAT:
-                raise ValueError(f"not {FORMAT} statistics (no \"format\": \"{FORMAT}\")")
+                raise ValueError(f'not {FORMAT} statistics (no "format": "{FORMAT}")')
             if d.get("version") != VERSION:
                 raise ValueError(f"version {d.get('version')!r}, this reader knows {VERSION}")
             obs, ret = d["obs_rms"], d["ret_rms"]
             mean, var = np.asarray(obs["mean"], dtype=np.float64), np.asarray(obs["var"], dtype=np.float64)
             if mean.ndim != 1 or mean.shape != var.shape:
-                raise ValueError(f"obs_rms mean and var must be vectors of one length, got {mean.shape} and "
-                                 f"{var.shape}")
+                raise ValueError(
+                    f"obs_rms mean and var must be vectors of one length, got {mean.shape} and {var.shape}"
+                )
             flags = {k: d[k] for k in ("norm_obs", "norm_reward")}
             if not all(isinstance(v, bool) for v in flags.values()):
                 raise ValueError(f"norm_obs and norm_reward must be true or false, got {flags}")
-            return cls(mean, var, float(obs["count"]), float(ret["mean"]), float(ret["var"]), float(ret["count"]),
-                       clip_obs=float(d["clip_obs"]), clip_reward=float(d["clip_reward"]),
-                       epsilon=float(d["epsilon"]), gamma=float(d["gamma"]), **flags)
+            return cls(
+                mean,
+                var,
+                float(obs["count"]),
+                float(ret["mean"]),
+                float(ret["var"]),
+                float(ret["count"]),
+                clip_obs=float(d["clip_obs"]),
+                clip_reward=float(d["clip_reward"]),
+                epsilon=float(d["epsilon"]),
+                gamma=float(d["gamma"]),
+                **flags,
+            )
         except (KeyError, TypeError, ValueError) as exc:
             what = f"missing key {exc}" if isinstance(exc, KeyError) else str(exc)
             raise ValueError(f"{source}: invalid VecNormalize statistics: {what}") from None
@@ -111,10 +129,20 @@ class NormalizationStats:
         rms = getattr(vn, "obs_rms", None)
         if rms is None or isinstance(rms, dict) or not hasattr(vn, "ret_rms"):
             raise ValueError(f"{source}: not the VecNormalize of a Box observation (got {type(vn).__name__})")
-        return cls(np.array(rms.mean, dtype=np.float64).reshape(-1), np.array(rms.var, dtype=np.float64).reshape(-1),
-                   float(rms.count), float(vn.ret_rms.mean), float(vn.ret_rms.var), float(vn.ret_rms.count),
-                   clip_obs=float(vn.clip_obs), clip_reward=float(vn.clip_reward), epsilon=float(vn.epsilon),
-                   gamma=float(vn.gamma), norm_obs=bool(vn.norm_obs), norm_reward=bool(vn.norm_reward))
+        return cls(
+            np.array(rms.mean, dtype=np.float64).reshape(-1),
+            np.array(rms.var, dtype=np.float64).reshape(-1),
+            float(rms.count),
+            float(vn.ret_rms.mean),
+            float(vn.ret_rms.var),
+            float(vn.ret_rms.count),
+            clip_obs=float(vn.clip_obs),
+            clip_reward=float(vn.clip_reward),
+            epsilon=float(vn.epsilon),
+            gamma=float(vn.gamma),
+            norm_obs=bool(vn.norm_obs),
+            norm_reward=bool(vn.norm_reward),
+        )
 
     def to_vecnormalize(self, venv, training: bool = True, source: str | Path = "statistics"):
         """A ``VecNormalize`` around ``venv`` holding these statistics (needs Stable-Baselines3)."""
@@ -125,10 +153,19 @@ class NormalizationStats:
 
         shape = tuple(venv.observation_space.shape or ())
         if shape != self.obs_mean.shape:
-            raise ValueError(f"{source}: statistics of observations of shape {self.obs_mean.shape}, "
-                             f"the env's are {shape}")
-        vn = VecNormalize(venv, training=training, norm_obs=self.norm_obs, norm_reward=self.norm_reward,
-                          clip_obs=self.clip_obs, clip_reward=self.clip_reward, gamma=self.gamma, epsilon=self.epsilon)
+            raise ValueError(
+                f"{source}: statistics of observations of shape {self.obs_mean.shape}, the env's are {shape}"
+            )
+        vn = VecNormalize(
+            venv,
+            training=training,
+            norm_obs=self.norm_obs,
+            norm_reward=self.norm_reward,
+            clip_obs=self.clip_obs,
+            clip_reward=self.clip_reward,
+            gamma=self.gamma,
+            epsilon=self.epsilon,
+        )
         vn.obs_rms.mean, vn.obs_rms.var, vn.obs_rms.count = self.obs_mean.copy(), self.obs_var.copy(), self.obs_count
         vn.ret_rms.mean, vn.ret_rms.var = np.float64(self.ret_mean), np.float64(self.ret_var)
         vn.ret_rms.count = self.ret_count
@@ -159,9 +196,12 @@ def read_pickle(path: str | Path, warn: bool = True) -> NormalizationStats:
     if not path.is_file():
         raise FileNotFoundError(f"no VecNormalize statistics at {path}")
     if warn:
-        warnings.warn(f"{path}: reading a pickle, which runs code: load it only from a trusted source "
-                      f"(python -m ewf_env.training.stats {path} writes {safe_path(path).name}, read instead)",
-                      UserWarning, stacklevel=3)
+        warnings.warn(
+            f"{path}: reading a pickle, which runs code: load it only from a trusted source "
+            f"(python -m ewf_env.training.stats {path} writes {safe_path(path).name}, read instead)",
+            UserWarning,
+            stacklevel=3,
+        )
     try:
         with open(path, "rb") as fh:
             vn = pickle.load(fh)
@@ -202,16 +242,20 @@ def convert(pkl_path: str | Path) -> Path:
     stats = read_pickle(pkl_path, warn=False)
     out = write_json(stats, safe_path(pkl_path))
     back = read_json(out)
-    if not (np.array_equal(back.obs_mean, stats.obs_mean, equal_nan=True)
-            and np.array_equal(back.obs_var, stats.obs_var, equal_nan=True)):
+    if not (
+        np.array_equal(back.obs_mean, stats.obs_mean, equal_nan=True)
+        and np.array_equal(back.obs_var, stats.obs_var, equal_nan=True)
+    ):
         raise ValueError(f"{out}: does not read back to the statistics of {pkl_path}")
     return out
 
 
 if __name__ == "__main__":
     if len(sys.argv) < 2 or sys.argv[1] in ("-h", "--help"):
-        print("usage: python -m ewf_env.training.stats VECNORMALIZE.pkl ...  (writes VECNORMALIZE.json beside "
-              "each; unpickles them, so trusted files only)")
+        print(
+            "usage: python -m ewf_env.training.stats VECNORMALIZE.pkl ...  (writes VECNORMALIZE.json beside "
+            "each; unpickles them, so trusted files only)"
+        )
         raise SystemExit(0 if len(sys.argv) >= 2 else 2)
     for arg in sys.argv[1:]:
         print(f"{arg} -> {convert(arg)}")

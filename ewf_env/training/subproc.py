@@ -15,8 +15,6 @@ with train_extra("ewf_env.training.subproc (SubprocAgentVecEnv)"):
     from stable_baselines3.common.vec_env import VecEnv
     from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper, VecEnvIndices, VecEnvStepReturn
 
-from .vec_env import AgentVecEnv
-
 
 def _handle(venv: VecEnv, cmd: str, data: Any) -> Any:
     """One command of the SubprocAgentVecEnv protocol, run on the VecEnv that serves it."""
@@ -108,8 +106,9 @@ class SubprocAgentVecEnv(VecEnv):
     the main process and is about half of the training time, so ``train.py`` gains less.
     """
 
-    def __init__(self, venv_fns: Sequence[Callable[[], VecEnv]], start_method: str | None = None,
-                 in_main: bool = False) -> None:
+    def __init__(
+        self, venv_fns: Sequence[Callable[[], VecEnv]], start_method: str | None = None, in_main: bool = False
+    ) -> None:
         if not venv_fns:
             raise ValueError("SubprocAgentVecEnv needs at least one VecEnv factory")
         if start_method is None:
@@ -131,7 +130,7 @@ class SubprocAgentVecEnv(VecEnv):
         infos = [self._recv(r) for r in self.remotes]
         counts = [n for n, _, _ in infos]
         obs_space, act_space = infos[0][1], infos[0][2]
-        for n, o, a in infos:
+        for _, o, a in infos:
             if o != obs_space or a != act_space:
                 self.close()
                 raise ValueError(f"workers have different spaces: {o} / {a} vs {obs_space} / {act_space}")
@@ -175,7 +174,7 @@ class SubprocAgentVecEnv(VecEnv):
         for w, remote in enumerate(self.remotes):
             o, infos = self._recv(remote)
             obs.append(o)
-            self.reset_infos[self.offsets[w]:self.offsets[w + 1]] = infos
+            self.reset_infos[self.offsets[w] : self.offsets[w + 1]] = infos
         self._reset_seeds()
         self._reset_options()
         return np.concatenate(obs)
@@ -183,7 +182,7 @@ class SubprocAgentVecEnv(VecEnv):
     def step_async(self, actions: np.ndarray) -> None:
         actions = np.asarray(actions)
         for w, remote in enumerate(self.remotes):
-            remote.send(("step", actions[self.offsets[w]:self.offsets[w + 1]]))
+            remote.send(("step", actions[self.offsets[w] : self.offsets[w + 1]]))
         self._waiting = True
 
     def step_wait(self) -> VecEnvStepReturn:
@@ -193,8 +192,12 @@ class SubprocAgentVecEnv(VecEnv):
         for w, part in enumerate(reset_infos):  # the reset infos of the workers' auto-resets
             for i, info in part.items():
                 self.reset_infos[self.offsets[w] + i] = info
-        return (np.concatenate(obs), np.concatenate(rews).astype(np.float32), np.concatenate(dones).astype(bool),
-                [i for part in infos for i in part])
+        return (
+            np.concatenate(obs),
+            np.concatenate(rews).astype(np.float32),
+            np.concatenate(dones).astype(bool),
+            [i for part in infos for i in part],
+        )
 
     def close(self) -> None:
         if self.closed:

@@ -23,7 +23,8 @@ observation and action space (checked), and ``N_k`` is fixed for the life of the
 **A new field every episode.** Without ``scenario_fns`` each ``env_fns[k]()`` is called once and
 the env is reset at every episode (``seed=None`` continues its own generator). With
 ``scenario_fns``, at every episode start of env ``k`` the adapter draws an episode seed from the
-env's generator (seeded by ``seed()``/``reset()``), calls ``scenario = scenario_fns[k](episode_seed)``, closes the old env, builds
+env's generator (seeded by ``seed()``/``reset()``), calls ``scenario = scenario_fns[k](episode_seed)``,
+closes the old env, builds
 ``env_fns[k](scenario)`` and resets it with ``seed=episode_seed``. The new env must have the same
 number of agents and the same spaces, or ``ValueError`` is raised: the hard tier draws 8-20 UAVs
 per field, so train it with a fixed-N field stream, ``SuiteFieldSampler(..., n_uavs=10)``, which
@@ -83,6 +84,7 @@ from .optional import train_extra
 with train_extra("ewf_env.training.vec_env (AgentVecEnv)"):
     from stable_baselines3.common.vec_env import VecEnv
     from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
+
 
 # -- success of an episode that just ended ---------------------------------------------------------
 def formation_success(env, terminations: dict[str, bool], infos: dict[str, dict]) -> bool | None:
@@ -190,12 +192,15 @@ class AgentVecEnv(VecEnv):
             raise ValueError(
                 f"env {i}: the scenario of episode seed {self.episode_seeds[i]} has {len(agents)} agents, but this "
                 f"env's slots were built for {n} (num_envs is fixed): draw fields with a fixed number of UAVs, "
-                f"e.g. SuiteFieldSampler(tier, split, n_uavs={n})")
+                f"e.g. SuiteFieldSampler(tier, split, n_uavs={n})"
+            )
         for a in agents:
             if not (_same_space(env.observation_space(a), obs_space) and _same_space(env.action_space(a), act_space)):
-                raise ValueError(f"env {i}, agent {a}: spaces {env.observation_space(a)} / {env.action_space(a)} "
-                                 f"differ from the first agent's {obs_space} / {act_space}; one shared policy "
-                                 "needs identical per-agent spaces")
+                raise ValueError(
+                    f"env {i}, agent {a}: spaces {env.observation_space(a)} / {env.action_space(a)} "
+                    f"differ from the first agent's {obs_space} / {act_space}; one shared policy "
+                    "needs identical per-agent spaces"
+                )
 
     def _start_episode(self, i: int, seed: int | None, options: dict | None) -> list[dict]:
         """Reset env ``i`` (on a new field if it has a scenario_fn); store its slots' obs."""
@@ -228,7 +233,7 @@ class AgentVecEnv(VecEnv):
             if seed is not None:
                 self._rngs[i] = np.random.default_rng(seed)
             infos = self._start_episode(i, seed, self._options[lo])
-            self.reset_infos[lo:lo + len(infos)] = infos
+            self.reset_infos[lo : lo + len(infos)] = infos
         self._reset_seeds()
         self._reset_options()
         return self._obs.copy()
@@ -273,7 +278,7 @@ class AgentVecEnv(VecEnv):
                     for j in range(len(agents)):
                         out_infos[lo + j]["uav_success"] = bool(flags[j])
                 reset_infos = self._start_episode(i, None, None)
-                self.reset_infos[lo:lo + len(reset_infos)] = reset_infos
+                self.reset_infos[lo : lo + len(reset_infos)] = reset_infos
         return self._obs.copy(), rewards, dones, out_infos
 
     def close(self) -> None:
@@ -305,12 +310,14 @@ class AgentVecEnv(VecEnv):
         return out
 
     def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
-        return [any(isinstance(e, wrapper_class) for e in _unwrap_chain(self.envs[int(self._slot_env[s])]))
-                for s in self._get_indices(indices)]
+        return [
+            any(isinstance(e, wrapper_class) for e in _unwrap_chain(self.envs[int(self._slot_env[s])]))
+            for s in self._get_indices(indices)
+        ]
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         if self.render_mode != "rgb_array":
-            warnings.warn(f"The render mode is {self.render_mode}, but get_images assumes rgb_array")
+            warnings.warn(f"The render mode is {self.render_mode}, but get_images assumes rgb_array", stacklevel=2)
             return [None] * self.num_envs
         frames = [env.render() for env in self.envs]
         return [frames[int(i)] for i in self._slot_env]

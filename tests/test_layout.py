@@ -218,3 +218,11 @@ def test_files_stay_small():
     files = sorted(list(PKG.rglob("*.py")) + list((ROOT / "baselines").glob("*.py")) + [ROOT / "train.py"])
     long = {str(p.relative_to(ROOT)): n for p in files if (n := _code_lines(p)) > 420}
     assert not long, long
+
+
+def test_readme_snippet_runs_as_written():
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    snippet = text.split("```python\n", 1)[1].split("```", 1)[0]
+    out = subprocess.run([sys.executable, "-c", snippet], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().endswith("True")  # the expert flown through absolute mode reached the goal

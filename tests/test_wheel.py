@@ -52,3 +52,20 @@ def test_wheel_installs_and_reproduces_the_paper_outside_the_checkout(tmp_path):
     assert result, "empty paper.json"
     assert any(p.suffix == ".png" for p in (elsewhere / "paper_out").iterdir())
     _run([str(env_dir / "bin" / "ewf-suite"), "--tier", "open", "--seed", "1"], cwd=elsewhere)
+    _run(
+        [
+            str(env_dir / "bin" / "ewf-evaluate"),
+            "--policies",
+            "ewf,apf",
+            "--suite",
+            "paper",
+            "--episodes",
+            "1",
+            "--workers",
+            "1",
+            "--out",
+            "eval_out",
+        ],
+        cwd=elsewhere,
+    )
+    assert (elsewhere / "eval_out" / "results.json").is_file()

@@ -19,6 +19,7 @@ import importlib.util
 import json
 import math
 import os
+import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -31,6 +32,7 @@ from ewf_env.analysis.rollout import Trajectory, run_episode
 from ewf_env.core.formation_env import EWFFormationEnv
 
 DEFAULT_POLICIES = "ewf,constant,switch,apf,formation"
+DEFAULT_EPISODES = 100  # per policy, for the tiers; the paper suite is one episode
 
 
 def scenario_for(suite: str, seed: int) -> Any:
@@ -86,14 +88,18 @@ def check_arguments(
 ) -> None:
     """Everything the harness can check before flying anything; ``ValueError`` naming the argument.
 
-    So a bad command writes no partial output: policy names (and that a ``residual:PATH`` model
-    exists and Stable-Baselines3 is installed), suite, seed range, episode and worker counts, and
-    that ``out`` is not a file."""
+    So a bad command writes no partial output: policy names (each once, and that a ``residual:PATH``
+    model exists and Stable-Baselines3 is installed), suite, seed range, episode and worker counts
+    (one episode for the paper suite, its one deterministic field), and that neither ``out`` nor a
+    folder above it is a file."""
     from baselines import POLICIES
     from ewf_env.suite import TIERS
 
     if not policies:
         raise ValueError("--policies: give at least one policy name (e.g. ewf) or residual:PATH")
+    repeated = sorted({p for p in policies if policies.count(p) > 1}, key=policies.index)
+    if repeated:
+        raise ValueError(f"--policies: {', '.join(repeated)} given more than once; name each policy once")
     for spec in policies:
         name, _, arg = spec.partition(":")
         if name == "residual":
@@ -115,14 +121,31 @@ def check_arguments(
         raise ValueError(f"--suite must be paper or one of {', '.join(TIERS)}, got {suite!r}")
     if isinstance(episodes, bool) or episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {episodes}")
+    if suite == "paper" and episodes != 1:
+        raise ValueError(
+            f"--episodes must be 1 with --suite paper, got {episodes}: the paper suite is one deterministic "
+            "field (Table 1), so more episodes would fly the same one again; use a tier for more"
+        )
     if isinstance(workers, bool) or workers < 1:
         raise ValueError(f"--workers must be >= 1, got {workers}")
     if suite != "paper":
         from ewf_env.suite import suite_seeds
 
         suite_seeds(suite, split, episodes, offset=seed)  # raises naming the split's seed range
-    if out is not None and out.exists() and not out.is_dir():
-        raise ValueError(f"--out {out} is a file; give a folder")
+    if out is not None:
+        blocked = _file_in_the_way(out)
+        if blocked == out:
+            raise ValueError(f"--out {out} is a file; give a folder")
+        if blocked is not None:
+            raise ValueError(f"--out {out}: {blocked} is a file, so no folder can be made under it; give a folder")
+
+
+def _file_in_the_way(path: Path) -> Path | None:
+    """``path`` or the nearest folder above it that exists and is not a folder, if any."""
+    for p in (path, *path.parents):
+        if p.exists():
+            return None if p.is_dir() else p
+    return None
 
 
 def _badness(m: dict[str, Any]) -> tuple:
@@ -287,18 +310,34 @@ def _json_default(o: Any) -> Any:
     raise TypeError(type(o))
 
 
+def _prog() -> str:
+    """The command as typed: the console script's name (``ewf-evaluate``), else the module form."""
+    name = Path(sys.argv[0]).name if sys.argv and sys.argv[0] else ""
+    return "ewf-evaluate" if name.startswith("ewf-evaluate") else "python -m baselines.evaluate"
+
+
 def main(argv: list[str] | None = None) -> int:
+    from ewf_env.suite import TIERS
+
     parser = argparse.ArgumentParser(
-        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__
+        prog=_prog(),
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=__doc__,
     )
     parser.add_argument(
         "--policies",
         default=DEFAULT_POLICIES,
         help=f"comma-separated policy names, or residual:PATH (default {DEFAULT_POLICIES})",
     )
-    parser.add_argument("--suite", default="hard", help="easy, medium, hard or paper")
+    parser.add_argument("--suite", default="hard", help=f"{', '.join(TIERS)} or paper (default hard)")
     parser.add_argument("--split", default="test", choices=["train", "test"])
-    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument(
+        "--episodes",
+        type=int,
+        default=None,
+        help=f"episodes per policy (default {DEFAULT_EPISODES}; --suite paper is one episode, its only field)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="offset into the split's seed range")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--out", type=Path, default=None, help="output folder (default results/SUITE)")
@@ -310,6 +349,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
     policies = [p.strip() for p in args.policies.split(",") if p.strip()]
+    if args.episodes is None:
+        args.episodes = 1 if args.suite == "paper" else DEFAULT_EPISODES
     out = args.out or Path("results") / args.suite
     try:
         check_arguments(policies, args.suite, args.split, args.episodes, args.seed, args.workers, out)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from baselines.evaluate import evaluate, main
 
 
@@ -35,8 +37,6 @@ def test_cli_writes_table_json_csv_and_figures(tmp_path):
 
 
 def test_cli_checks_its_arguments_before_flying_anything(tmp_path, capsys):
-    import pytest
-
     a_file = tmp_path / "file.txt"
     a_file.write_text("x")
     bad = [
@@ -57,3 +57,53 @@ def test_cli_checks_its_arguments_before_flying_anything(tmp_path, capsys):
             main(argv)
         assert message in capsys.readouterr().err, extra
         assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("extra", "flag", "message"),
+    [
+        (["--policies", "ewf,apf,ewf"], "--policies", "ewf given more than once"),
+        (["--episodes", "3"], "--episodes", "must be 1 with --suite paper"),
+        (["--episodes", "1", "--policies", "ewf,ewf"], "--policies", "more than once"),
+    ],
+)
+def test_cli_rejects_duplicate_policies_and_paper_episodes(tmp_path, capsys, extra, flag, message):
+    out = tmp_path / "never"
+    argv = ["--suite", "paper", "--policies", "ewf", "--workers", "1", "--no-progress", "--out", str(out), *extra]
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert flag in err and message in err and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_cli_rejects_an_out_folder_under_a_file(tmp_path, capsys):
+    a_file = tmp_path / "file.txt"
+    a_file.write_text("x")
+    for out in (a_file / "sub", a_file / "sub" / "deeper"):
+        with pytest.raises(SystemExit) as exc:
+            main(["--suite", "paper", "--policies", "ewf", "--workers", "1", "--no-progress", "--out", str(out)])
+        assert exc.value.code == 2
+        err = capsys.readouterr().err
+        assert "--out" in err and f"{a_file} is a file" in err
+    assert a_file.read_text() == "x"
+
+
+def test_cli_help_lists_every_tier_and_errors_name_the_command(capsys, monkeypatch):
+    from ewf_env.suite import TIERS
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--help"])
+    assert exc.value.code == 0
+    help_text = " ".join(capsys.readouterr().out.split())
+    assert f"{', '.join(TIERS)} or paper" in help_text and "open" in TIERS
+    for argv0, prog in (
+        ("/somewhere/baselines/evaluate.py", "python -m baselines.evaluate"),
+        ("/venv/bin/ewf-evaluate", "ewf-evaluate"),
+    ):
+        monkeypatch.setattr("sys.argv", [argv0])
+        with pytest.raises(SystemExit) as exc:
+            main(["--workers", "0"])
+        assert exc.value.code == 2
+        assert f"{prog}: error: --workers" in capsys.readouterr().err

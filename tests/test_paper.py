@@ -200,3 +200,33 @@ def test_structure_edges_follow_the_formation_shape():
     assert sorted(tuple(sorted(e)) for e in structure_edges(line)) == [(0, 1), (1, 2), (2, 3), (3, 4)]
     pts = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 1.0], [10.0, 2.0]])
     assert sorted(tuple(sorted(e)) for e in spanning_edges(pts)) == [(0, 1), (0, 2), (1, 3)]
+
+
+def test_cli_checks_its_output_paths_before_flying(tmp_path, capsys, monkeypatch):
+    from ewf_env.analysis import paper
+
+    def never(*args, **kwargs):
+        raise AssertionError("flew before checking the output paths")
+
+    monkeypatch.setattr(paper, "run_scenario", never)
+    a_file = tmp_path / "file.txt"
+    a_file.write_text("x")
+    a_folder = tmp_path / "folder.mp4"
+    a_folder.mkdir()
+    never_out = tmp_path / "never"
+    bad = [
+        (["--out", str(a_file)], "--out", "is a file"),
+        (["--out", str(a_file / "sub")], "--out", f"is under {a_file}, a file"),
+        (["--out", str(a_file / "sub" / "deeper")], "--out", f"is under {a_file}, a file"),
+        (["--out", str(never_out), "--video", str(a_file / "v.mp4")], "--video", f"is under {a_file}, a file"),
+        (["--out", str(never_out), "--video", str(a_file / "a" / "v.gif")], "--video", f"is under {a_file}"),
+        (["--out", str(never_out), "--video", str(a_folder)], "--video", "is a folder"),
+    ]
+    for argv, flag, message in bad:
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        assert exc.value.code == 2, argv
+        err = capsys.readouterr().err
+        assert f"error: {flag} " in err and message in err and "Traceback" not in err, argv
+        assert not never_out.exists()
+    assert a_file.read_text() == "x" and not any(a_folder.iterdir())

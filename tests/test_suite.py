@@ -240,3 +240,42 @@ def test_open_tier_follows_the_papers_regime(generated):
         assert np.hypot(*(s.obstacles[:, :2] - s.goal).T).min() >= 150 - 0.01
         assert s.neighbours == 9  # one observation size for every count (masked padding)
     assert counts == set(range(5, 11))
+
+
+@pytest.mark.parametrize(
+    ("argv", "flag"),
+    [
+        (["--fly", "--episodes", "0"], "--episodes"),
+        (["--fly", "--episodes", "-2"], "--episodes"),
+        (["--fly", "--episodes", "1001"], "--episodes"),
+        (["--fly", "--workers", "0"], "--workers"),
+        (["--fly", "--offset", "-1"], "--offset"),
+        (["--fly", "--offset", "995", "--episodes", "10"], "--offset"),
+        (["--fly", "--split", "train", "--offset", "99999", "--episodes", "2"], "--offset"),
+        (["--seed", "-1"], "--seed"),
+        (["--write-assets", "--workers", "0"], "--workers"),
+    ],
+)
+def test_command_line_checks_its_arguments_before_anything(tmp_path, capsys, monkeypatch, argv, flag):
+    from ewf_env.suite import cli
+
+    def never(*args, **kwargs):
+        raise AssertionError("flew or wrote before checking the arguments")
+
+    monkeypatch.setattr(cli, "_fly_one", never)
+    monkeypatch.setattr(cli, "_write_assets", never)
+    out = tmp_path / "never" / "field.json"
+    with pytest.raises(SystemExit) as exc:
+        main([*argv, "--out", str(out)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert f"error: {flag} must be" in err and "Traceback" not in err
+    assert not out.parent.exists()
+
+
+def test_command_line_help_names_every_tiers_example(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--help"])
+    assert exc.value.code == 0
+    text = "".join(capsys.readouterr().out.split())  # argparse wraps the help text anywhere
+    assert "{" + ",".join(TIERS) + "}_example.json" in text and "open" in TIERS and "swarm50.json" in text

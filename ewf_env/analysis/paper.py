@@ -344,6 +344,15 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _file_in_the_way(path: Path) -> Path | None:
+    """``path`` or the nearest folder above it that exists and is not a folder, if any: what
+    ``mkdir(parents=True)`` would fail on."""
+    for p in (path, *path.parents):
+        if p.exists():
+            return None if p.is_dir() else p
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     from ..core.scenario import ScenarioError, scenario_names
 
@@ -402,6 +411,16 @@ def main(argv: list[str] | None = None) -> int:
     source = args.scenario if args.scenario is not None else (args.scenario_option or "paper")
     if args.video is not None and args.video.suffix.lower() not in (".mp4", ".gif"):
         parser.error(f"--video must end in .mp4 or .gif, got {str(args.video)!r}")
+    blocked = _file_in_the_way(args.out)
+    if blocked is not None:
+        under = "is a file" if blocked == args.out else f"is under {blocked}, a file"
+        parser.error(f"--out {args.out} {under}; give a folder")
+    if args.video is not None:
+        if args.video.is_dir():
+            parser.error(f"--video {args.video} is a folder; give a .mp4 or .gif file path")
+        blocked = _file_in_the_way(args.video.parent)
+        if blocked is not None:
+            parser.error(f"--video {args.video} is under {blocked}, a file, not a folder")
     overrides = {}
     for item in args.set:
         key, eq, value = item.partition("=")

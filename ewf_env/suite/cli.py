@@ -89,19 +89,21 @@ def to_json(sc: dict[str, Any]) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m ewf_env.suite", description=__doc__)
     parser.add_argument("--tier", choices=TIERS, default="hard")
-    parser.add_argument("--seed", type=int, default=None, help="one seed (default: the first test seed)")
+    parser.add_argument("--seed", type=int, default=None, help="one seed >= 0 (default: the first test seed)")
     parser.add_argument("--out", type=Path, help="write the scenario JSON here")
     parser.add_argument(
         "--write-assets",
         action="store_true",
-        help="regenerate assets/scenarios/{easy,medium,hard}_example.json and swarm50.json",
+        help=f"regenerate assets/scenarios/{{{','.join(TIERS)}}}_example.json (every tier's first test "
+        "seed) and swarm50.json",
     )
     parser.add_argument("--fly", action="store_true", help="fly the expert on --episodes seeds of --split")
     parser.add_argument("--split", choices=list(SPLITS), default="test")
-    parser.add_argument("--episodes", type=int, default=20)
-    parser.add_argument("--offset", type=int, default=0)
-    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--episodes", type=int, default=20, help="seeds to fly, >= 1 (default 20)")
+    parser.add_argument("--offset", type=int, default=0, help="first seed's index into --split, >= 0 (default 0)")
+    parser.add_argument("--workers", type=int, default=1, help="processes, >= 1 (default 1)")
     args = parser.parse_args(argv)
+    _check_arguments(parser, args)
 
     if args.write_assets:
         from ..core.scenario import SCENARIO_DIR
@@ -117,6 +119,23 @@ def main(argv: list[str] | None = None) -> int:
         _dump(sc, args.out)
     print(summary(sc) + (f" -> {args.out}" if args.out else ""))
     return 0
+
+
+def _check_arguments(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """``parser.error`` (exit 2) naming the flag, before anything is generated, written or flown."""
+    if args.seed is not None and args.seed < 0:
+        parser.error(f"--seed must be >= 0, got {args.seed}")
+    if args.workers < 1:
+        parser.error(f"--workers must be >= 1, got {args.workers}")
+    seeds = SPLITS[args.split]
+    split = f"split {args.split!r} has {len(seeds)} seeds ({seeds.start}..{seeds.stop - 1})"
+    if not 1 <= args.episodes <= len(seeds):
+        parser.error(f"--episodes must be in 1..{len(seeds)}, got {args.episodes}: {split}")
+    if not 0 <= args.offset <= len(seeds) - args.episodes:
+        parser.error(
+            f"--offset must be in 0..{len(seeds) - args.episodes} for --episodes {args.episodes}, "
+            f"got {args.offset}: {split}"
+        )
 
 
 def _fly_main(args) -> int:

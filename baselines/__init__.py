@@ -3,7 +3,7 @@
 =================  ==========================  ===============================================
 name               class                       heading command (speed: V_c of Eqs. 17-18)
 =================  ==========================  ===============================================
-``ewf``            ``EWFPolicy``               the paper's law, Eqs. 9-32
+``ewf``            ``EWFExpert``               the paper's law, Eqs. 9-32 (the env's expert itself)
 ``constant``       ``ConstantWeightPolicy``    fixed-weight blend of r_form and r_CA (Refs. 9-10)
 ``switch``         ``ModeSwitchPolicy``        pure avoidance while a threat is in range (Ref. 8)
 ``formation``      ``FormationOnlyPolicy``     Eqs. 9-18 only, no avoidance (lower bound)

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 from typing import Any
 
+from ewf_env.core.expert import EWFExpert
+
 from .base import ObservationPolicy
 from .potential_field import PotentialFieldPolicy
-from .scripted import ConstantWeightPolicy, EWFPolicy, FormationOnlyPolicy, ModeSwitchPolicy
+from .scripted import ConstantWeightPolicy, FormationOnlyPolicy, ModeSwitchPolicy
 
 POLICIES: dict[str, type[ObservationPolicy]] = {
-    "ewf": EWFPolicy,
+    "ewf": EWFExpert,
     "constant": ConstantWeightPolicy,
     "switch": ModeSwitchPolicy,
     "formation": FormationOnlyPolicy,

@@ -22,9 +22,7 @@ from .base import ObservationPolicy, formation, own_direction, sense_threats, un
 AGGREGATES = ("mean", "sum")
 
 
-class EWFPolicy(EWFExpert):
-    """The paper's law (Eqs. 9-32): ``ewf_env.EWFExpert`` under its baseline name. In absolute mode
-    it flies the trajectory of the env's zero-residual expert (to float32 rounding)."""
+EWFPolicy = EWFExpert  # the 0.1 name of the ``ewf`` baseline: the expert itself, one class
 
 
 class FormationOnlyPolicy(ObservationPolicy):

@@ -14,7 +14,6 @@ from gymnasium import Env
 from baselines import (
     POLICIES,
     ConstantWeightPolicy,
-    EWFPolicy,
     FormationOnlyPolicy,
     ModeSwitchPolicy,
     PotentialFieldPolicy,
@@ -22,7 +21,7 @@ from baselines import (
     make_policy,
 )
 from baselines.potential_field import khatib_gain
-from ewf_env import EWFFormationEnv
+from ewf_env import EWFExpert, EWFFormationEnv
 from ewf_env.analysis.paper import summarise
 from ewf_env.analysis.rollout import run_episode, zero_residual
 from ewf_env.guidance.expert import Perception, expert_command
@@ -115,7 +114,7 @@ def same_angle(a: float, b: float, tol: float = 1e-9) -> bool:
 # -- registry -----------------------------------------------------------------------------------
 def test_registry_and_errors(abs_env):
     assert POLICIES == {
-        "ewf": EWFPolicy,
+        "ewf": EWFExpert,
         "constant": ConstantWeightPolicy,
         "switch": ModeSwitchPolicy,
         "formation": FormationOnlyPolicy,
@@ -162,7 +161,7 @@ def test_residual_mode_valid_actions(res_env, name):
 
 
 def test_ewf_absolute_flies_the_zero_residual_expert(abs_env, res_env):
-    policy = EWFPolicy(abs_env)
+    policy = EWFExpert(abs_env)
     obs_a, _ = abs_env.reset(seed=0)
     res_env.reset(seed=0)
     e_min = 1.0
@@ -269,7 +268,7 @@ def test_formation_only_ignores_threats(abs_env):
 
 
 def test_ewf_policy_is_the_expert_and_its_limits(abs_env):
-    ewf, switch, formation = EWFPolicy(abs_env), ModeSwitchPolicy(abs_env), FormationOnlyPolicy(abs_env)
+    ewf, switch, formation = EWFExpert(abs_env), ModeSwitchPolicy(abs_env), FormationOnlyPolicy(abs_env)
     g = abs_env.guidance
     p = perception(obstacles=[(55.0, 3.0)], neighbours=[(-4.0, 9.0)], to_formation=(2.0, 1.0))
     cmd = expert_command(p, g)
@@ -329,7 +328,7 @@ def test_degenerate_geometry_is_finite(abs_env):
             a = policy.act_batch(obs)
             assert np.isfinite(a).all() and np.abs(a).max() <= 1.0, (label, name)
     on_point = cases["on an obstacle point"]
-    for policy in (ModeSwitchPolicy(abs_env), PotentialFieldPolicy(abs_env), EWFPolicy(abs_env)):
+    for policy in (ModeSwitchPolicy(abs_env), PotentialFieldPolicy(abs_env), EWFExpert(abs_env)):
         assert same_angle(heading_of(policy, on_point), math.pi)  # reverses, as the expert does
 
 

@@ -1,5 +1,6 @@
-"""The env's pure numpy pieces, without pybullet: action validation and mapping, reward terms,
-neighbour selection. (The env composes exactly these; tests/test_env_api.py flies them.)"""
+"""The env's pure numpy pieces: action validation and mapping, reward terms, neighbour selection
+(imported and tested here without building a pybullet world; the last test checks the hold rule
+against ActionRepeat on real envs)."""
 
 from __future__ import annotations
 

@@ -453,7 +453,7 @@ def _run(env, steps=30, seed=0):
 
 
 def test_registry_make():
-    par = pettingzoo.make("parallel", "ewf/Formation-v0", max_cycles=20)
+    par = pettingzoo.make("parallel", "ewf/Formation-v1", max_cycles=20)
     assert isinstance(par.unwrapped, EWFFormationEnv)
     obs, _ = par.reset(seed=0)
     assert set(obs) == set(par.possible_agents) and len(obs) == 5
@@ -461,10 +461,14 @@ def test_registry_make():
         par.step({a: np.zeros(2, np.float32) for a in par.agents})
     assert par.agents == []
     par.close()
-    aec = pettingzoo.make("aec", "ewf/Formation-v0", max_cycles=5)
+    aec = pettingzoo.make("aec", "ewf/Formation-v1", max_cycles=5)
     aec.reset(seed=0)
     assert aec.agent_selection == "uav_0"
     aec.close()
+    with pytest.warns(FutureWarning, match="Formation-v1"):  # the documented 0.1 id still works
+        old = pettingzoo.make("parallel", "ewf/Formation-v0", max_cycles=5)
+    assert isinstance(old.unwrapped, EWFFormationEnv) and old.metadata["name"] == "ewf_formation_v1"
+    old.close()
 
 
 def test_dict_and_json_path_scenarios(tmp_path):

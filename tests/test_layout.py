@@ -44,7 +44,7 @@ def _layer_of(module: str) -> str | None:
 
 
 @pytest.mark.parametrize("layer", LAYERS)
-def test_layers_import_only_the_layers_below(layer):
+def test_layers_import_only_earlier_layers(layer):
     allowed = set(LAYERS[: LAYERS.index(layer) + 1])
     bad = {}
     for path in _modules(layer):
@@ -124,27 +124,25 @@ def test_public_surface():
 
 @pytest.mark.parametrize(
     "old, name",
-    [
-        ("ewf_env.sb3", "AgentVecEnv"),
-        ("ewf_env.sb3", "FormationEnvFactory"),
-        ("ewf_env.sb3", "SuiteFieldSampler"),
-        ("ewf_env.sb3", "ActionRepeat"),
-        ("ewf_env.scenario", "load_scenario"),
-        ("ewf_env.scenario", "ScenarioError"),
-        ("ewf_env.formation_env", "EWFFormationEnv"),
-        ("ewf_env.rollout", "run_episode"),
-        ("ewf_env.expert", "EWFExpert"),
-        ("ewf_env.single_agent", "SingleUAVEnv"),
-        ("ewf_env.paper", "run_paper"),
-        ("ewf_env.readings", "main"),
-        ("ewf_env.suite", "suite_scenario"),
-        ("ewf_env.suite", "suite_seeds"),
-    ],
+    [("ewf_env.sb3", n) for n in ("AgentVecEnv", "FormationEnvFactory", "SuiteFieldSampler", "ActionRepeat")]
+    + [("ewf_env.paper", "run_paper"), ("ewf_env.readings", "main"), ("ewf_env.suite", "suite_scenario")],
 )
 def test_old_module_paths_still_import(old, name):
     import importlib
 
     assert getattr(importlib.import_module(old), name) is not None
+
+
+def test_moved_modules_are_the_new_modules():
+    import importlib
+
+    from ewf_env import MOVED_MODULES
+
+    assert {"ewf_env.scenario", "ewf_env.outcome", "ewf_env.observation", "ewf_env.rewards"} <= set(MOVED_MODULES)
+    for old, new in MOVED_MODULES.items():
+        module = importlib.import_module(old)
+        assert module is importlib.import_module(new) and module.__spec__.name == new
+    from ewf_env.formation_env import EWFFormationEnv  # noqa: F401  (a from-import of an old path)
 
 
 def test_registered_ids():
@@ -154,7 +152,7 @@ def test_registered_ids():
 
     import ewf_env  # noqa: F401  (registers)
 
-    par = pettingzoo.make("parallel", "ewf/Formation-v0", scenario="paper")
+    par = pettingzoo.make("parallel", "ewf/Formation-v1", scenario="paper")
     par.reset(seed=0)
     par.close()
     single = gymnasium.make("ewf/SingleUAV-v0", scenario="paper", max_cycles=5)

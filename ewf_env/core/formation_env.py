@@ -49,14 +49,17 @@ class EWFFormationEnv(ParallelEnv):
       (1 - E_uav), the expert's EWF of this step: it acts only where a threat is sensed.
     - ``action_mode="absolute"``: theta_c = pi * a_heading, V_c = V_min + (a_speed + 1)/2 (V_max - V_min).
 
-    Actions must be finite, of shape (2,), inside [-1, 1], and given for exactly the live agents;
-    anything else raises ``ValueError`` and leaves the env unchanged.
+    Every live agent needs an action: 2 finite real numbers inside [-1, 1] (bools, complex numbers,
+    strings and bytes are refused); actions for agents that already left are ignored, unknown names
+    are not. A bad action dict raises ``ValueError`` (``TypeError`` if it is not a dict) naming the
+    agent and leaves the env unchanged.
 
     **Observation** (``observation_frame="inertial"``, the default; ``"body"`` is the egocentric,
     O(1)-scaled layout with closest-approach features of ``ewf_env.core.observation.BodyObservationLayout``,
-    size 13 + 8k + 6m + R): float32 ``Box`` per agent of size 15 + 5k + 3m + R (k neighbour slots,
-    m obstacle slots, R rays; 83 for the paper scenario), inertial frame, metres and m/s, in order
-    (slices by name: ``env.layout.slices``; bounds: +-inf except cos/sin, masks, rays and E):
+    size 13 + 8k + 6m + R): float32 ``Box`` per agent of size 17 + 5k + 3m + R (k neighbour slots,
+    m obstacle slots, R rays; 81 for the paper scenario), inertial frame, metres and m/s, in order
+    (slices by name: ``env.layout.slices``; finite bounds per layout, ``observation_bounds``: tight
+    for cos/sin, speeds, masks, rays and E, loose for positions):
 
     ==============  =====  ==============================================================
     position        2      own x, y
@@ -103,7 +106,7 @@ class EWFFormationEnv(ParallelEnv):
     succeeds when the goal is reached and it never touched anything, never entered a safety range
     and is within 0.5 m of its formation position at the goal step; an episode when all do.
 
-    **Version history** (``metadata["name"]``, ``pettingzoo.make("parallel", "ewf/Formation-v0")``):
+    **Version history** (``metadata["name"]``, ``pettingzoo.make("parallel", "ewf/Formation-v1")``):
 
     - v0 (ewf-env 0.1): the spaces above. Later additions left the default spaces unchanged and so
       kept v0: the ``body`` observation frame, ``k_neighbours`` beyond N - 1 as masked padding, the
@@ -112,12 +115,12 @@ class EWFFormationEnv(ParallelEnv):
       Shipped models record the fields they need (config.json ``"observation"``) and
       ``baselines.learned.model_env`` builds an env with them; a mismatch raises an error naming
       the field.
-    - v0 in ewf-env 0.2: the same observations, with finite ``Box`` bounds (``observation_bounds``:
+    - v1 (ewf-env 0.2): the same observations, with finite ``Box`` bounds (``observation_bounds``:
       one Box per layout, so checkers stop warning); reset infos carry the step infos' keys;
-      ``numeric_infos``; actions for agents that already left are ignored. SB3 models saved
-      with the old infinite bounds load with ``PPO.load(path)`` (as ``baselines.learned`` does);
-      ``PPO.load(path, env=...)`` compares bounds too, so pass
-      ``custom_objects={"observation_space": env.observation_space(agent)}``.
+      ``numeric_infos``; actions for agents that already left are ignored. ``ewf/Formation-v0``
+      still makes this env, with a ``FutureWarning``. Models trained on v0 fly v1 unchanged
+      (``baselines.learned`` compares shapes); SB3's ``PPO.load(path, env=...)`` compares bounds
+      too, so pass ``custom_objects={"observation_space": env.observation_space(agent)}`` there.
 
     **Infos** (after each step): ``reward_terms``, ``expert_heading``, ``expert_speed``,
     ``ewf`` (E_uav), ``speed_case`` (1, 21, 22), ``heading_cmd``, ``speed_cmd`` (what was flown),
@@ -133,7 +136,7 @@ class EWFFormationEnv(ParallelEnv):
 
     metadata = {
         "render_modes": ["rgb_array", "human"],
-        "name": "ewf_formation_v0",
+        "name": "ewf_formation_v1",
         "render_fps": 25,
         "is_parallelizable": True,
     }

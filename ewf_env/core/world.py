@@ -185,8 +185,6 @@ class BulletWorld:
         dx = self.obstacles[oi, 0] - positions[ui, 0]
         dy = self.obstacles[oi, 1] - positions[ui, 1]
         dc = surface[ui, oi] + rad[0, oi]
-        if ui.size == 0:
-            return mask
         inside = dc <= rad[0, oi]
         bearing = np.arctan2(dy, dx)
         half = np.arcsin(np.minimum(1.0, rad[0, oi] / np.maximum(dc, 1e-12))) + _WINDOW_MARGIN

@@ -31,6 +31,39 @@ def _fits(
     return all(math.hypot(x - ox, y - oy) - r - orad >= gap + MARGIN for ox, oy, orad in placed)
 
 
+def _layout(
+    obst: np.ndarray,
+    local: np.ndarray,
+    path_length: float,
+    angle: float,
+    shape: str,
+    spacing: float,
+    fields: dict[str, Any],
+    name: str,
+    description: str,
+) -> dict[str, Any]:
+    """The scenario dict of a layout built in the path frame (obstacles ``obst`` rows x, y, r;
+    slots ``local`` around the origin; goal at (path_length, 0)), rotated by ``angle`` and
+    rounded to ``ROUND`` decimals; the start heading points at the goal as the env's reset sees it."""
+    xy = rotate(obst[:, :2], angle)
+    starts = rotate(local, angle).round(ROUND)
+    goal = rotate(np.array([path_length, 0.0]), angle).round(ROUND)
+    to_goal = goal - starts.mean(axis=0)
+    return {
+        "description": description,
+        "name": name,
+        "max_cycles": int(math.ceil(TIME_MARGIN * path_length / fields["v_ref"] / fields["dt"])),
+        "start_positions": starts.tolist(),
+        "start_headings": round(float(math.atan2(to_goal[1], to_goal[0])), 6),
+        "start_speeds": fields["v_ref"],
+        "formation_shape": shape,
+        "formation_spacing": spacing,
+        "goal": goal.tolist(),
+        "obstacles": np.column_stack([xy, obst[:, 2]]).round(ROUND).tolist(),
+        **fields,
+    }
+
+
 def generate(
     rng: np.random.Generator,
     n_uavs: int,
@@ -100,12 +133,6 @@ def generate(
     placed_free = sum(try_place(anywhere) for _ in range(rest - n_near))
 
     obst = np.asarray(placed, dtype=float).reshape(-1, 3)
-    xy = rotate(obst[:, :2], angle)
-    obstacles = np.column_stack([xy, obst[:, 2]]).round(ROUND)
-    starts = rotate(local, angle).round(ROUND)
-    goal = rotate(goal_local, angle).round(ROUND)
-    to_goal = goal - starts.mean(axis=0)  # as the env's reset sees it
-    heading = round(float(math.atan2(to_goal[1], to_goal[0])), 6)
     dropped = 2 * gates + rest - obst.shape[0]
     desc = (
         f"{name}: {n_uavs} UAVs in a {shape} (spacing {spacing:.1f} m, lateral extent "
@@ -115,19 +142,7 @@ def generate(
         f"{dropped} dropped), field width {field_width:.0f} m, "
         f"d_safe/d_sense obstacle {d_safe:g}/{sense:g} m, min gap {gap:g} m."
     )
-    scenario = {
-        "description": desc,
-        "name": name,
-        "max_cycles": int(math.ceil(TIME_MARGIN * path_length / f["v_ref"] / f["dt"])),
-        "start_positions": starts.tolist(),
-        "start_headings": heading,
-        "start_speeds": f["v_ref"],
-        "formation_shape": shape,
-        "formation_spacing": spacing,
-        "goal": goal.tolist(),
-        "obstacles": obstacles.tolist(),
-        **f,
-    }
+    scenario = _layout(obst, local, path_length, angle, shape, spacing, f, name, desc)
     if not is_solvable(scenario):  # never seen (MARGIN covers rounding); kept as a guarantee
         kept: list[list[float]] = []
         for row in scenario["obstacles"]:
@@ -159,12 +174,6 @@ def open_field(
                 placed.append((x, y))
                 break
     obst = np.array([[x, y, radius] for x, y in placed], dtype=float).reshape(-1, 3)
-    xy = rotate(obst[:, :2], angle)
-    obstacles = np.column_stack([xy, obst[:, 2]]).round(ROUND)
-    starts = rotate(local, angle).round(ROUND)
-    goal = rotate(goal_local, angle).round(ROUND)
-    to_goal = goal - starts.mean(axis=0)
-    heading = round(float(math.atan2(to_goal[1], to_goal[0])), 6)
     f = {
         **COMMON,
         "d_safe_obstacle": spec["d_safe_obstacle"],
@@ -178,16 +187,4 @@ def open_field(
         f"({n_obstacles - obst.shape[0]} dropped), d_safe/d_sense obstacle "
         f"{spec['d_safe_obstacle']:g}/{spec['d_sense_obstacle']:g} m from the surface."
     )
-    return {
-        "description": desc,
-        "name": name,
-        "max_cycles": int(math.ceil(TIME_MARGIN * spec["path_length"] / f["v_ref"] / f["dt"])),
-        "start_positions": starts.tolist(),
-        "start_headings": heading,
-        "start_speeds": f["v_ref"],
-        "formation_shape": spec["shape"],
-        "formation_spacing": spec["spacing"],
-        "goal": goal.tolist(),
-        "obstacles": obstacles.tolist(),
-        **f,
-    }
+    return _layout(obst, local, spec["path_length"], angle, spec["shape"], spec["spacing"], f, name, desc)

@@ -1,4 +1,5 @@
-# pre-commit install   (the dev extra: pip install -e ".[dev]"); runs the ruff pinned in pyproject.toml
+# pre-commit install   (the dev extra: pip install -e ".[dev]"); runs the ruff pinned in pyproject.toml,
+# so commit with the venv active (source .venv/bin/activate): language "system" uses the ruff on PATH
 repos:
   - repo: local
     hooks:

@@ -12,6 +12,7 @@ trusted sources. Every loading error names the file.
 
 from __future__ import annotations
 
+import importlib.resources
 import json
 import math
 import warnings
@@ -27,15 +28,24 @@ from .base import ObservationPolicy
 VECNORMALIZE_FILE = "vecnormalize.pkl"  # SB3's pickle, read only where the JSON is missing
 VECNORMALIZE_JSON = "vecnormalize.json"  # the same statistics, safe to read (ewf_env.training.stats)
 CONFIG_FILE = "config.json"  # written by train.py beside the model
+SHIPPED_MODEL_DIR = Path(str(importlib.resources.files("ewf_env.assets") / "models"))
+
+
+def shipped_models() -> list[str]:
+    """Names of the models shipped as package data (``assets/models/<name>/``), usable as
+    ``residual:<name>`` from anywhere, an installed wheel included."""
+    return sorted(p.parent.name for p in SHIPPED_MODEL_DIR.glob("*/model.zip"))
 
 
 def _model_file(path: Path) -> Path:
+    if not path.exists() and len(path.parts) == 1 and (SHIPPED_MODEL_DIR / path.name / "model.zip").exists():
+        path = SHIPPED_MODEL_DIR / path.name  # a shipped model by name
     if path.is_dir():
         path = path / "model.zip"
     if not path.exists() and path.with_suffix(".zip").exists():
         path = path.with_suffix(".zip")
     if not path.exists():
-        raise FileNotFoundError(f"no SB3 model at {path}")
+        raise FileNotFoundError(f"no SB3 model at {path} (shipped models, by name: {', '.join(shipped_models())})")
     return path
 
 

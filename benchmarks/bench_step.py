@@ -50,12 +50,16 @@ def mpe_simple_spread():
     """mpe2's simple_spread module: ``simple_spread_v4`` since mpe2 1.2.0, ``_v3`` before."""
     try:
         import mpe2
-    except ImportError:
+    except ImportError as exc:
+        if (exc.name or "mpe2").split(".")[0] != "mpe2":  # mpe2 is there, one of its dependencies is not
+            raise SystemExit(f"--mpe: mpe2 is installed but needs {exc.name}: {exc}") from None
         raise SystemExit("--mpe needs mpe2: pip install 'ewf-env[peers]' (or pip install mpe2)") from None
     for name in ("simple_spread_v4", "simple_spread_v3"):
         try:
             return name, __import__(f"mpe2.{name}", fromlist=["parallel_env"])
-        except ImportError:
+        except ImportError as exc:
+            if exc.name is not None and not exc.name.startswith("mpe2"):
+                raise SystemExit(f"--mpe: mpe2.{name} needs {exc.name}: {exc}") from None
             continue
     raise SystemExit(f"mpe2 {getattr(mpe2, '__version__', '?')} has neither simple_spread_v4 nor _v3")
 

@@ -107,3 +107,14 @@ def test_cli_help_lists_every_tier_and_errors_name_the_command(capsys, monkeypat
             main(["--workers", "0"])
         assert exc.value.code == 2
         assert f"{prog}: error: --workers" in capsys.readouterr().err
+
+
+def test_shipped_models_are_found_by_name():
+    from pathlib import Path
+
+    from baselines.learned import _model_file, shipped_models
+
+    assert "recommended" in shipped_models()
+    assert _model_file(Path("recommended")).name == "model.zip"
+    with pytest.raises(FileNotFoundError, match="shipped models, by name: .*recommended"):
+        _model_file(Path("no_such_model"))

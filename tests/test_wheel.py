@@ -1,11 +1,12 @@
 """The package outside its checkout: build the wheel, install it into a fresh venv, run the paper
 reproduction from another directory. Slow (a venv and the core dependencies, about 2 minutes), so it
-runs in CI (``CI=true``) or with ``EWF_TEST_WHEEL=1``."""
+runs in CI (``.ci/run`` is run with ``CI=true`` there) or with ``EWF_TEST_WHEEL=1``."""
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import venv
@@ -28,8 +29,17 @@ def _run(args: list[str], cwd: Path, timeout: float = 900) -> str:
 
 
 def test_wheel_installs_and_reproduces_the_paper_outside_the_checkout(tmp_path):
+    # build from a copy of the tracked tree (and the working changes), so nothing is written in the checkout
+    files = subprocess.run(
+        ["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT, capture_output=True, text=True, check=True
+    ).stdout.split()
+    src = tmp_path / "src"
+    for rel in files:
+        if (ROOT / rel).is_file():
+            (src / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / rel, src / rel)
     dist = tmp_path / "dist"
-    _run([sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "-q", "-w", str(dist)], cwd=tmp_path)
+    _run([sys.executable, "-m", "pip", "wheel", str(src), "--no-deps", "-q", "-w", str(dist)], cwd=tmp_path)
     wheel = next(dist.glob("ewf_env-*.whl"))
     env_dir = tmp_path / "venv"
     venv.create(env_dir, with_pip=True)

@@ -11,7 +11,7 @@
 ``AgentVecEnv`` follows ``DummyVecEnv``'s contract (stable_baselines3 2.9) exactly; the adapter
 exists because SuperSuit 3.11 with SB3 2.9 breaks ``PPO(seed=...)``, ``get_attr`` and
 ``env_method``, never sets ``TimeLimit.truncated`` and copies envs by pickling
-(``/work/shared/notes/ecosystem.md`` section 2). ``SubprocAgentVecEnv`` runs several
+(measured before the project began; README, "Other libraries"). ``SubprocAgentVecEnv`` runs several
 ``AgentVecEnv`` in worker processes (both cores) behind the same contract (optionally one of them
 in this process, ``in_main=True``).
 

@@ -124,15 +124,6 @@ def _owner(env, name: str):
     return chain[-1]
 
 
-def _same_space(a: spaces.Space, b: spaces.Space) -> bool:
-    """Equal, or Boxes of one shape and dtype: an observation Box's finite bounds depend on the
-    field (``ewf_env.core.observation.observation_bounds``), so a new field may bound it
-    differently; the VecEnv keeps the first field's space (SB3 reads only its shape and dtype)."""
-    if isinstance(a, spaces.Box) and isinstance(b, spaces.Box):
-        return a.shape == b.shape and a.dtype == b.dtype
-    return a == b
-
-
 class AgentVecEnv(VecEnv):
     """K ParallelEnvs as one SB3 VecEnv with one slot per agent (see the module docstring).
 
@@ -195,7 +186,7 @@ class AgentVecEnv(VecEnv):
                 f"e.g. SuiteFieldSampler(tier, split, n_uavs={n})"
             )
         for a in agents:
-            if not (_same_space(env.observation_space(a), obs_space) and _same_space(env.action_space(a), act_space)):
+            if env.observation_space(a) != obs_space or env.action_space(a) != act_space:
                 raise ValueError(
                     f"env {i}, agent {a}: spaces {env.observation_space(a)} / {env.action_space(a)} "
                     f"differ from the first agent's {obs_space} / {act_space}; one shared policy "

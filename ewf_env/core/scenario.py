@@ -409,16 +409,22 @@ def load_scenario(source: str | Path | dict | Scenario = "paper", **overrides: A
     return validate(Scenario(**data))
 
 
-def residual_scales(scale: float | None) -> dict[str, float]:
+def residual_scales(scale: float | None, heading: float | None = None) -> dict[str, float]:
     """The scenario fields that multiply the default residual scales (pi/4 rad, 2 m/s) by
-    ``scale`` (0: the learner's residual is ignored and the expert flies); {} for None."""
+    ``scale`` (0: the learner's residual is ignored and the expert flies); {} for None.
+    ``heading``, if given, multiplies the heading scale instead of ``scale`` (a bounded heading
+    residual beside the full speed residual)."""
     if scale is None:
         return {}
-    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not 0.0 <= scale <= 4.0:
-        raise ScenarioError(
-            f"residual_scale must be a number in [0, 4] (4: a heading residual of up to pi), got {scale!r}"
-        )
+    for name, value in (("residual_scale", scale), ("heading_residual_scale", heading)):
+        if value is None and name == "heading_residual_scale":
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value <= 4.0:
+            raise ScenarioError(
+                f"{name} must be a number in [0, 4] (4: a heading residual of up to pi), got {value!r}"
+            )
+    heading = scale if heading is None else heading
     return {
-        "residual_heading_scale": Scenario.residual_heading_scale * scale,
+        "residual_heading_scale": Scenario.residual_heading_scale * heading,
         "residual_speed_scale": Scenario.residual_speed_scale * scale,
     }

@@ -127,6 +127,9 @@ class TrainConfig:
     residual_scale: float = opt(
         1.0, "multiplier of the residual scales (pi/4 rad, 2 m/s); 0 = the expert exactly", "env"
     )
+    heading_residual_scale: float | None = opt(
+        None, "multiplier of the heading residual scale alone (None: --residual-scale's)", "env"
+    )
     envs: int = opt(4, "formation envs per process", "env")
     subproc: int = opt(
         1, "processes running envs, --envs each (1: this process only; N>1: this one + N-1 workers)", "env"
@@ -205,6 +208,8 @@ class TrainConfig:
             raise ValueError("--time-budget must be > 0 minutes")
         if self.residual_scale < 0 or self.residual_scale > 4:
             raise ValueError("--residual-scale must be in [0, 4] (the heading scale pi/4 * s must stay <= pi)")
+        if self.heading_residual_scale is not None and not 0 <= self.heading_residual_scale <= 4:
+            raise ValueError("--heading-residual-scale must be in [0, 4] (the heading scale pi/4 * s must stay <= pi)")
 
     # -- conversions
     @classmethod

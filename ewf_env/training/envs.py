@@ -20,7 +20,7 @@ def env_overrides(cfg) -> dict[str, Any]:
 
     out: dict[str, Any] = {
         "action_mode": "residual",
-        **residual_scales(cfg.residual_scale),
+        **residual_scales(cfg.residual_scale, getattr(cfg, "heading_residual_scale", None)),
         "observation_frame": cfg.observation_frame,
         "reward_profile": cfg.reward_profile,
         "residual_gate": cfg.residual_gate,

@@ -165,6 +165,34 @@ def test_new_field_every_episode_and_fixed_n_is_enforced():
         )
 
 
+def test_field_stream_flies_the_field_stream_of_the_sb3_adapter():
+    """FieldStream (one ParallelEnv, for RLlib/TorchRL) draws the same episode seeds and fields as AgentVecEnv."""
+    from pettingzoo.test import parallel_api_test
+
+    from ewf_env.core.wrappers import FieldStream
+
+    venv = small_venv(k=1, max_cycles=3)
+    venv.seed(5)
+    first = venv.reset()
+    stream = FieldStream(FormationEnvFactory(max_cycles=3), easy_sampler())
+    obs, _ = stream.reset(seed=5)
+    assert stream.episode_seed == venv.episode_seeds[0]
+    np.testing.assert_array_equal(np.stack([obs[a] for a in stream.possible_agents]), first)
+    seeds = {stream.episode_seed}
+    for _ in range(2):
+        while stream.agents:
+            stream.step({a: ZERO for a in stream.agents})
+        stream.reset()
+        seeds.add(stream.episode_seed)
+    assert len(seeds) == 3
+    parallel_api_test(stream, num_cycles=5)
+    three, four = suite_fields("easy", "train", 3, n=1)[0], suite_fields("easy", "train", 4, n=1)[0]
+    bad = FieldStream(FormationEnvFactory(max_cycles=3), lambda s: three if s == 0 else four)
+    with pytest.raises(ValueError, match="fixed-N stream"):
+        bad.reset(seed=0)
+    assert bad.agents == []  # the old field stays (never reset), the new one was closed
+
+
 def test_get_attr_set_attr_env_method_env_is_wrapped():
     venv = small_venv(residual_scale=0.0)
     assert venv.get_attr("max_cycles") == [40] * 6

@@ -6,6 +6,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from pettingzoo import ParallelEnv
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 from ..guidance.dynamics import wrap_angle
@@ -149,3 +150,68 @@ class FormationEnvFactory:
         repeat = f", action_repeat={self.action_repeat}" if self.action_repeat > 1 else ""
         probe = f", probe_target={self.probe_target}" if self.probe_target is not None else ""
         return f"FormationEnvFactory({self.overrides}{repeat}{probe})"
+
+
+class FieldStream(ParallelEnv):
+    """A PettingZoo ParallelEnv that flies a new field every episode: ``FieldStream(factory, scenario_fn)``.
+
+    At every ``reset`` it draws an episode seed from its own generator (re-seeded by
+    ``reset(seed=...)``), builds ``factory(scenario_fn(episode_seed))`` and resets that env with
+    ``seed=episode_seed`` - the rule ``ewf_env.training.vec_env.AgentVecEnv`` follows for SB3, so
+    clients that take one ParallelEnv (RLlib's ``ParallelPettingZooEnv``, TorchRL) train on the
+    same field streams. Every field must give the same agents and spaces (draw a fixed-N stream,
+    ``SuiteFieldSampler(tier, split, n_uavs=N)``), else ``ValueError`` names the episode seed.
+    ``episode_seed`` and ``field`` (the inner env) say what is flying."""
+
+    metadata = {"name": "ewf_field_stream", "render_modes": []}
+
+    def __init__(self, factory, scenario_fn, seed: int | None = None) -> None:
+        self.factory, self.scenario_fn = factory, scenario_fn
+        self._rng = np.random.default_rng(seed)
+        self.episode_seed: int | None = None
+        self.field = factory(scenario_fn(0))  # for the spaces; replaced at the first reset
+        self.possible_agents = list(self.field.possible_agents)
+        first = self.possible_agents[0]
+        self._spaces = (self.field.observation_space(first), self.field.action_space(first))
+
+    @property
+    def agents(self) -> list[str]:
+        return self.field.agents
+
+    @property
+    def unwrapped(self):
+        return self.field.unwrapped
+
+    def observation_space(self, agent: str):
+        return self.field.observation_space(agent)
+
+    def action_space(self, agent: str):
+        return self.field.action_space(agent)
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        self.episode_seed = int(self._rng.integers(2**31 - 1))
+        env = self.factory(self.scenario_fn(self.episode_seed))
+        agents = list(env.possible_agents)
+        if agents != self.possible_agents or any(
+            (env.observation_space(a), env.action_space(a)) != self._spaces for a in agents
+        ):
+            env.close()
+            raise ValueError(
+                f"the field of episode seed {self.episode_seed} has agents {agents} or spaces unlike the stream's "
+                f"first field ({len(self.possible_agents)} agents): draw a fixed-N stream, "
+                "SuiteFieldSampler(tier, split, n_uavs=N)"
+            )
+        self.field.close()
+        self.field = env
+        return env.reset(seed=self.episode_seed, options=options)
+
+    def step(self, actions):
+        return self.field.step(actions)
+
+    def state(self):
+        return self.field.state()
+
+    def close(self) -> None:
+        self.field.close()

@@ -97,6 +97,12 @@ def resolved_config(cfg: TrainConfig, train_num_envs: int, val_seeds: list[int])
 # ------------------------------------------------------------------------------------------------
 def main(argv: list[str] | None = None) -> int:
     cfg = parse_args(argv)  # --help works without SB3
+    if cfg.backend == "rllib":  # ewf_env/training/rllib.py: the same options on Ray RLlib
+        from ewf_env.training.rllib import train as train_rllib
+
+        summary = train_rllib(cfg)
+        print(f"throughput: {summary['agent_steps_per_s']:.0f} agent-steps/s; saved {cfg.out}/checkpoint")
+        return 0
     torch, _ = require_train("train.py")
     from stable_baselines3.common.logger import Logger, make_output_format
     from stable_baselines3.common.utils import set_random_seed

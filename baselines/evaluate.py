@@ -6,7 +6,9 @@
 Every policy flies the same episodes: the seeds ``suite_seeds(suite, split, episodes, offset=seed)``
 of the chosen tier (``--suite paper`` is the paper scenario, one episode). Scripted policies fly in
 ``action_mode="absolute"``; a trained residual (``--policies residual:path/to/model.zip``) flies in
-residual mode. Episodes run in ``--workers`` processes (default: all cores); results are sorted by
+residual mode, and so does one trained on Ray RLlib (``--policies rllib:RUN``, a run folder of
+``train.py --backend rllib``). Episodes run in ``--workers`` processes (default: all cores), or as
+Ray tasks on a cluster with ``--ray-address auto|HOST:PORT``; results are sorted by
 (policy, seed) before anything is computed from them, so the numbers do not depend on the number
 of workers. Metric definitions: ``baselines.metrics``.
 """
@@ -61,6 +63,11 @@ def make_env_and_policy(spec: str, scenario: Any) -> tuple[EWFFormationEnv, Any]
 
         env = model_env(scenario, arg)
         return env, ResidualModelPolicy(env, arg)
+    if name == "rllib":  # a run of train.py --backend rllib (baselines.rllib_policy)
+        from baselines.rllib_policy import RLlibModelPolicy, rllib_env
+
+        env = rllib_env(scenario, arg)
+        return env, RLlibModelPolicy(env, arg)
     env = EWFFormationEnv(scenario, action_mode="absolute")
     return env, make_policy(name, env)
 
@@ -81,6 +88,26 @@ def run_one(task: tuple[str, str, int]) -> tuple[str, int, dict[str, Any]]:
     """Worker entry point: metrics only (trajectories are large; the worst ones are re-flown)."""
     spec, suite, seed = task
     return spec, seed, fly(spec, suite, seed)[0]
+
+
+def _run_on_ray(tasks: list[tuple[str, str, int]], address: str, bar) -> list[tuple[str, int, dict]]:
+    """Every episode a Ray task (one CPU) on the cluster at ``address``; the same ``run_one``
+    as the local workers, so the same metrics for the same seeds."""
+    from ewf_env.training.rllib import connect, require_rllib
+
+    ray = require_rllib("--ray-address")
+    connect(ray, address, 0)
+    try:
+        remote = ray.remote(num_cpus=1)(run_one)
+        pending = [remote.remote(t) for t in tasks]
+        results = []
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            results.extend(ray.get(done))
+            bar.update(len(done))
+        return results
+    finally:
+        ray.shutdown()
 
 
 def check_arguments(
@@ -115,8 +142,21 @@ def check_arguments(
             missing = [m for m in TRAIN_MODULES if importlib.util.find_spec(m) is None]
             if missing:
                 raise ValueError(f"--policies residual:... needs {', '.join(missing)}: {INSTALL_HINT}")
+        elif name == "rllib":
+            from baselines.rllib_policy import run_files
+
+            try:
+                run_files(arg or ".")
+            except FileNotFoundError as exc:
+                raise ValueError(f"--policies: {exc}") from None
+            if importlib.util.find_spec("ray") is None:
+                from ewf_env.training.rllib import RLLIB_HINT
+
+                raise ValueError(f"--policies rllib:... needs ray[rllib]: {RLLIB_HINT}")
         elif name not in POLICIES:
-            raise ValueError(f"--policies: unknown policy {spec!r}; use {', '.join(POLICIES)} or residual:PATH")
+            raise ValueError(
+                f"--policies: unknown policy {spec!r}; use {', '.join(POLICIES)}, residual:PATH or rllib:PATH"
+            )
     if suite != "paper" and suite not in TIERS:
         raise ValueError(f"--suite must be paper or one of {', '.join(TIERS)}, got {suite!r}")
     if isinstance(episodes, bool) or episodes < 1:
@@ -161,6 +201,7 @@ def evaluate(
     workers: int,
     keep_trajectories: bool = True,
     progress: bool = True,
+    ray_address: str | None = None,
 ) -> dict[str, Any]:
     """Run every policy on the same episodes; returns per-episode metrics, summaries and, per
     policy, the trajectory of its worst episode (collision first, then deepest safety intrusion,
@@ -169,7 +210,9 @@ def evaluate(
     tasks = [(p, suite, s) for p in policies for s in seeds]
     results: list[tuple[str, int, dict]] = []
     bar = _progress(len(tasks), progress)
-    if workers <= 1:
+    if ray_address is not None:
+        results = _run_on_ray(tasks, ray_address, bar)
+    elif workers <= 1:
         for t in tasks:
             results.append(run_one(t))
             bar.update(1)
@@ -328,7 +371,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--policies",
         default=DEFAULT_POLICIES,
-        help=f"comma-separated policy names, or residual:PATH (default {DEFAULT_POLICIES})",
+        help=f"comma-separated policy names, residual:PATH or rllib:PATH (default {DEFAULT_POLICIES})",
     )
     parser.add_argument("--suite", default="hard", help=f"{', '.join(TIERS)} or paper (default hard)")
     parser.add_argument("--split", default="test", choices=["train", "test"])
@@ -346,6 +389,11 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="also fly the paper scenario with every policy and draw them side by side",
     )
+    parser.add_argument(
+        "--ray-address",
+        default=None,
+        help="fan the episodes out over the Ray cluster there (auto or HOST:PORT; --workers is then unused)",
+    )
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
     policies = [p.strip() for p in args.policies.split(",") if p.strip()]
@@ -357,9 +405,19 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         parser.error(str(exc))
     t0 = time.perf_counter()
-    result = evaluate(
-        policies, args.suite, args.split, args.episodes, args.seed, args.workers, progress=not args.no_progress
-    )
+    try:
+        result = evaluate(
+            policies,
+            args.suite,
+            args.split,
+            args.episodes,
+            args.seed,
+            args.workers,
+            progress=not args.no_progress,
+            ray_address=args.ray_address,
+        )
+    except ConnectionError as exc:  # --ray-address with no cluster there: nothing was written
+        parser.error(str(exc))
     wall = time.perf_counter() - t0
     for path in write_outputs(result, out):
         print("wrote", path)

@@ -17,7 +17,7 @@ if [ "$version" != "3.11" ]; then
 fi
 [ -x .venv/bin/python ] || "$py" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
-if [[ "$extras" == *train* || "$extras" == *clients* ]]; then
+if [[ "$extras" == *train* || "$extras" == *clients* || "$extras" == *rllib* ]]; then
   # the CPU build first: an unpinned torch pulls a multi-GB CUDA build
   .venv/bin/python -m pip install -q "torch==2.13.0"
 fi

@@ -2,5 +2,5 @@
 # Set up (if needed) and run the whole test suite.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh test,train,clients,dev
+bash scripts/setup.sh test,train,clients,dev,rllib
 exec .venv/bin/python -m pytest "$@"

@@ -33,6 +33,7 @@ GROUPS = {
     "env": "environment",
     "eval": "evaluation and checkpoints (frequencies in agent-steps)",
     "algo": "algorithm (PPO unless marked SAC)",
+    "rllib": "Ray RLlib (--backend rllib; ewf_env/training/rllib.py maps the options above)",
 }
 
 
@@ -49,6 +50,9 @@ def opt(default: Any, help: str, group: str, choices: list[str] | None = None, c
 class TrainConfig:
     # -- run
     algo: str = opt("ppo", "the SB3 algorithm", "run", ["ppo", "sac"])
+    backend: str = opt(
+        "sb3", "sb3: Stable-Baselines3 in this process; rllib: PPO on Ray RLlib", "run", ["sb3", "rllib"]
+    )
     timesteps: int = opt(
         1_000_000,
         "agent-steps to train (one UAV for one 0.02 s step is one timestep); with --resume, this many more",
@@ -164,6 +168,11 @@ class TrainConfig:
     train_freq: int = opt(1, "SAC: vec-env steps between updates", "algo")
     gradient_steps: int = opt(2, "SAC: gradient steps per update", "algo")
     tau: float = opt(0.005, "SAC: target smoothing", "algo")
+    # -- Ray RLlib
+    address: str | None = opt(
+        None, "Ray cluster to join: auto or HOST:PORT (None: start a local Ray with the CPUs needed)", "rllib"
+    )
+    env_runners: int = opt(1, "RLlib env runners (one CPU each, spread over the nodes), --envs envs each", "rllib")
 
     def __post_init__(self) -> None:
         from ewf_env.core.scenario import parse_reward_weights
@@ -201,7 +210,9 @@ class TrainConfig:
                 raise ValueError(f"--{_flag(f.name)}: {getattr(self, f.name)!r} is not one of {choices}")
         if not self.n_uavs:
             raise ValueError("--n-uavs: give at least one UAV count")
-        for name in ("envs", "subproc", "eval_episodes", "action_repeat"):
+        if self.backend == "rllib" and self.algo != "ppo":
+            raise ValueError("--backend rllib trains PPO only (--algo ppo)")
+        for name in ("envs", "subproc", "eval_episodes", "action_repeat", "env_runners"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{_flag(name)} must be >= 1")
         if self.time_budget is not None and not self.time_budget > 0:

@@ -75,6 +75,10 @@ def make_env_and_policy(spec: str, scenario: Any) -> tuple[EWFFormationEnv, Any]
 def fly(spec: str, suite: str, seed: int) -> tuple[dict[str, Any], Trajectory]:
     """One episode of one policy: its metrics and its trajectory."""
     env, policy = make_env_and_policy(spec, scenario_for(suite, seed))
+    if "torch" in sys.modules:  # a learned policy: one intra-op thread wherever the episode runs
+        # (a matmul sums in another order on more threads, and a last-bit difference in an action
+        # grows into another flight: local workers and Ray tasks must give the same metrics)
+        sys.modules["torch"].set_num_threads(1)
     try:
         traj = run_episode(env, policy.act, seed=seed)
         metrics = episode_metrics(traj, env.scenario)

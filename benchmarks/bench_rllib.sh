@@ -11,7 +11,7 @@ common=(--tier open --n-uavs 5,6 --action-repeat 5 --observation-frame body --k-
         --checkpoint-freq 0 --verbose 0 --no-progress-bar)
 export RAY_worker_niceness=0
 $py train.py "${common[@]}" --envs 2 --out "$out/sb3_1proc_2envs" | tail -1
-$py train.py "${common[@]}" --envs 2 --subproc 2 --out "$out/sb3_2proc_2envs" | tail -1
+$py train.py "${common[@]}" --envs 1 --subproc 2 --out "$out/sb3_2proc_1env" | tail -1
 $py train.py "${common[@]}" --backend rllib --env-runners 1 --envs 2 --out "$out/rllib_1runner_2envs" | tail -1
 $py train.py "${common[@]}" --backend rllib --env-runners 2 --envs 1 --out "$out/rllib_2runners_1env" | tail -1
 for d in "$out"/*/; do

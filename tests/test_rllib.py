@@ -90,6 +90,7 @@ def test_training_places_env_runners_on_both_nodes_and_the_harness_flies_it(clus
     rows = (out / "log" / "progress.csv").read_text().splitlines()
     assert rows[0].startswith("iteration,agent_steps") and len(rows) >= 2
     assert any((out / "tb").rglob("events.out.tfevents.*"))
+    assert (out / "learning_curve.png").stat().st_size > 0
 
     # resume continues from the checkpoint, on the same cluster
     again = _train([*TINY, "--address", cluster, "--env-runners", "2", "--timesteps", "200",

@@ -420,9 +420,7 @@ def residual_scales(scale: float | None, heading: float | None = None) -> dict[s
         if value is None and name == "heading_residual_scale":
             continue
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value <= 4.0:
-            raise ScenarioError(
-                f"{name} must be a number in [0, 4] (4: a heading residual of up to pi), got {value!r}"
-            )
+            raise ScenarioError(f"{name} must be a number in [0, 4] (4: a heading residual of up to pi), got {value!r}")
     heading = scale if heading is None else heading
     return {
         "residual_heading_scale": Scenario.residual_heading_scale * heading,

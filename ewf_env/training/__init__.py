@@ -9,7 +9,8 @@
 - ``stats``: VecNormalize statistics as JSON (``vecnormalize.json``: reading it runs no code);
 - ``optional``: the install hint when torch or Stable-Baselines3 is missing;
 - ``probe``: the learnability probe's reward; ``diagnostics``: the per-run log and plot;
-- ``runlog``: reading a run folder and its learning curve (no SB3 needed).
+- ``runlog``: reading a run folder and its learning curve (no SB3 needed);
+- ``rllib``: ``train.py --backend rllib``, the same configuration on Ray RLlib (ray imported there only).
 
 Stable-Baselines3 is imported by the modules that need it, on first use of their names here;
 ``config``, ``stats``, ``optional``, ``runlog`` and ``probe`` work without it.

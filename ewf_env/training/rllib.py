@@ -262,6 +262,14 @@ def train(cfg) -> dict[str, Any]:
     from .envs import env_overrides, observation_config
 
     out = Path(cfg.out)
+    if cfg.observation_frame == "inertial":
+        import warnings
+
+        warnings.warn(
+            "--backend rllib does not normalise observations and the inertial frame holds positions of "
+            "~1,000 m: use --observation-frame body (O(1) features); measured: the probe learns only in body",
+            stacklevel=2,
+        )
     if cfg.resume is not None:
         check_resume(cfg)
     out.mkdir(parents=True, exist_ok=True)
@@ -289,7 +297,32 @@ def train(cfg) -> dict[str, Any]:
         finally:
             algo.stop()
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    plot_progress(out)
     return summary
+
+
+def plot_progress(out: Path) -> Path | None:
+    """``learning_curve.png``: the mean episode return (per field, summed over its UAVs) against agent-steps."""
+    with open(out / "log" / "progress.csv") as f:
+        rows = list(csv.DictReader(f))
+    pts = [(int(r["agent_steps"]), float(r["episode_return_mean"])) for r in rows if r["episode_return_mean"] != "nan"]
+    if not pts:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.plot([p[0] for p in pts], [p[1] for p in pts])
+    ax.set_xlabel("agent-steps (decisions)")
+    ax.set_ylabel("episode return (sum over UAVs)")
+    ax.set_title(f"RLlib PPO: {out.name}")
+    fig.tight_layout()
+    path = out / "learning_curve.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def check_resume(cfg) -> None:

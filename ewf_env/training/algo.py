@@ -38,6 +38,8 @@ def algo_kwargs(cfg) -> dict[str, Any]:
             vf_coef=cfg.vf_coef,
             max_grad_norm=cfg.max_grad_norm,
             target_kl=cfg.target_kl,
+            use_sde=cfg.use_sde,
+            sde_sample_freq=cfg.sde_sample_freq,
             policy_kwargs=policy,
         )
     policy = dict(net_arch=cfg.net_arch, activation_fn=torch.nn.ReLU)

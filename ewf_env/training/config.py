@@ -150,6 +150,16 @@ class TrainConfig:
     log_std_init: float = opt(
         -1.5, "initial log std of the Gaussian residual (-1.5: std 0.22, early rollouts stay near the expert)", "algo"
     )
+    use_sde: bool = opt(
+        False,
+        "PPO: state-dependent exploration (gSDE): the noise is a function of the state, redrawn every "
+        "--sde-sample-freq decisions, so one perturbation lasts through an encounter instead of "
+        "averaging out at 10 Hz; --log-std-init then sets the std of gSDE's weights",
+        "algo",
+    )
+    sde_sample_freq: int = opt(
+        -1, "PPO with --use-sde: redraw the noise every this many decisions (-1: per rollout)", "algo"
+    )
     norm_reward: bool = opt(True, "VecNormalize rewards", "algo")
     n_steps: int = opt(256, "rollout steps per sub-environment", "algo")
     batch_size: int | None = opt(None, "minibatch size (None: 1024 PPO, 256 SAC)", "algo")
@@ -212,6 +222,10 @@ class TrainConfig:
             raise ValueError("--n-uavs: give at least one UAV count")
         if self.backend == "rllib" and self.algo != "ppo":
             raise ValueError("--backend rllib trains PPO only (--algo ppo)")
+        if self.use_sde and (self.algo != "ppo" or self.backend != "sb3"):
+            raise ValueError("--use-sde: gSDE is wired for PPO on the sb3 backend only (--algo ppo --backend sb3)")
+        if self.sde_sample_freq == 0 or self.sde_sample_freq < -1:
+            raise ValueError("--sde-sample-freq must be -1 (once per rollout) or >= 1 decisions")
         for name in ("envs", "subproc", "eval_episodes", "action_repeat", "env_runners"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{_flag(name)} must be >= 1")

@@ -8,7 +8,10 @@
 - ``success/episode`` and ``success/uav``: ``ewf_env.core.outcome``'s success of those episodes, per
   episode and per UAV (per-UAV under the adapter's episode cut, see ``ewf_env.training.vec_env.uav_flags``);
 - ``residual/heading_mean``, ``residual/speed_mean`` and ``residual/abs_mean``: the actions the
-  policy took (clipped to the action space), i.e. where the residual is going.
+  policy took (clipped to the action space), i.e. where the residual is going;
+- ``residual/noise_std``: the policy's action std on (up to 1,024 of) the rollout's observations,
+  i.e. the exploration actually flown; SB3's ``train/std`` is exp(log std), which with
+  ``--use-sde`` is the std of gSDE's weights, not of the actions.
 
 ``train.py`` writes them with SB3's logger to ``DIR/log/progress.csv`` (and TensorBoard);
 ``plot_diagnostics(DIR)`` draws ``DIR/diagnostics.png`` from it.
@@ -86,6 +89,15 @@ def make_callback():
                 self.logger.record("residual/heading_mean", float(mean[0]))
                 self.logger.record("residual/speed_mean", float(mean[1]))
                 self.logger.record("residual/abs_mean", self._act_abs / (2 * self._act_n))
+            buffer = getattr(self.model, "rollout_buffer", None)
+            if buffer is not None and hasattr(self.model.policy, "get_distribution"):
+                import torch
+
+                obs = buffer.observations.reshape(-1, buffer.observations.shape[-1])
+                rows = np.random.default_rng(0).choice(len(obs), size=min(1024, len(obs)), replace=False)
+                with torch.no_grad():
+                    dist = self.model.policy.get_distribution(torch.as_tensor(obs[rows], device=self.model.device))
+                self.logger.record("residual/noise_std", float(dist.distribution.stddev.mean()))
             self._done_terms, self._ok, self._uav_ok = [], [], []
             self._act_sum[:] = 0.0
             self._act_abs, self._act_n = 0.0, 0
@@ -131,6 +143,7 @@ def plot_diagnostics(out: Path) -> Path | None:
                 extra = {
                     "success/episode": ["success/uav"],
                     "residual/heading_mean": ["residual/speed_mean", "residual/abs_mean"],
+                    "train/std": ["residual/noise_std"],
                 }
                 for k in [key] + extra.get(key, []):
                     if k in data and np.isfinite(data[k]).any():

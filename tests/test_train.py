@@ -628,3 +628,28 @@ def test_train_with_action_repeat_records_it(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["action_repeat"] == 3
     assert summary["simulated_agent_steps_per_s"] == pytest.approx(3 * summary["agent_steps_per_s"])
+
+
+def test_use_sde_trains_logs_the_flown_noise_and_rejects_what_it_cannot_do(tmp_path, capsys):
+    out = tmp_path / "sde"
+    argv = ["--tier", "easy", "--n-uavs", "3", "--max-cycles", "60", "--envs", "2", "--timesteps", "300",
+            "--n-steps", "32", "--batch-size", "64", "--n-epochs", "1", "--eval-freq", "0", "--checkpoint-freq", "0",
+            "--use-sde", "--sde-sample-freq", "4", "--log-std-init", "-3", "--out", str(out), "--verbose", "0",
+            "--no-progress-bar"]  # fmt: skip
+    assert _train_module().main(argv) == 0
+    from ewf_env.training.diagnostics import read_progress
+
+    log = read_progress(out / "log" / "progress.csv")
+    noise, weight_std = log["residual/noise_std"], log["train/std"]
+    assert np.all(np.isfinite(noise)) and np.all(noise > 0)
+    # gSDE's action noise is its weight std times the size of the policy's latent features: far apart
+    assert np.nanmax(weight_std) < 0.1 < np.nanmin(noise)
+    assert json.loads((out / "config.json").read_text())["resolved"]["algo_kwargs"]["use_sde"] is True
+    for bad, message in (
+        (["--use-sde", "--algo", "sac"], "--use-sde: gSDE is wired for PPO"),
+        (["--use-sde", "--backend", "rllib"], "--use-sde: gSDE is wired for PPO"),
+        (["--sde-sample-freq", "0"], "--sde-sample-freq must be -1"),
+    ):
+        with pytest.raises(SystemExit):
+            _train_module().main([*bad, "--out", str(tmp_path / "bad")])
+        assert message in capsys.readouterr().err

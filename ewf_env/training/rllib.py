@@ -50,6 +50,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 RLLIB_HINT = "install the rllib extra: pip install 'ewf-env[rllib]' (or: bash scripts/setup.sh test,train,rllib)"
 MODULE_ID = "shared"
 ENV_NAME = "ewf_formation_stream"
@@ -303,10 +305,12 @@ def train(cfg) -> dict[str, Any]:
 
 def plot_progress(out: Path) -> Path | None:
     """``learning_curve.png``: the mean episode return (per field, summed over its UAVs) against agent-steps."""
-    with open(out / "log" / "progress.csv") as f:
-        rows = list(csv.DictReader(f))
-    pts = [(int(r["agent_steps"]), float(r["episode_return_mean"])) for r in rows if r["episode_return_mean"] != "nan"]
-    if not pts:
+    from .diagnostics import read_progress
+
+    log = read_progress(out / "log" / "progress.csv")
+    steps, ret = log["agent_steps"], log["episode_return_mean"]
+    ok = np.isfinite(ret)
+    if not ok.any():
         return None
     import matplotlib
 
@@ -314,7 +318,7 @@ def plot_progress(out: Path) -> Path | None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 3.5))
-    ax.plot([p[0] for p in pts], [p[1] for p in pts])
+    ax.plot(steps[ok], ret[ok])
     ax.set_xlabel("agent-steps (decisions)")
     ax.set_ylabel("episode return (sum over UAVs)")
     ax.set_title(f"RLlib PPO: {out.name}")

@@ -4,29 +4,18 @@ cylinder obstacles, with the EWF guidance law as the built-in expert."""
 from __future__ import annotations
 
 import copy
-import math
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from ..guidance.dynamics import step_kinematics, wrap_angle
-from ..guidance.expert import ExpertCommand, GuidanceParams, Perception, expert_command, heading_vectors
-from ..guidance.formation import (
-    advance_reference,
-    centroid_anchor,
-    structure_direction,
-    structure_frame,
-    structure_offsets,
-)
-from .actions import absolute_actions, absolute_commands, action_deviation, residual_commands, validate_actions
-from .observation import make_layout
+from ..guidance.expert import ExpertCommand
+from .actions import absolute_actions, absolute_commands, validate_actions
+from .batch import FieldBatch
 from .outcome import uav_success
-from .rewards import REWARD_TERMS, predicted_approach, reward_terms, safety_depths
+from .rewards import REWARD_TERMS
 from .scenario import Scenario, load_scenario
-from .sensing import exact_threats, nearest_neighbours, ray_threats
-from .world import BulletWorld
 
 
 def _norm(v: np.ndarray) -> np.ndarray:
@@ -152,48 +141,24 @@ class EWFFormationEnv(ParallelEnv):
         self.numeric_infos = bool(numeric_infos)
         if max_cycles is not None:
             overrides["max_cycles"] = max_cycles
-        self.scenario = sc = load_scenario(scenario, **overrides)
+        sc = load_scenario(scenario, **overrides)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.render_mode = render_mode
+        self.core = FieldBatch([sc])  # this env is the E = 1 view of the batched core
         self.max_cycles = sc.max_cycles
         self.n = n = sc.n_uavs
         self.possible_agents = [f"uav_{i}" for i in range(n)]
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
         self.agents: list[str] = []
-        self.guidance = GuidanceParams(
-            look_ahead=sc.look_ahead,
-            case22_angle=sc.case22_angle,
-            v_ref=sc.v_ref,
-            v_min=sc.v_min,
-            v_max=sc.v_max,
-            d_safe_uav=sc.d_safe_uav,
-            d_sense_uav=sc.d_sense_uav,
-            d_safe_obstacle=sc.d_safe_obstacle,
-            d_sense_obstacle=sc.d_sense_obstacle,
-            e_g=sc.e_g,
-            side_rule=sc.side_rule,
-        )
-        self.layout = make_layout(sc)
         obs_space = self.layout.space()
         act_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self.observation_spaces = {a: obs_space for a in self.possible_agents}
         self.action_spaces = {a: act_space for a in self.possible_agents}
         self.state_space = spaces.Box(-np.inf, np.inf, shape=(6 * n + 3,), dtype=np.float32)
-        self.ray_angles = 2.0 * np.pi * np.arange(sc.n_rays) / sc.n_rays
-        self.ray_length = sc.rays_reach
-        self._offsets_local = structure_offsets(
-            sc.formation_offsets, sc.formation_shape, n, sc.formation_spacing, sc.v_half_angle
-        )
-        self._not_self = ~np.eye(n, dtype=bool)
-        self._all_pairs = np.ones((n, n), dtype=bool)
-        self._rows = np.arange(n)[:, None]
-        self._k = sc.neighbours
-        self._world = BulletWorld()
-        self._rng = np.random.default_rng()
         self._closed = False
         self._frame_figure = None
-        self.t = 0
+        self._started = False
 
     # -- PettingZoo API -------------------------------------------------------------------------
     def observation_space(self, agent: str) -> spaces.Box:
@@ -210,38 +175,12 @@ class EWFFormationEnv(ParallelEnv):
     def reset(self, seed: int | None = None, options: dict | None = None):
         if self._closed:
             raise RuntimeError("reset() after close(): create a new env")
-        if seed is not None:
-            self._rng = np.random.default_rng(seed)
-        sc, n = self.scenario, self.n
-        jitter = self._rng.uniform(-1.0, 1.0, size=(n, 2)) * sc.start_jitter
-        heading_jitter = self._rng.uniform(-1.0, 1.0, size=n) * sc.heading_jitter
-        self.position = sc.start_positions + jitter
-        self.heading = wrap_angle(sc.start_headings + heading_jitter)
-        self.speed = sc.start_speeds.copy()
-        self.alive = np.ones(n, dtype=bool)
-        self.t = 0
-        self.goal_reached = False
+        core = self.core
+        core.reset_fields([0], [seed])
+        self._started = True
         self.agents = list(self.possible_agents)
-
-        start_center = self.position.mean(axis=0)
-        self.structure_heading, self.offsets = structure_frame(start_center, sc.goal, self._offsets_local)
-        self.destinations = sc.goal + self.offsets
-        self.reference = start_center.copy()
-        self.reference_direction = structure_direction(self.reference, sc.goal, 0.0)
-
-        self._world.build(n, sc.uav_radius, sc.altitude, sc.obstacles)
-        self._world.push_uavs(self.position, self.alive)
-        self._perceive()
-        self._dest_distance = _norm(self.destinations - self.position)
-        self._contact = np.zeros(n, dtype=bool)
-        uu_depth, uo_depth = safety_depths(
-            self.true_uav_distances, self.true_obstacle_distances, sc.d_safe_uav, sc.d_safe_obstacle
-        )
-        self._inside = (uu_depth > 0.0) | (uo_depth > 0.0)
-        self._intrusion = self._inside.copy()
-        self._goal_error: np.ndarray | None = None
-        obs = self._observe()
-        e = self.expert
+        obs = core.observe()
+        e, n = self.expert, self.n
         infos = self._infos(
             self.agents,
             e,
@@ -261,95 +200,11 @@ class EWFFormationEnv(ParallelEnv):
         if not self.agents:
             raise RuntimeError("step() with no live agents: call reset() first (or after the episode ended)")
         action = validate_actions(actions, self.agents, self._index, self.n)
-        self._ensure_world()
-        sc, alive = self.scenario, self.alive
-        expert = self.expert
-        if sc.action_mode == "residual":
-            residual = action
-            if sc.residual_gate == "threat":  # acts only where a threat is sensed (E_uav < 1)
-                residual = action * (1.0 - expert.e_uav)[:, None]
-            heading_cmd, speed_cmd = residual_commands(
-                residual,
-                expert.heading,
-                expert.speed,
-                sc.residual_heading_scale,
-                sc.residual_speed_scale,
-                sc.v_min,
-                sc.v_max,
-            )
-        else:
-            heading_cmd, speed_cmd = self.absolute_commands(action)
-
-        new_pos, new_head, new_speed = step_kinematics(
-            self.position, self.heading, self.speed, heading_cmd, speed_cmd, sc.dt, sc.tau_heading, sc.tau_speed
-        )
-        all_alive = bool(alive.all())
-        if all_alive:
-            self.position, self.heading, self.speed = new_pos, new_head, new_speed
-        else:  # UAVs that left the episode stay where they were
-            self.position = np.where(alive[:, None], new_pos, self.position)
-            self.heading = np.where(alive, new_head, self.heading)
-            self.speed = np.where(alive, new_speed, self.speed)
-        self.reference, self.reference_direction = advance_reference(self.reference, sc.goal, sc.v_ref, sc.dt)
-        self.t += 1
-
-        self._world.push_uavs(self.position, alive)
-        touch_uu, touch_uo = self._world.contacts(self.n)
-        self._perceive()
-        obs = self._observe()
-
-        # rewards, from the true geometry
-        d_uu, d_uo = self.true_uav_distances, self.true_obstacle_distances
-        form_err = _norm(self.perception.to_formation)
-        dest = _norm(self.destinations - self.position)
-        collided = alive & (touch_uu.any(axis=1) | touch_uo.any(axis=1))
-        # the structure's centre as the live UAVs place it: P_GC when all fly, and still the
-        # centre of the formation (not of the survivors' slots) once some have left
-        goal_reached = False
-        if alive.any():
-            centre = (
-                self.position.sum(axis=0) / self.n
-                if all_alive
-                else (self.position[alive] - self.offsets[alive]).mean(axis=0)
-            )
-            goal_reached = math.dist(centre.tolist(), sc.goal.tolist()) <= sc.goal_radius
-        uu_depth, uo_depth = safety_depths(d_uu, d_uo, sc.d_safe_uav, sc.d_safe_obstacle)
-        inside = (uu_depth > 0.0) | (uo_depth > 0.0)
-        entered = inside & ~self._inside
-        self._inside = inside
-        self._intrusion |= inside
-        self._contact |= collided
-        if goal_reached:
-            self._goal_error = np.where(alive & ~collided, form_err, np.nan)
-        approach = None
-        if sc.w_closest_approach != 0.0:
-            approach = predicted_approach(
-                self.position,
-                self._own_dir * self.speed[:, None],
-                np.isfinite(d_uu),
-                sc.obstacles,
-                self.alive,
-                sc.d_safe_uav,
-                sc.d_safe_obstacle,
-            )
-        expert_action = None if sc.action_mode == "residual" else self.absolute_actions(expert.heading, expert.speed)
-        terms = reward_terms(
-            sc,
-            form_err,
-            uu_depth,
-            uo_depth,
-            inside,
-            entered,
-            approach,
-            collided,
-            self._dest_distance - dest,
-            action_deviation(action, expert_action),
-            goal_reached,
-        )
-        self._dest_distance = dest
-        self.goal_reached = goal_reached
-        reward = sum(terms.values())
-        truncated = self.t >= self.max_cycles
+        out = self.core.step(action[None])
+        obs = out["obs"][0]
+        terms = {k: v[0] for k, v in out["terms"].items()}
+        reward, collided = out["reward"][0], out["collided"][0]
+        goal_reached, truncated = bool(self.core.goal_reached[0]), bool(out["truncated"][0, 0])
 
         observations, rewards, terminations, truncations = {}, {}, {}, {}
         reward_l, collided_l = reward.tolist(), collided.tolist()
@@ -359,8 +214,17 @@ class EWFFormationEnv(ParallelEnv):
             rewards[a] = reward_l[i]
             terminations[a] = collided_l[i] or goal_reached
             truncations[a] = truncated
-        infos = self._infos(self.agents, expert, terms, heading_cmd, speed_cmd, form_err, collided, touch_uu, touch_uo)
-        self.alive = alive & ~collided
+        infos = self._infos(
+            self.agents,
+            out["expert"],
+            terms,
+            out["heading_cmd"][0],
+            out["speed_cmd"][0],
+            out["formation_error"][0],
+            collided,
+            out["touch_uu"][0],
+            out["touch_uo"][0],
+        )
         self.agents = [a for a in self.agents if not (terminations[a] or truncations[a])]
         if self.render_mode == "human":
             self.render()
@@ -410,7 +274,7 @@ class EWFFormationEnv(ParallelEnv):
         return infos
 
     def state(self) -> np.ndarray:
-        if not hasattr(self, "position"):
+        if not self._started:
             raise RuntimeError("state() before reset(): call reset() first")
         per_uav = np.stack(
             [
@@ -429,17 +293,65 @@ class EWFFormationEnv(ParallelEnv):
         """(N,) bool: which UAVs have succeeded so far in this episode (``ewf_env.core.outcome``: goal
         reached, no contact, never inside a safety range, recovered at the goal step); all False
         until the goal is reached."""
-        return uav_success(self.goal_reached, self._contact, self._intrusion, self._goal_error)
+        c = self.core
+        return uav_success(
+            self.goal_reached, c.contact[0], c.intrusion[0], c.goal_error[0] if c.goal_error_set[0] else None
+        )
+
+    # -- the state of field 0 of the core, as attributes of ewf-env 0.1 -------------------------
+    scenario = property(lambda self: self.core.scenarios[0])
+    layout = property(lambda self: self.core.layout)
+    guidance = property(lambda self: self.core.guidance)
+    ray_angles = property(lambda self: self.core.ray_angles)
+    ray_length = property(lambda self: float(self.core.ray_length[0]))
+    t = property(lambda self: int(self.core.t[0]))
+    goal_reached = property(lambda self: bool(self.core.goal_reached[0]))
+    perception = property(lambda self: self.core.perception)
+    expert = property(lambda self: self.core.expert)
+    offsets = property(lambda self: self.core.offsets[0])
+    destinations = property(lambda self: self.core.destinations[0])
+    structure_heading = property(lambda self: float(self.core.structure_heading[0]))
+    reference = property(lambda self: self.core.reference[0])
+    true_uav_distances = property(lambda self: self.core.true_uav_distances[0])
+    true_obstacle_distances = property(lambda self: self.core.true_obstacle_distances[0])
+    ray_distances = property(lambda self: self.core.ray_distances)
+    ray_hits = property(lambda self: self.core.ray_hits)
+    _world = property(lambda self: self.core.world)
+
+    def _field_array(name: str):
+        def get(self):
+            if not self._started:
+                raise AttributeError(f"{name} before reset(): call reset() first")
+            return getattr(self.core, name)[0]
+
+        def set_(self, value):
+            getattr(self.core, name)[0] = value
+
+        return property(get, set_)
+
+    position = _field_array("position")
+    heading = _field_array("heading")
+    speed = _field_array("speed")
+    alive = _field_array("alive")
+    del _field_array
+
+    @property
+    def _rng(self) -> np.random.Generator:
+        return self.core.rngs[0]
+
+    @_rng.setter
+    def _rng(self, value: np.random.Generator) -> None:
+        self.core.rngs[0] = value
 
     @property
     def anchor(self) -> np.ndarray:
         """The structure anchor: the reference point, or the mean of the live UAVs' estimates."""
-        return self._anchor
+        return self.core.anchor[0]
 
     @property
     def world(self):
         """The pybullet world (``ewf_env.core.world.BulletWorld``) of this env."""
-        return self._world
+        return self.core.world
 
     # -- the two action modes (ewf_env.core.actions) --------------------------------------------
     def absolute_commands(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -467,7 +379,7 @@ class EWFFormationEnv(ParallelEnv):
         return None
 
     def close(self) -> None:
-        self._world.close()
+        self.core.close()
         self._closed = True
         if self._frame_figure is not None:
             from .render import close_figure
@@ -477,85 +389,13 @@ class EWFFormationEnv(ParallelEnv):
 
     # -- internals ------------------------------------------------------------------------------
     def _ensure_world(self) -> None:
-        """A copied or unpickled env has no pybullet client: rebuild the world from the state."""
-        if self._world._client is None:
-            sc = self.scenario
-            self._world.build(self.n, sc.uav_radius, sc.altitude, sc.obstacles)
-            self._world.push_uavs(self.position, self.alive)
+        self.core.ensure_world()
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        state["_world"] = copy.copy(self._world)  # never share a world (or its client) with a copy
+        state["core"] = copy.copy(self.core)  # never share a world (or its client) with a copy
         state["_frame_figure"] = None
         return state
 
     def _perceive(self) -> None:
-        """What every UAV knows now (self.perception) and the expert's command on it (self.expert)."""
-        sc, n, pos, alive = self.scenario, self.n, self.position, self.alive
-        own_dir = heading_vectors(self.heading)  # shared by velocities, the expert and encode
-        vel = own_dir * self.speed[:, None]
-        dxy = pos[None, :, :] - pos[:, None, :]  # [i, j] = P_j - P_i
-        d_uu = np.sqrt(dxy[..., 0] ** 2 + dxy[..., 1] ** 2)
-        all_alive = bool(alive.all())
-        pair_alive = self._all_pairs if all_alive else alive[:, None] & alive[None, :]
-        heard = pair_alive if sc.comm_range is None else pair_alive & (d_uu <= sc.comm_range)
-        others = heard & self._not_self
-
-        if sc.anchor == "reference":
-            anchor = self.reference
-            direction = np.empty((n, 2))
-            direction[:] = self.reference_direction
-            self._anchor = anchor
-        else:
-            anchor = centroid_anchor(pos, self.offsets, heard | ~self._not_self)
-            direction = structure_direction(anchor, sc.goal, sc.v_ref * sc.dt)
-            self._anchor = anchor[alive].mean(axis=0) if alive.any() else self._anchor
-
-        rows = self._rows
-        cand = np.where(others, d_uu, np.inf)
-        order = nearest_neighbours(cand, self._k)
-        nb_mask = np.isfinite(cand[rows, order])
-        nb_rel = dxy[rows, order]
-        nb_vel = vel[order] - vel[:, None, :]
-        if not nb_mask.all():
-            nb_rel = np.where(nb_mask[..., None], nb_rel, 0.0)
-            nb_vel = np.where(nb_mask[..., None], nb_vel, 0.0)
-
-        # obstacles: true geometry (for rewards, metrics and exact sensing) and rays
-        obst = sc.obstacles
-        ox = obst[None, :, 0] - pos[:, None, 0]
-        oy = obst[None, :, 1] - pos[:, None, 1]
-        centre_dist = np.hypot(ox, oy)
-        surface = centre_dist - obst[None, :, 2]
-        self.true_obstacle_distances = surface if all_alive else np.where(alive[:, None], surface, np.inf)
-        self.true_uav_distances = np.where(pair_alive & self._not_self, d_uu, np.inf)
-
-        ray_dist, ray_hit, ray_normal = self._world.cast_rays(pos, alive, self.ray_angles, self.ray_length, surface)
-        self.ray_distances, self.ray_hits = ray_dist, ray_hit
-        if sc.sensing == "rays":
-            ob_rel, ob_mask = ray_threats(
-                pos, self.ray_angles, ray_dist, ray_hit, ray_normal, sc.k_obstacles, sc.threat_estimate
-            )
-        else:
-            ob_rel, ob_mask = exact_threats(pos, obst, alive, sc.d_sense_obstacle, sc.k_obstacles)
-
-        self.perception = Perception(
-            position=pos,
-            heading=self.heading,
-            speed=self.speed,
-            to_formation=anchor + self.offsets - pos,
-            direction=direction,
-            to_destination=self.destinations - pos,
-            neighbour_rel=nb_rel,
-            neighbour_vel=nb_vel,
-            neighbour_mask=nb_mask,
-            obstacle_rel=ob_rel,
-            obstacle_mask=ob_mask,
-        )
-        self.expert: ExpertCommand = expert_command(self.perception, self.guidance, own_dir)
-        self._own_dir = own_dir
-
-    def _observe(self) -> np.ndarray:
-        e = self.expert
-        rays = self.ray_distances / self.ray_length
-        return self.layout.encode(self.perception, rays, e.heading, e.speed, e.e_uav, self._own_dir)
+        self.core.perceive()

@@ -166,10 +166,12 @@ class ObservationLayout(_Fields):
         expert_speed: np.ndarray,
         expert_e: np.ndarray,
         heading_vector: np.ndarray | None = None,
+        spacing: np.ndarray | None = None,
     ) -> np.ndarray:
         """Write a Perception (and rays, expert command) into an (N, size) float32 array.
 
-        ``heading_vector``: (N, 2) [cos, sin] of ``p.heading`` if the caller already has it."""
+        ``heading_vector``: (N, 2) [cos, sin] of ``p.heading`` if the caller already has it;
+        ``spacing``: unused here (the body frame's per-row formation spacing)."""
         n, s = p.position.shape[0], self.slices_cached
         out = np.empty((n, self.size_cached), dtype=np.float32)
         out[:, s["position"]] = p.position
@@ -320,8 +322,12 @@ class BodyObservationLayout(_Fields):
         expert_speed: np.ndarray,
         expert_e: np.ndarray,
         heading_vector: np.ndarray | None = None,
+        spacing: np.ndarray | None = None,
     ) -> np.ndarray:
+        """As ``ObservationLayout.encode``; ``spacing`` (N,): each row's formation spacing (a
+        batch's fields may differ in it), else the layout's."""
         n, s = p.position.shape[0], self.slices_cached
+        spacing_col = self.spacing if spacing is None else spacing[:, None]
         hv = heading_vector if heading_vector is not None else np.stack([np.cos(p.heading), np.sin(p.heading)], 1)
         c, sn = hv[:, 0], hv[:, 1]
 
@@ -332,7 +338,7 @@ class BodyObservationLayout(_Fields):
 
         out = np.zeros((n, self.size_cached), dtype=np.float32)
         out[:, s["speed"].start] = p.speed / self.v_ref
-        out[:, s["to_formation"]] = body(p.to_formation) / self.spacing
+        out[:, s["to_formation"]] = body(p.to_formation) / spacing_col
         out[:, s["direction"]] = body(p.direction)
         out[:, s["to_look_ahead"]] = body(p.to_formation + self.look_ahead * p.direction) / self.look_ahead
         dest = body(p.to_destination)

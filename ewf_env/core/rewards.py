@@ -81,12 +81,21 @@ REWARD_PROFILES: dict[str, dict[str, float]] = {
 }
 
 
+def ordered_sum(x: np.ndarray) -> np.ndarray:
+    """Sum over the last axis, element by element in order (numpy's ``sum`` adds in pairs from 8
+    elements on): padding a UAV or obstacle axis with zeros at the end then changes no bit, so a
+    field sums the same in a batch as alone (``core.batch``)."""
+    if x.shape[-1] == 0:
+        return np.zeros(x.shape[:-1])
+    return np.add.accumulate(x, axis=-1)[..., -1]
+
+
 def safety_depths(
     d_uu: np.ndarray, d_uo: np.ndarray, d_safe_uav: float, d_safe_obstacle: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(N,) summed depths inside the UAV safety ranges (centre distances d_uu (N, N), inf for no
-    pair) and the obstacle safety ranges (surface distances d_uo (N, M))."""
-    return (np.maximum(0.0, d_safe_uav - d_uu).sum(axis=1), np.maximum(0.0, d_safe_obstacle - d_uo).sum(axis=1))
+    """(..., N) summed depths inside the UAV safety ranges (centre distances d_uu (..., N, N), inf
+    for no pair) and the obstacle safety ranges (surface distances d_uo (..., N, M), inf for padding)."""
+    return (ordered_sum(np.maximum(0.0, d_safe_uav - d_uu)), ordered_sum(np.maximum(0.0, d_safe_obstacle - d_uo)))
 
 
 def reward_terms(
@@ -100,10 +109,11 @@ def reward_terms(
     collided: np.ndarray,
     progress: np.ndarray,
     action_deviation: np.ndarray,
-    goal_reached: bool,
+    goal_reached: bool | np.ndarray,
 ) -> dict[str, np.ndarray]:
     """Every term of the table above, (N,) each, weighted by the scenario's ``w_<term>`` fields;
-    ``approach`` is the unweighted ``predicted_approach`` (None when its weight is 0)."""
+    ``approach`` is the unweighted ``predicted_approach`` (None when its weight is 0);
+    ``goal_reached`` one flag or one per UAV (a batch's rows)."""
     n = formation_error.shape[0]
     return {
         "formation": -sc.w_formation * formation_error,
@@ -115,7 +125,7 @@ def reward_terms(
         "collision": -sc.w_collision * collided,
         "progress": sc.w_progress * progress,
         "action": -sc.w_action * np.sum(action_deviation**2, axis=1),
-        "goal": np.full(n, sc.w_goal if goal_reached else 0.0),
+        "goal": np.where(np.broadcast_to(goal_reached, (n,)), float(sc.w_goal), 0.0),
     }
 
 
@@ -152,19 +162,23 @@ def predicted_approach(
     d_safe_uav: float,
     d_safe_obstacle: float,
     horizon: float = CPA_HORIZON,
+    obstacle_valid: np.ndarray | None = None,
 ) -> np.ndarray:
-    """(N,) the ``closest_approach`` value of every UAV (before its weight), from the true
-    positions (N, 2), velocities (N, 2), the live-pair mask (N, N) (False on the diagonal),
-    obstacles (M, 3) and the live mask (N,)."""
-    rel = position[None, :, :] - position[:, None, :]
-    vel = velocity[None, :, :] - velocity[:, None, :]
+    """(..., N) the ``closest_approach`` value of every UAV (before its weight), from the true
+    positions (..., N, 2), velocities (..., N, 2), the live-pair mask (..., N, N) (False on the
+    diagonal), obstacles (..., M, 3) (``obstacle_valid`` (..., M) marks padding False) and the
+    live mask (..., N)."""
+    rel = position[..., None, :, :] - position[..., :, None, :]
+    vel = velocity[..., None, :, :] - velocity[..., :, None, :]
     t, d = closest_approach(rel, vel, horizon)
     margin = CPA_MARGIN * d_safe_uav
-    uav = np.where(pair_mask, approach_penalty(d, t, d_safe_uav, margin, horizon), 0.0).sum(axis=1)
-    if obstacles.shape[0] == 0:
+    uav = ordered_sum(np.where(pair_mask, approach_penalty(d, t, d_safe_uav, margin, horizon), 0.0))
+    if obstacles.shape[-2] == 0:
         return uav
-    orel = obstacles[None, :, :2] - position[:, None, :]
-    ovel = np.broadcast_to(-velocity[:, None, :], orel.shape)
+    orel = obstacles[..., None, :, :2] - position[..., :, None, :]
+    ovel = np.broadcast_to(-velocity[..., :, None, :], orel.shape)
     t, d = closest_approach(orel, ovel, horizon)
-    obst = approach_penalty(d - obstacles[None, :, 2], t, d_safe_obstacle, margin, horizon).sum(axis=1)
-    return uav + np.where(alive, obst, 0.0)
+    pen = approach_penalty(d - obstacles[..., None, :, 2], t, d_safe_obstacle, margin, horizon)
+    if obstacle_valid is not None:
+        pen = np.where(obstacle_valid[..., None, :], pen, 0.0)
+    return uav + np.where(alive, ordered_sum(pen), 0.0)

@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 THREAT_ESTIMATES = ("fit", "nearest_hit")
+_PARTITION_FROM = 64  # UAVs: nearest_neighbours sorts fully up to here
 
 
 def _top_k(ui: np.ndarray, d: np.ndarray, rel: np.ndarray, n: int, k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -104,16 +105,28 @@ def ray_threats(
 
 
 def exact_threats(
-    position: np.ndarray, obstacles: np.ndarray, alive: np.ndarray, d_sense: float, k: int
+    position: np.ndarray,
+    obstacles: np.ndarray,
+    alive: np.ndarray,
+    d_sense: float,
+    k: int,
+    valid: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Ablation: the exact nearest surface point of every obstacle within ``d_sense`` of the surface."""
+    """Ablation: the exact nearest surface point of every obstacle within ``d_sense`` of the surface.
+
+    ``obstacles``: (M, 3) shared by every UAV, or (N, M, 3) one set per UAV (a batch's rows, with
+    ``valid`` (N, M) False for padding)."""
     n = position.shape[0]
-    if obstacles.shape[0] == 0 or k == 0:
+    if obstacles.shape[-2] == 0 or k == 0:
         return np.zeros((n, k, 2)), np.zeros((n, k), dtype=bool)
-    to_c = obstacles[None, :, :2] - position[:, None, :]
+    obst = obstacles if obstacles.ndim == 3 else obstacles[None]
+    to_c = obst[..., :2] - position[:, None, :]
     dc = np.hypot(to_c[..., 0], to_c[..., 1])
-    surface = np.maximum(dc - obstacles[None, :, 2], 0.0)  # a UAV inside an obstacle is on its surface
-    ui, oi = np.nonzero((surface <= d_sense) & alive[:, None])
+    surface = np.maximum(dc - obst[..., 2], 0.0)  # a UAV inside an obstacle is on its surface
+    near = (surface <= d_sense) & alive[:, None]
+    if valid is not None:
+        near &= valid
+    ui, oi = np.nonzero(near)
     safe = dc[ui, oi] > 1e-9
     unit = np.where(safe[:, None], to_c[ui, oi] / np.where(safe, dc[ui, oi], 1.0)[:, None], [1.0, 0.0])
     rel = surface[ui, oi][:, None] * unit
@@ -121,17 +134,23 @@ def exact_threats(
 
 
 def nearest_neighbours(distances: np.ndarray, k: int) -> np.ndarray:
-    """(N, k) indices of each UAV's k nearest others by ``distances`` (N, N), inf for a UAV not
-    heard (and on the diagonal), nearest first (stable: ties keep index order). With more slots
-    than others heard, the extra slots hold an inf entry (the UAV itself when k > N - 1), so a
-    mask ``isfinite(distances[rows, order])`` marks them as padding."""
-    n = distances.shape[0]
-    rows = np.arange(n)[:, None]
-    if k < n - 1:  # partition first: a full sort of (N, N) dominates at large N
-        part = np.argpartition(distances, k - 1, axis=1)[:, :k] if k > 0 else np.zeros((n, 0), dtype=np.int64)
-        return np.take_along_axis(part, np.argsort(distances[rows, part], axis=1, kind="stable"), axis=1)
-    order = np.argsort(distances, axis=1, kind="stable")[:, :k]
-    pad = k - order.shape[1]
+    """(..., N, k) indices of each UAV's k nearest others by ``distances`` (..., N, N), inf for a
+    UAV not heard (and on the diagonal), nearest first, ties in index order. With more slots than
+    others heard, the extra slots hold an inf entry (the UAV itself when k > N - 1), so a mask
+    ``isfinite`` of the distances they index marks them as padding.
+
+    A full stable sort up to ``_PARTITION_FROM`` UAVs: it orders ties by index whatever the
+    padding, so a field of a batch gets the slots it gets alone; beyond, a partition first (a
+    full sort of (N, N) dominates at large N)."""
+    n = distances.shape[-1]
+    rows = np.broadcast_to(np.arange(n)[:, None], distances.shape[:-1] + (1,))
+    if n > _PARTITION_FROM and k < n - 1:
+        part = np.argpartition(distances, k - 1, axis=-1)[..., :k] if k > 0 else rows[..., :0]
+        part = np.sort(part, axis=-1)  # ties by index, as the full sort
+        sub = np.take_along_axis(distances, part, axis=-1)
+        return np.take_along_axis(part, np.argsort(sub, axis=-1, kind="stable"), axis=-1)
+    order = np.argsort(distances, axis=-1, kind="stable")[..., :k]
+    pad = k - order.shape[-1]
     if pad > 0:
-        order = np.concatenate([order, np.broadcast_to(rows, (n, pad))], axis=1)
+        order = np.concatenate([order, np.broadcast_to(rows, distances.shape[:-1] + (pad,))], axis=-1)
     return order

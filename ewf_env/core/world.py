@@ -20,6 +20,7 @@ Choices measured on this machine (see docs/design.md):
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 
@@ -30,6 +31,7 @@ from pybullet_utils import bullet_client
 _PARKED_Z = -1.0e4  # where the bodies of UAVs that left the episode are kept, out of everyone's way
 _OBSTACLE_GROUP = 2  # pybullet's default collision group of mass-0 bodies
 _WINDOW_MARGIN = 1e-3  # rad added to each obstacle's angular window, against round-off
+MAX_RAYS_PER_CALL = 16384  # pybullet's rayTestBatch limit
 
 
 def _connect_quietly() -> bullet_client.BulletClient:
@@ -50,19 +52,45 @@ def _connect_quietly() -> bullet_client.BulletClient:
         os.close(devnull)
 
 
+def _surface(positions: np.ndarray, obstacles: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """(U, M) distances from UAV centres to obstacle surfaces (inf for padding rows)."""
+    d = (
+        np.hypot(obstacles[..., 0] - positions[:, None, 0], obstacles[..., 1] - positions[:, None, 1])
+        - obstacles[..., 2]
+    )
+    return np.where(valid, d, np.inf)
+
+
 class BulletWorld:
-    """UAV spheres and cylinder obstacles in a private pybullet DIRECT client."""
+    """UAV spheres and cylinder obstacles of E fields in one private pybullet DIRECT client.
+
+    Field e lives in its own altitude layer: every body of it is lifted by ``layer_z[e]`` = e x
+    ``layer_gap``, a gap larger than any layer's height (obstacle capsules with their caps), so
+    fields never touch or see each other, and one ``rayTestBatch`` and one contact query serve
+    every field. Layers are stacked in z rather than laid side by side: pybullet's horizontal ray
+    hits and normals are bit-identical under a vertical translation and are not under a
+    horizontal one (measured: 1e-14 m at 1 km; docs/design.md), so a field flies the same in a
+    batch as alone. Collision filter groups were the other choice; pybullet has one mask per
+    ``rayTestBatch`` call, so they cannot separate more than a handful of fields.
+
+    The single-field methods (``build``, ``push_uavs``, ``contacts``, ``cast_rays``) are the
+    E = 1 case of the batched ones (``build_fields``, ``push``, ``contacts_batch``, ``cast``).
+    """
 
     def __init__(self, cull_rays: bool = True) -> None:
         self.cull_rays = cull_rays
         self._client: bullet_client.BulletClient | None = None
-        self._key: tuple | None = None
-        self.uav_ids: list[int] = []
-        self.obstacle_ids: list[int] = []
-        self.obstacles = np.zeros((0, 3))
-        self._body_to_uav = np.zeros(0, dtype=np.int64)
-        self._body_to_obstacle = np.zeros(0, dtype=np.int64)
+        self._keys: list[tuple] = []
+        self._uav_ids: list[list[int]] = []
+        self._obstacle_ids: list[list[int]] = []
+        self.obstacles = np.zeros((1, 0, 3))  # (E, M, 3), padded rows have radius 0
+        self.obstacle_valid = np.zeros((1, 0), dtype=bool)
         self.altitude = 10.0
+        self.layer_gap = 0.0
+        self.layer_z = np.zeros(1)
+        self._body_field = np.zeros(0, dtype=np.int64)
+        self._body_uav = np.zeros(0, dtype=np.int64)
+        self._body_obstacle = np.zeros(0, dtype=np.int64)
         self._empty_scan: tuple | None = None
 
     # -- life cycle -------------------------------------------------------------------------
@@ -72,41 +100,118 @@ class BulletWorld:
             raise RuntimeError("the pybullet world is closed or not built yet: call reset() first")
         return self._client
 
+    @property
+    def uav_ids(self) -> list[int]:
+        """Body ids of field 0's UAVs (the single-field view)."""
+        return self._uav_ids[0] if self._uav_ids else []
+
+    @property
+    def obstacle_ids(self) -> list[int]:
+        """Body ids of field 0's obstacles (the single-field view)."""
+        return self._obstacle_ids[0] if self._obstacle_ids else []
+
+    @property
+    def n_fields(self) -> int:
+        return len(self._keys)
+
     def build(self, n_uavs: int, uav_radius: float, altitude: float, obstacles: np.ndarray) -> None:
-        """Create the bodies, or move the existing ones when only obstacle positions changed."""
-        obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
-        key = (n_uavs, uav_radius, altitude, tuple(obstacles[:, 2]))
-        self.obstacles = obstacles.copy()
-        self.altitude = altitude
+        """One field: ``build_fields`` with E = 1."""
+        self.build_fields([(n_uavs, uav_radius, altitude, obstacles)])
+
+    def build_fields(self, fields: list[tuple[int, float, float, np.ndarray]]) -> None:
+        """Bodies of E fields, each ``(n_uavs, uav_radius, altitude, obstacles (M, 3))``; every
+        field shares the altitude. Bodies are reused (obstacles moved) where a field keeps its
+        UAV count, radii and obstacle radii."""
+        if not fields:
+            raise ValueError("build_fields needs at least one field")
+        specs = [(int(n), float(r), float(alt), np.asarray(o, dtype=float).reshape(-1, 3)) for n, r, alt, o in fields]
+        self.altitude = specs[0][2]
         if self._client is None:
             self._client = _connect_quietly()
-        p = self._client
-        if key == self._key:
-            for body, (x, y, _) in zip(self.obstacle_ids, obstacles):
-                p.resetBasePositionAndOrientation(body, [x, y, altitude], [0, 0, 0, 1])
+        gap = self._gap(specs)
+        if gap > self.layer_gap or len(specs) != len(self._keys):  # re-lay every layer
+            self.client.resetSimulation()
+            self.client.setGravity(0, 0, 0)
+            self._keys, self._uav_ids, self._obstacle_ids = [], [], []
+            self.layer_gap = gap
+        self.layer_z = self.layer_gap * np.arange(len(specs), dtype=float)
+        m = max(s[3].shape[0] for s in specs)
+        self.obstacles = np.zeros((len(specs), m, 3))
+        self.obstacle_valid = np.zeros((len(specs), m), dtype=bool)
+        for e, spec in enumerate(specs):
+            self._place(e, *spec)
+        self._index_bodies()
+
+    def set_field(self, e: int, n_uavs: int, uav_radius: float, altitude: float, obstacles: np.ndarray) -> None:
+        """Replace field ``e``'s bodies (an auto-reset to another field); the other fields stay."""
+        obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
+        spec = (int(n_uavs), float(uav_radius), float(altitude), obstacles)
+        if self._gap([spec]) > self.layer_gap or obstacles.shape[0] > self.obstacles.shape[1]:
+            fields = [
+                (len(u), k[1], self.altitude, self.obstacles[i][self.obstacle_valid[i]])
+                for i, (u, k) in enumerate(zip(self._uav_ids, self._keys))
+            ]
+            fields[e] = spec
+            self.build_fields(fields)
             return
-        p.resetSimulation()
-        p.setGravity(0, 0, 0)
+        self._place(e, *spec)
+        self._index_bodies()
+
+    @staticmethod
+    def _gap(specs) -> float:
+        """A layer gap above every layer's height: capsules span [-r, 2 alt + r] in their layer."""
+        top = max(2.0 * (alt + float(o[:, 2].max(initial=0.0)) + r) for _, r, alt, o in specs)
+        return float(2.0 ** math.ceil(math.log2(top + 1.0)))
+
+    def _place(self, e: int, n_uavs: int, uav_radius: float, altitude: float, obstacles: np.ndarray) -> None:
+        p, z0 = self.client, float(self.layer_z[e])
+        key = (n_uavs, uav_radius, altitude, tuple(obstacles[:, 2]))
+        m = obstacles.shape[0]
+        self.obstacles[e] = 0.0
+        self.obstacles[e, :m] = obstacles
+        self.obstacle_valid[e] = False
+        self.obstacle_valid[e, :m] = True
+        if e < len(self._keys) and self._keys[e] == key:
+            for body, (x, y, _) in zip(self._obstacle_ids[e], obstacles):
+                p.resetBasePositionAndOrientation(body, [x, y, altitude + z0], [0, 0, 0, 1])
+            return
+        if e < len(self._keys):
+            for body in self._uav_ids[e] + self._obstacle_ids[e]:
+                p.removeBody(body)
         uav_col = p.createCollisionShape(pybullet.GEOM_SPHERE, radius=uav_radius)
         uav_vis = p.createVisualShape(pybullet.GEOM_SPHERE, radius=uav_radius, rgbaColor=[0.1, 0.3, 0.9, 1])
-        self.uav_ids = []
+        uavs = []
         for i in range(n_uavs):
-            body = p.createMultiBody(1.0, uav_col, uav_vis, [0.0, 0.0, _PARKED_Z - 10.0 * i])
+            body = p.createMultiBody(1.0, uav_col, uav_vis, [0.0, 0.0, self._parked_z(e, i)])
             p.changeDynamics(body, -1, activationState=pybullet.ACTIVATION_STATE_DISABLE_SLEEPING)
-            self.uav_ids.append(body)
-        self.obstacle_ids = []
+            uavs.append(body)
+        obst = []
         for x, y, r in obstacles:
             col = p.createCollisionShape(pybullet.GEOM_CAPSULE, radius=r, height=2.0 * altitude)
             vis = p.createVisualShape(
                 pybullet.GEOM_CYLINDER, radius=r, length=2.0 * altitude, rgbaColor=[0.45, 0.45, 0.45, 1]
             )
-            self.obstacle_ids.append(p.createMultiBody(0.0, col, vis, [x, y, altitude]))
-        n_bodies = max(self.uav_ids + self.obstacle_ids, default=-1) + 2
-        self._body_to_uav = np.full(n_bodies, -1, dtype=np.int64)
-        self._body_to_uav[self.uav_ids] = np.arange(n_uavs)
-        self._body_to_obstacle = np.full(n_bodies, -1, dtype=np.int64)
-        self._body_to_obstacle[self.obstacle_ids] = np.arange(len(obstacles))
-        self._key = key
+            obst.append(p.createMultiBody(0.0, col, vis, [x, y, altitude + z0]))
+        if e < len(self._keys):
+            self._keys[e], self._uav_ids[e], self._obstacle_ids[e] = key, uavs, obst
+        else:
+            self._keys.append(key)
+            self._uav_ids.append(uavs)
+            self._obstacle_ids.append(obst)
+
+    def _parked_z(self, e: int, i: int) -> float:
+        return _PARKED_Z - 10.0 * (i + e * 4096)
+
+    def _index_bodies(self) -> None:
+        ids = [b for f in self._uav_ids + self._obstacle_ids for b in f]
+        size = max(ids, default=-1) + 2
+        self._body_field = np.full(size, -1, dtype=np.int64)
+        self._body_uav = np.full(size, -1, dtype=np.int64)
+        self._body_obstacle = np.full(size, -1, dtype=np.int64)
+        for e, (uavs, obst) in enumerate(zip(self._uav_ids, self._obstacle_ids)):
+            self._body_field[uavs + obst] = e
+            self._body_uav[uavs] = np.arange(len(uavs))
+            self._body_obstacle[obst] = np.arange(len(obst))
 
     def close(self) -> None:
         if self._client is not None:
@@ -115,41 +220,58 @@ class BulletWorld:
             except pybullet.error:
                 pass
         self._client = None
-        self._key = None
+        self._keys = []
+        self.layer_gap = 0.0
 
     def __getstate__(self) -> dict:
         # A live client must never be copied: a copy's __del__ would disconnect the original.
         state = self.__dict__.copy()
         state["_client"] = None
-        state["_key"] = None
+        state["_keys"] = []
+        state["layer_gap"] = 0.0
         return state
 
     # -- per step -----------------------------------------------------------------------------
     def push_uavs(self, positions: np.ndarray, alive: np.ndarray) -> None:
-        """Teleport UAV spheres onto the numpy state; UAVs no longer flying are parked far below."""
+        """One field (E = 1): ``push``."""
+        self.push(positions[None], alive[None])
+
+    def push(self, positions: np.ndarray, alive: np.ndarray) -> None:
+        """Teleport UAV spheres onto the numpy state (E, N, 2); UAVs no longer flying (and padding
+        rows, ``alive`` False) are parked far below every layer."""
         reset = self.client.resetBasePositionAndOrientation  # one bound call for the whole loop
         orn = (0.0, 0.0, 0.0, 1.0)
-        z = self.altitude
-        for i, ((x, y), a) in enumerate(zip(positions.tolist(), alive.tolist())):
-            reset(self.uav_ids[i], (x, y, z) if a else (0.0, 0.0, _PARKED_Z - 10.0 * i), orn)
+        alt = self.altitude
+        for e, ids in enumerate(self._uav_ids):
+            z = alt + float(self.layer_z[e])
+            for i, ((x, y), a) in enumerate(zip(positions[e, : len(ids)].tolist(), alive[e, : len(ids)].tolist())):
+                reset(ids[i], (x, y, z) if a else (0.0, 0.0, self._parked_z(e, i)), orn)
 
     def contacts(self, n_uavs: int) -> tuple[np.ndarray, np.ndarray]:
-        """Touching pairs this step: (N, N) UAV-UAV and (N, M) UAV-obstacle boolean matrices."""
+        """One field (E = 1): touching pairs, (N, N) UAV-UAV and (N, M) UAV-obstacle."""
+        uu, uo = self.contacts_batch(n_uavs)
+        return uu[0], uo[0]
+
+    def contacts_batch(self, n_uavs: int) -> tuple[np.ndarray, np.ndarray]:
+        """Touching pairs of every field this step: (E, N, N) and (E, N, M) boolean arrays (N =
+        ``n_uavs`` slots, M the most obstacles of any field); one collision query for all."""
         p = self.client
         p.performCollisionDetection()
-        uu = np.zeros((n_uavs, n_uavs), dtype=bool)
-        uo = np.zeros((n_uavs, len(self.obstacle_ids)), dtype=bool)
+        e_count = len(self._keys)
+        uu = np.zeros((e_count, n_uavs, n_uavs), dtype=bool)
+        uo = np.zeros((e_count, n_uavs, self.obstacles.shape[1]), dtype=bool)
         for c in p.getContactPoints():
             if c[8] > 0.0:  # inside the contact-breaking margin but not touching
                 continue
             a, b = c[1], c[2]
-            ua, ub = self._body_to_uav[a], self._body_to_uav[b]
+            ua, ub = self._body_uav[a], self._body_uav[b]
             if ua >= 0 and ub >= 0:
-                uu[ua, ub] = uu[ub, ua] = True
+                f = self._body_field[a]
+                uu[f, ua, ub] = uu[f, ub, ua] = True
             elif ua >= 0:
-                uo[ua, self._body_to_obstacle[b]] = True
+                uo[self._body_field[a], ua, self._body_obstacle[b]] = True
             elif ub >= 0:
-                uo[ub, self._body_to_obstacle[a]] = True
+                uo[self._body_field[b], ub, self._body_obstacle[a]] = True
         return uu, uo
 
     def ray_candidates(
@@ -157,37 +279,39 @@ class BulletWorld:
         positions: np.ndarray,
         alive: np.ndarray,
         angles: np.ndarray,
-        length: float,
+        length: float | np.ndarray,
         surface: np.ndarray | None = None,
+        field: np.ndarray | None = None,
     ) -> np.ndarray:
-        """(N, R) mask of the rays that can reach an obstacle surface within ``length``.
+        """(U, R) mask of the rays that can reach an obstacle surface within ``length``.
 
-        ``surface`` (N, M), the UAV-to-surface distances, may be passed when already computed.
+        ``positions`` (U, 2) are UAVs of the fields ``field`` (U,) (None: all of field 0),
+        ``length`` one ray length or one per UAV; ``surface`` (U, M), the UAV-to-surface
+        distances (inf for padding), may be passed when already computed.
         """
         n, r = positions.shape[0], angles.shape[0]
         if not self.cull_rays:
             return np.broadcast_to(alive[:, None], (n, r)).copy()
         mask = np.zeros((n, r), dtype=bool)
-        if self.obstacles.shape[0] == 0:
+        if self.obstacles.shape[1] == 0:
             return mask
-        rad = self.obstacles[None, :, 2]
+        obst = self.obstacles[0][None] if field is None else self.obstacles[field]  # (1 or U, M, 3)
         if surface is None:
-            surface = (
-                np.hypot(
-                    self.obstacles[None, :, 0] - positions[:, None, 0],
-                    self.obstacles[None, :, 1] - positions[:, None, 1],
-                )
-                - rad
+            surface = _surface(
+                positions, obst, self.obstacle_valid[0][None] if field is None else self.obstacle_valid[field]
             )
-        ui, oi = np.nonzero((surface <= length) & alive[:, None])
+        length = np.broadcast_to(np.asarray(length, dtype=float), (n,))
+        ui, oi = np.nonzero((surface <= length[:, None]) & alive[:, None])
         if ui.size == 0:
             return mask
-        dx = self.obstacles[oi, 0] - positions[ui, 0]
-        dy = self.obstacles[oi, 1] - positions[ui, 1]
-        dc = surface[ui, oi] + rad[0, oi]
-        inside = dc <= rad[0, oi]
+        fi = np.zeros_like(ui) if field is None else ui
+        rad = obst[fi, oi, 2]
+        dx = obst[fi, oi, 0] - positions[ui, 0]
+        dy = obst[fi, oi, 1] - positions[ui, 1]
+        dc = surface[ui, oi] + rad
+        inside = dc <= rad
         bearing = np.arctan2(dy, dx)
-        half = np.arcsin(np.minimum(1.0, rad[0, oi] / np.maximum(dc, 1e-12))) + _WINDOW_MARGIN
+        half = np.arcsin(np.minimum(1.0, rad / np.maximum(dc, 1e-12))) + _WINDOW_MARGIN
         diff = np.abs((angles[None, :] - bearing[:, None] + np.pi) % (2 * np.pi) - np.pi)
         hit = (diff <= half[:, None]) | inside[:, None]
         np.logical_or.at(mask, ui, hit)
@@ -198,54 +322,67 @@ class BulletWorld:
         positions: np.ndarray,
         alive: np.ndarray,
         angles: np.ndarray,
-        length: float,
+        length: float | np.ndarray,
         surface: np.ndarray | None = None,
+        field: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Horizontal rays from every UAV at the inertial ``angles`` (one ``rayTestBatch`` call).
+        """Horizontal rays from every UAV at the inertial ``angles`` (one ``rayTestBatch`` call per
+        16,384 rays, pybullet's limit).
 
-        Returns (N, R) hit distances (``length`` where nothing is hit), (N, R) obstacle index of
-        each hit (-1 for a miss) and (N, R, 2) horizontal surface normals at the hits (0 for a
-        miss). Rays ignore UAV bodies. ``surface``: see ``ray_candidates``. When no obstacle is in
-        reach the three arrays are a shared, read-only all-miss scan: copy before writing.
+        ``positions`` (U, 2) are UAVs of the fields ``field`` (U,) (None: field 0), ``length`` one
+        ray length or one per UAV. Returns (U, R) hit distances (the ray length where nothing is
+        hit), (U, R) the obstacle index within its field of each hit (-1 for a miss) and
+        (U, R, 2) horizontal surface normals at the hits (0 for a miss). Rays ignore UAV bodies.
+        ``surface``: see ``ray_candidates``. When no obstacle is in reach the three arrays are a
+        shared, read-only all-miss scan: copy before writing.
         """
         n, r = positions.shape[0], angles.shape[0]
-        if self.cull_rays and surface is not None and not (surface <= length).any():
-            return self._no_hits(n, r, length)  # no obstacle within reach of any UAV: every ray misses
-        dist = np.full((n, r), float(length))
+        lengths = np.broadcast_to(np.asarray(length, dtype=float), (n,))
+        if self.cull_rays and surface is not None and not (surface <= lengths[:, None]).any():
+            return self._no_hits(lengths, r)  # no obstacle within reach of any UAV: every ray misses
+        dist = np.repeat(lengths[:, None], r, axis=1)
         which = np.full((n, r), -1, dtype=np.int64)
         normal = np.zeros((n, r, 2))
-        cast = self.ray_candidates(positions, alive, angles, length, surface)
+        cast = self.ray_candidates(positions, alive, angles, lengths, surface, field)
         ui, ri = np.nonzero(cast)
         if ui.size == 0:
             return dist, which, normal
-        z = self.altitude
         starts = np.empty((ui.size, 3))
         starts[:, 0] = positions[ui, 0]
         starts[:, 1] = positions[ui, 1]
-        starts[:, 2] = z
+        starts[:, 2] = self.altitude + (self.layer_z[0] if field is None else self.layer_z[field[ui]])
         ends = starts.copy()
-        ends[:, 0] += length * np.cos(angles[ri])
-        ends[:, 1] += length * np.sin(angles[ri])
-        results = self.client.rayTestBatch(starts, ends, collisionFilterMask=_OBSTACLE_GROUP)
+        ray_len = lengths[ui]
+        ends[:, 0] += ray_len * np.cos(angles[ri])
+        ends[:, 1] += ray_len * np.sin(angles[ri])
+        results = []
+        for s in range(0, ui.size, MAX_RAYS_PER_CALL):
+            results += self.client.rayTestBatch(
+                starts[s : s + MAX_RAYS_PER_CALL], ends[s : s + MAX_RAYS_PER_CALL], collisionFilterMask=_OBSTACLE_GROUP
+            )
         body = np.fromiter((h[0] for h in results), dtype=np.int64, count=ui.size)
         frac = np.fromiter((h[2] for h in results), dtype=float, count=ui.size)
         hit = body >= 0
         hu, hr = ui[hit], ri[hit]
-        which[hu, hr] = self._body_to_obstacle[body[hit]]
-        dist[hu, hr] = frac[hit] * length
+        which[hu, hr] = self._body_obstacle[body[hit]]
+        dist[hu, hr] = frac[hit] * ray_len[hit]
         if hu.size:
             normal[hu, hr] = [results[j][4][:2] for j in np.nonzero(hit)[0]]
         return dist, which, normal
 
-    def _no_hits(self, n: int, r: int, length: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _no_hits(self, lengths: np.ndarray, r: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The all-miss scan, built once per shape and read-only (so it can be shared between
         steps): in open air this saves three allocations per step."""
-        key = (n, r, float(length))
-        if self._empty_scan is None or self._empty_scan[0] != key:
-            arrays = (np.full((n, r), float(length)), np.full((n, r), -1, dtype=np.int64), np.zeros((n, r, 2)))
+        n = lengths.shape[0]
+        if (
+            self._empty_scan is None
+            or self._empty_scan[0] != (n, r)
+            or not np.array_equal(self._empty_scan[1][0][:, 0], lengths)
+        ):
+            arrays = (np.repeat(lengths[:, None], r, axis=1), np.full((n, r), -1, dtype=np.int64), np.zeros((n, r, 2)))
             for a in arrays:
                 a.flags.writeable = False
-            self._empty_scan = (key, arrays)
+            self._empty_scan = ((n, r), arrays)
         return self._empty_scan[1]
 
     def closest_points(self, positions: np.ndarray) -> np.ndarray:

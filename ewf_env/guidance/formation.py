@@ -120,14 +120,17 @@ def geometric_center(positions: np.ndarray, alive: np.ndarray | None = None) -> 
 def centroid_anchor(positions: np.ndarray, offsets: np.ndarray, heard: np.ndarray) -> np.ndarray:
     """Each UAV's estimate of the structure anchor from the UAVs it hears (Eq. 6, decentralised).
 
-    ``heard[i, j]`` is True when UAV i has UAV j's position (Assumption 2.2), including j = i.
+    ``heard[..., i, j]`` is True when UAV i has UAV j's position (Assumption 2.2), including j = i.
     UAV i takes mean_j (P_j - o_j). When every UAV hears every other, this is exactly P_GC of Eq. (6)
     because the offsets sum to zero; with a finite communication range or lost UAVs it is the
     natural generalisation (the centroid of what is heard, corrected for the slots heard).
+    Leading axes are batch axes. The sum over j runs in order (not a matrix product), so UAVs
+    that nobody hears (padding) at the end of the axis change no bit.
     """
     w = heard.astype(float)
-    count = np.maximum(w.sum(axis=1, keepdims=True), 1.0)
-    return (w @ (positions - offsets)) / count
+    count = np.maximum(w.sum(axis=-1), 1.0)[..., None]
+    terms = w[..., :, :, None] * (positions - offsets)[..., None, :, :]  # [.., i, j] = w_ij (P_j - o_j)
+    return np.add.accumulate(terms, axis=-2)[..., -1, :] / count
 
 
 def structure_direction(anchor: np.ndarray, goal: np.ndarray, arrive: float) -> np.ndarray:

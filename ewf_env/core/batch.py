@@ -1,0 +1,468 @@
+"""The batched core: E fields of up to N UAVs stepped at once, in one pybullet world.
+
+``FieldBatch`` holds the state of every field as (E, N, ...) arrays and steps them together:
+guidance, dynamics, perception, observation and rewards are vectorised over (E, N), with one
+``rayTestBatch`` and one contact query per step for all fields (``world.BulletWorld``'s altitude
+layers). ``EWFFormationEnv`` (the PettingZoo ParallelEnv) is its E = 1 view and
+``vector.VectorFormationEnv`` its batched view: nothing is written twice.
+
+**Which fields can share a batch** (``check_batch``): every scenario field must be equal except
+the geometry of a field: ``name``, ``max_cycles``, the start (``start_positions``,
+``start_headings``, ``start_speeds``, ``start_jitter``, ``heading_jitter``), the formation
+(``formation_shape``, ``formation_spacing``, ``v_half_angle``, ``formation_offsets``), ``goal``,
+``obstacles`` and ``ray_length``; ``k_neighbours`` must resolve to the same slot count (the
+observation size). So the fields of one suite tier batch together.
+
+**Padding rule**: N is the largest UAV count and M the largest obstacle count of the batch. A
+field with fewer UAVs has padding rows that are never alive (no agent, parked below every layer,
+zero action, masked from every pairwise quantity); a field with fewer obstacles has padding
+obstacles at infinite distance. Reductions over the UAV and obstacle axes are sequential sums
+(``ordered_sum``), so padding adds exact zeros at the end and a field flies bit for bit as it
+does alone (tests/test_vector_env.py).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+
+import numpy as np
+
+from ..guidance.dynamics import step_kinematics, wrap_angle
+from ..guidance.expert import ExpertCommand, GuidanceParams, Perception, expert_command, heading_vectors
+from ..guidance.formation import (
+    advance_reference,
+    centroid_anchor,
+    structure_direction,
+    structure_frame,
+    structure_offsets,
+)
+from .actions import absolute_actions, absolute_commands, action_deviation, residual_commands
+from .observation import make_layout
+from .rewards import predicted_approach, reward_terms, safety_depths
+from .scenario import Scenario, ScenarioError
+from .sensing import exact_threats, nearest_neighbours, ray_threats
+from .world import BulletWorld
+
+# the scenario fields that may differ between the fields of one batch (see the module docstring)
+PER_FIELD = frozenset(
+    {
+        "name",
+        "max_cycles",
+        "start_positions",
+        "start_headings",
+        "start_speeds",
+        "start_jitter",
+        "heading_jitter",
+        "formation_shape",
+        "formation_spacing",
+        "v_half_angle",
+        "formation_offsets",
+        "goal",
+        "obstacles",
+        "ray_length",
+        "k_neighbours",
+    }
+)
+
+
+def norm(v: np.ndarray) -> np.ndarray:
+    """|v| over the last axis of size 2."""
+    return np.sqrt(v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1])
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and np.array_equal(a, b)
+    return a == b
+
+
+def check_batch(scenarios: list[Scenario]) -> None:
+    """Raise ``ScenarioError`` naming the field index and scenario field where a scenario cannot
+    share a batch with scenario 0."""
+    first = scenarios[0]
+    for e, sc in enumerate(scenarios[1:], start=1):
+        for f in dataclasses.fields(Scenario):
+            if f.name not in PER_FIELD and not _same(getattr(sc, f.name), getattr(first, f.name)):
+                raise ScenarioError(
+                    f"field {e}: {f.name} = {getattr(sc, f.name)!r} differs from field 0's "
+                    f"{getattr(first, f.name)!r}; the fields of one batch may differ only in {sorted(PER_FIELD)}"
+                )
+        if sc.neighbours != first.neighbours:
+            raise ScenarioError(
+                f"field {e}: k_neighbours resolves to {sc.neighbours} slots, field 0's to {first.neighbours}; "
+                "set k_neighbours explicitly so that every field has the same observation size"
+            )
+
+
+class FieldBatch:
+    """The state and the step of E fields (see the module docstring). Arrays: (E, N, ...) per
+    UAV, (E, ...) per field; ``perception``, ``expert``, ``ray_*`` are flat over the U = E N UAV
+    rows (row e N + i is UAV i of field e)."""
+
+    def __init__(self, scenarios: list[Scenario]) -> None:
+        check_batch(scenarios)
+        self.scenarios = list(scenarios)
+        sc = self.sc = scenarios[0]  # the shared fields
+        self.E = len(scenarios)
+        self.N = max(s.n_uavs for s in scenarios)
+        self.guidance = GuidanceParams(
+            look_ahead=sc.look_ahead,
+            case22_angle=sc.case22_angle,
+            v_ref=sc.v_ref,
+            v_min=sc.v_min,
+            v_max=sc.v_max,
+            d_safe_uav=sc.d_safe_uav,
+            d_sense_uav=sc.d_sense_uav,
+            d_safe_obstacle=sc.d_safe_obstacle,
+            d_sense_obstacle=sc.d_sense_obstacle,
+            e_g=sc.e_g,
+            side_rule=sc.side_rule,
+        )
+        self.layout = make_layout(sc)
+        self.ray_angles = 2.0 * np.pi * np.arange(sc.n_rays) / sc.n_rays
+        self.k = sc.neighbours
+        self.not_self = ~np.eye(self.N, dtype=bool)
+        self.field_of_row = np.repeat(np.arange(self.E), self.N)
+        self.world = BulletWorld()
+        self.rngs = [np.random.default_rng() for _ in range(self.E)]
+        E, N = self.E, self.N
+        self.n = np.zeros(E, dtype=np.int64)
+        self.valid = np.zeros((E, N), dtype=bool)
+        self.offsets_local = np.zeros((E, N, 2))
+        self.spacing = np.zeros(E)
+        self.ray_length = np.zeros(E)
+        self.max_cycles = np.zeros(E, dtype=np.int64)
+        self.goal = np.zeros((E, 2))
+        for e, s in enumerate(scenarios):
+            self._set_geometry(e, s)
+        self.position = np.zeros((E, N, 2))
+        self.heading = np.zeros((E, N))
+        self.speed = np.zeros((E, N))
+        self.alive = np.zeros((E, N), dtype=bool)
+        self.offsets = np.zeros((E, N, 2))
+        self.destinations = np.zeros((E, N, 2))
+        self.structure_heading = np.zeros(E)
+        self.reference = np.zeros((E, 2))
+        self.reference_direction = np.zeros((E, 2))
+        self.t = np.zeros(E, dtype=np.int64)
+        self.goal_reached = np.zeros(E, dtype=bool)
+        self.goal_error = np.full((E, N), np.nan)
+        self.goal_error_set = np.zeros(E, dtype=bool)
+        self.contact = np.zeros((E, N), dtype=bool)
+        self.inside = np.zeros((E, N), dtype=bool)
+        self.intrusion = np.zeros((E, N), dtype=bool)
+        self.dest_distance = np.zeros((E, N))
+        self.anchor = np.zeros((E, 2))
+
+    def _set_geometry(self, e: int, s: Scenario) -> None:
+        n = s.n_uavs
+        self.scenarios[e] = s
+        self.n[e] = n
+        self.valid[e] = np.arange(self.N) < n
+        self.offsets_local[e] = 0.0
+        self.offsets_local[e, :n] = structure_offsets(
+            s.formation_offsets, s.formation_shape, n, s.formation_spacing, s.v_half_angle
+        )
+        self.spacing[e] = s.formation_spacing
+        self.ray_length[e] = s.rays_reach
+        self.max_cycles[e] = s.max_cycles
+        self.goal[e] = s.goal
+
+    def set_scenario(self, e: int, s: Scenario) -> None:
+        """Fly scenario ``s`` in field ``e`` from its next reset (it must fit the batch: same shared
+        fields, at most N UAVs)."""
+        check_batch([self.sc, s])
+        if s.n_uavs > self.N:
+            raise ScenarioError(f"field {e}: {s.n_uavs} UAVs, but this batch has {self.N} UAV slots")
+        self._set_geometry(e, s)
+
+    # -- reset ------------------------------------------------------------------------------------
+    def reset_fields(self, fields: list[int], seeds: list[int | None] | None = None) -> None:
+        """Start fields ``fields`` afresh (each from its own generator, reseeded where a seed is
+        given), then perceive every field."""
+        rebuild = self.world._client is None or self.world.n_fields != self.E
+        if rebuild:
+            self.world.build_fields([self._bodies(e) for e in range(self.E)])
+        for j, e in enumerate(fields):
+            seed = None if seeds is None else seeds[j]
+            if seed is not None:
+                self.rngs[e] = np.random.default_rng(seed)
+            self._reset_field(e)
+            if not rebuild:
+                self.world.set_field(e, *self._bodies(e))
+        self.world.push(self.position, self.alive)
+        self.perceive()
+        for e in fields:
+            self.dest_distance[e] = norm(self.destinations[e] - self.position[e])
+            uu, uo = safety_depths(
+                self.true_uav_distances[e], self.true_obstacle_distances[e], self.sc.d_safe_uav, self.sc.d_safe_obstacle
+            )
+            self.inside[e] = (uu > 0.0) | (uo > 0.0)
+        self.intrusion[fields] = self.inside[fields]
+
+    def _bodies(self, e: int) -> tuple:
+        s = self.scenarios[e]
+        return (s.n_uavs, s.uav_radius, s.altitude, s.obstacles)
+
+    def _reset_field(self, e: int) -> None:
+        s, n, rng = self.scenarios[e], int(self.n[e]), self.rngs[e]
+        jitter = rng.uniform(-1.0, 1.0, size=(n, 2)) * s.start_jitter
+        heading_jitter = rng.uniform(-1.0, 1.0, size=n) * s.heading_jitter
+        self.position[e] = 0.0
+        self.heading[e] = 0.0
+        self.speed[e] = 0.0
+        self.position[e, :n] = s.start_positions + jitter
+        self.heading[e, :n] = wrap_angle(s.start_headings + heading_jitter)
+        self.speed[e, :n] = s.start_speeds
+        self.alive[e] = self.valid[e]
+        self.t[e] = 0
+        self.goal_reached[e] = False
+        start_center = self.position[e, :n].mean(axis=0)
+        self.structure_heading[e], offsets = structure_frame(start_center, s.goal, self.offsets_local[e, :n])
+        self.offsets[e] = 0.0
+        self.offsets[e, :n] = offsets
+        self.destinations[e] = 0.0
+        self.destinations[e, :n] = s.goal + offsets
+        self.reference[e] = start_center
+        self.reference_direction[e] = structure_direction(start_center, s.goal, 0.0)
+        self.contact[e] = False
+        self.goal_error[e] = np.nan
+        self.goal_error_set[e] = False
+
+    # -- perception -----------------------------------------------------------------------------
+    def perceive(self) -> None:
+        """What every UAV knows now (``perception``) and the expert's command on it (``expert``)."""
+        sc, E, N = self.sc, self.E, self.N
+        pos, alive = self.position, self.alive
+        own_dir = heading_vectors(self.heading.reshape(-1))  # shared by velocities, the expert and encode
+        vel = (own_dir * self.speed.reshape(-1)[:, None]).reshape(E, N, 2)
+        dxy = pos[:, None, :, :] - pos[:, :, None, :]  # [e, i, j] = P_j - P_i
+        d_uu = np.sqrt(dxy[..., 0] ** 2 + dxy[..., 1] ** 2)
+        pair_alive = alive[:, :, None] & alive[:, None, :]
+        heard = pair_alive if sc.comm_range is None else pair_alive & (d_uu <= sc.comm_range)
+        others = heard & self.not_self
+
+        if sc.anchor == "reference":
+            anchor = self.reference[:, None, :]
+            direction = np.broadcast_to(self.reference_direction[:, None, :], (E, N, 2))
+            self.anchor = self.reference.copy()
+        else:
+            anchor = centroid_anchor(pos, self.offsets, heard | ~self.not_self)
+            direction = structure_direction(anchor, self.goal[:, None, :], sc.v_ref * sc.dt)
+            for e in range(E):  # the live UAVs' mean estimate (kept once none is left)
+                if alive[e].any():
+                    self.anchor[e] = anchor[e][alive[e]].mean(axis=0)
+
+        cand = np.where(others, d_uu, np.inf)
+        order = nearest_neighbours(cand, self.k)  # (E, N, k)
+        nb_mask = np.isfinite(np.take_along_axis(cand, order, axis=2))
+        nb_rel = np.take_along_axis(dxy, order[..., None], axis=2)
+        nb_vel = vel[np.arange(E)[:, None, None], order] - vel[:, :, None, :]
+        if not nb_mask.all():
+            nb_rel = np.where(nb_mask[..., None], nb_rel, 0.0)
+            nb_vel = np.where(nb_mask[..., None], nb_vel, 0.0)
+
+        # obstacles: true geometry (for rewards, metrics and exact sensing) and rays
+        obst, ovalid = self.world.obstacles, self.world.obstacle_valid  # (E, M, 3), (E, M)
+        ox = obst[:, None, :, 0] - pos[:, :, None, 0]
+        oy = obst[:, None, :, 1] - pos[:, :, None, 1]
+        surface = np.where(ovalid[:, None, :], np.hypot(ox, oy) - obst[:, None, :, 2], np.inf)
+        self.true_obstacle_distances = np.where(alive[..., None], surface, np.inf)
+        self.true_uav_distances = np.where(pair_alive & self.not_self, d_uu, np.inf)
+
+        rows = self.field_of_row
+        flat_pos, flat_alive = pos.reshape(-1, 2), alive.reshape(-1)
+        ray_len = self.ray_length[rows]
+        ray_dist, ray_hit, ray_normal = self.world.cast_rays(
+            flat_pos, flat_alive, self.ray_angles, ray_len, surface.reshape(E * N, -1), rows
+        )
+        self.ray_distances, self.ray_hits = ray_dist, ray_hit
+        if sc.sensing == "rays":
+            ob_rel, ob_mask = ray_threats(
+                flat_pos, self.ray_angles, ray_dist, ray_hit, ray_normal, sc.k_obstacles, sc.threat_estimate
+            )
+        else:
+            ob_rel, ob_mask = exact_threats(
+                flat_pos, obst[rows], flat_alive, sc.d_sense_obstacle, sc.k_obstacles, ovalid[rows]
+            )
+
+        self.perception = Perception(
+            position=flat_pos,
+            heading=self.heading.reshape(-1),
+            speed=self.speed.reshape(-1),
+            to_formation=(anchor + self.offsets - pos).reshape(-1, 2),
+            direction=direction.reshape(-1, 2),
+            to_destination=(self.destinations - pos).reshape(-1, 2),
+            neighbour_rel=nb_rel.reshape(E * N, self.k, 2),
+            neighbour_vel=nb_vel.reshape(E * N, self.k, 2),
+            neighbour_mask=nb_mask.reshape(E * N, self.k),
+            obstacle_rel=ob_rel,
+            obstacle_mask=ob_mask,
+        )
+        self.expert: ExpertCommand = expert_command(self.perception, self.guidance, own_dir)
+        self.own_dir = own_dir
+
+    def observe(self) -> np.ndarray:
+        """(U, obs_dim) float32 observations of every UAV row."""
+        e = self.expert
+        rays = self.ray_distances / self.ray_length[self.field_of_row][:, None]
+        return self.layout.encode(
+            self.perception, rays, e.heading, e.speed, e.e_uav, self.own_dir, self.spacing[self.field_of_row]
+        )
+
+    # -- step -----------------------------------------------------------------------------------
+    def commands(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(heading, speed) commands (U,) of actions (U, 2) on this step's expert."""
+        sc, expert = self.sc, self.expert
+        if sc.action_mode == "residual":
+            residual = action
+            if sc.residual_gate == "threat":  # acts only where a threat is sensed (E_uav < 1)
+                residual = action * (1.0 - expert.e_uav)[:, None]
+            return residual_commands(
+                residual,
+                expert.heading,
+                expert.speed,
+                sc.residual_heading_scale,
+                sc.residual_speed_scale,
+                sc.v_min,
+                sc.v_max,
+            )
+        return absolute_commands(action, sc.v_min, sc.v_max)
+
+    def step(self, action: np.ndarray) -> dict:
+        """Step every field with validated actions (E, N, 2) (padding and departed rows ignored).
+
+        Returns a dict of arrays: ``obs`` (E, N, obs_dim), ``reward`` (E, N), ``terms`` {term: (E, N)},
+        ``terminated``, ``truncated``, ``collided`` (E, N), ``touch_uu`` (E, N, N), ``touch_uo``
+        (E, N, M), ``heading_cmd``, ``speed_cmd``, ``formation_error`` (E, N) and ``expert``, the
+        command of the step (flat rows)."""
+        self.ensure_world()
+        sc, E, N = self.sc, self.E, self.N
+        flat_action = action.reshape(E * N, 2)
+        expert = self.expert
+        heading_cmd, speed_cmd = self.commands(flat_action)
+        alive = self.alive
+        position, heading, speed = self.position.reshape(-1, 2), self.heading.reshape(-1), self.speed.reshape(-1)
+        new_pos, new_head, new_speed = step_kinematics(
+            position,
+            heading,
+            speed,
+            heading_cmd,
+            speed_cmd,
+            sc.dt,
+            sc.tau_heading,
+            sc.tau_speed,
+        )
+        flat_alive = alive.reshape(-1)  # UAVs that left the episode stay where they were
+        self.position = np.where(flat_alive[:, None], new_pos, position).reshape(E, N, 2)
+        self.heading = np.where(flat_alive, new_head, heading).reshape(E, N)
+        self.speed = np.where(flat_alive, new_speed, speed).reshape(E, N)
+        for e in range(E):
+            self.reference[e], self.reference_direction[e] = advance_reference(
+                self.reference[e], self.goal[e], sc.v_ref, sc.dt
+            )
+        self.t += 1
+
+        self.world.push(self.position, alive)
+        touch_uu, touch_uo = self.world.contacts_batch(N)
+        self.perceive()
+        obs = self.observe().reshape(E, N, -1)
+
+        # rewards, from the true geometry
+        d_uu, d_uo = self.true_uav_distances, self.true_obstacle_distances
+        form_err = norm(self.perception.to_formation).reshape(E, N)
+        dest = norm(self.destinations - self.position)
+        collided = alive & (touch_uu.any(axis=2) | touch_uo.any(axis=2))
+        goal_reached = self._goal_check()
+        uu_depth, uo_depth = safety_depths(d_uu, d_uo, sc.d_safe_uav, sc.d_safe_obstacle)
+        inside = (uu_depth > 0.0) | (uo_depth > 0.0)
+        entered = inside & ~self.inside
+        self.inside = inside
+        self.intrusion |= inside
+        self.contact |= collided
+        for e in np.nonzero(goal_reached)[0]:
+            self.goal_error[e] = np.where(alive[e] & ~collided[e], form_err[e], np.nan)
+            self.goal_error_set[e] = True
+        approach = None
+        if sc.w_closest_approach != 0.0:
+            approach = predicted_approach(
+                self.position,
+                (self.own_dir * self.speed.reshape(-1)[:, None]).reshape(E, N, 2),
+                np.isfinite(d_uu),
+                self.world.obstacles,
+                alive,
+                sc.d_safe_uav,
+                sc.d_safe_obstacle,
+                obstacle_valid=self.world.obstacle_valid,
+            ).reshape(-1)
+        expert_action = (
+            None if sc.action_mode == "residual" else absolute_actions(expert.heading, expert.speed, sc.v_min, sc.v_max)
+        )
+        terms = reward_terms(
+            sc,
+            form_err.reshape(-1),
+            uu_depth.reshape(-1),
+            uo_depth.reshape(-1),
+            inside.reshape(-1),
+            entered.reshape(-1),
+            approach,
+            collided.reshape(-1),
+            (self.dest_distance - dest).reshape(-1),
+            action_deviation(flat_action, expert_action),
+            np.repeat(goal_reached, N),
+        )
+        terms = {k: v.reshape(E, N) for k, v in terms.items()}
+        self.dest_distance = dest
+        self.goal_reached = goal_reached
+        reward = sum(terms.values())
+        truncated = np.broadcast_to((self.t >= self.max_cycles)[:, None], (E, N))
+        terminated = collided | goal_reached[:, None]
+        self.alive = alive & ~collided
+        return {
+            "obs": obs,
+            "reward": reward,
+            "terms": terms,
+            "terminated": terminated,
+            "truncated": truncated,
+            "collided": collided,
+            "touch_uu": touch_uu,
+            "touch_uo": touch_uo,
+            "heading_cmd": heading_cmd.reshape(E, N),
+            "speed_cmd": speed_cmd.reshape(E, N),
+            "formation_error": form_err,
+            "expert": expert,
+            "alive_before": alive,
+        }
+
+    def _goal_check(self) -> np.ndarray:
+        """(E,) the formation's centre, as the live UAVs place it, is within goal_radius: P_GC when
+        all fly, and still the centre of the formation (not of the survivors' slots) once some
+        have left."""
+        out = np.zeros(self.E, dtype=bool)
+        for e in range(self.E):
+            n, alive = int(self.n[e]), self.alive[e, : self.n[e]]
+            if not alive.any():
+                continue
+            pos = self.position[e, :n]
+            centre = pos.sum(axis=0) / n if alive.all() else (pos[alive] - self.offsets[e, :n][alive]).mean(axis=0)
+            out[e] = math.dist(centre.tolist(), self.goal[e].tolist()) <= self.sc.goal_radius
+        return out
+
+    # -- life cycle ----------------------------------------------------------------------------
+    def ensure_world(self) -> None:
+        """A copied or unpickled batch has no pybullet client: rebuild the world from the state."""
+        if self.world._client is None:
+            self.world.build_fields([self._bodies(e) for e in range(self.E)])
+            self.world.push(self.position, self.alive)
+
+    def __getstate__(self) -> dict:
+        # arrays are updated in place, so a copy gets its own; never share a world (or its client)
+        state = {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in self.__dict__.items()}
+        state["world"] = copy.copy(self.world)
+        state["rngs"] = list(self.rngs)
+        return state
+
+    def close(self) -> None:
+        self.world.close()

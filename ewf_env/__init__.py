@@ -34,6 +34,8 @@ _PUBLIC = {
     "env": "ewf_env.core.make",
     "raw_env": "ewf_env.core.make",
     "EWFFormationEnv": "ewf_env.core.formation_env",
+    "vector_env": "ewf_env.core.vector",
+    "VectorFormationEnv": "ewf_env.core.vector",
     "REWARD_TERMS": "ewf_env.core.rewards",
     "EWFExpert": "ewf_env.core.expert",
     "Scenario": "ewf_env.core.scenario",

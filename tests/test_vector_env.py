@@ -161,3 +161,21 @@ def test_bad_scenarios_name_the_field():
         vector_env("paper", num_envs=0)
     with pytest.raises(RuntimeError, match="before reset"):
         vector_env("paper", num_envs=2).step(np.zeros((2, 5, 2)))
+
+
+def test_only_near_spheres_are_placed_and_contacts_are_the_same():
+    # the batch places only spheres that may touch something (FieldBatch._near); placing all
+    # every step must give the same contacts, step by step
+    fields = [suite_scenario("open", 95_103), suite_scenario("open", 95_104)]
+    kw = dict(max_cycles=90, action_mode="absolute", formation_spacing=3.0)
+    rng = np.random.default_rng(5)
+    actions = rng.uniform(-1, 1, size=(200, 2, 8, 2)).astype(np.float32)
+    runs = []
+    for push_all in (False, True):
+        venv = vector_env(fields, **kw)
+        venv.core.push_all = push_all
+        venv.reset(seed=5)
+        runs.append([venv.step(actions[t])[4]["collided"].copy() for t in range(200)])
+        venv.close()
+    assert sum(c.sum() for c in runs[0]) >= 2
+    assert all(np.array_equal(a, b) for a, b in zip(*runs))

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import math
 
 import numpy as np
 
@@ -34,6 +33,7 @@ from ..guidance.expert import ExpertCommand, GuidanceParams, Perception, expert_
 from ..guidance.formation import (
     advance_reference,
     centroid_anchor,
+    distance_to,
     structure_direction,
     structure_frame,
     structure_offsets,
@@ -44,6 +44,8 @@ from .rewards import predicted_approach, reward_terms, safety_depths
 from .scenario import Scenario, ScenarioError
 from .sensing import exact_threats, nearest_neighbours, ray_threats
 from .world import BulletWorld
+
+NEAR_MARGIN = 1.0  # m beyond touching within which a UAV's sphere is kept in the pybullet world
 
 # the scenario fields that may differ between the fields of one batch (see the module docstring)
 PER_FIELD = frozenset(
@@ -126,6 +128,7 @@ class FieldBatch:
         self.not_self = ~np.eye(self.N, dtype=bool)
         self.field_of_row = np.repeat(np.arange(self.E), self.N)
         self.world = BulletWorld()
+        self.push_all = False  # True: every sphere placed every step (the check of _near)
         self.rngs = [np.random.default_rng() for _ in range(self.E)]
         E, N = self.E, self.N
         self.n = np.zeros(E, dtype=np.int64)
@@ -359,13 +362,10 @@ class FieldBatch:
         self.position = np.where(flat_alive[:, None], new_pos, position).reshape(E, N, 2)
         self.heading = np.where(flat_alive, new_head, heading).reshape(E, N)
         self.speed = np.where(flat_alive, new_speed, speed).reshape(E, N)
-        for e in range(E):
-            self.reference[e], self.reference_direction[e] = advance_reference(
-                self.reference[e], self.goal[e], sc.v_ref, sc.dt
-            )
+        self.reference, self.reference_direction = advance_reference(self.reference, self.goal, sc.v_ref, sc.dt)
         self.t += 1
 
-        self.world.push(self.position, alive)
+        self.world.push(self.position, alive, None if self.push_all else self._near(speed.reshape(E, N)))
         touch_uu, touch_uo = self.world.contacts_batch(N)
         self.perceive()
         obs = self.observe().reshape(E, N, -1)
@@ -436,19 +436,26 @@ class FieldBatch:
             "alive_before": alive,
         }
 
+    def _near(self, speed: np.ndarray) -> np.ndarray:
+        """(E, N) UAVs that may touch something after this step (from the distances of the last
+        perception, less the distance flown): only their spheres need to be in the world."""
+        sc, move = self.sc, speed * self.sc.dt
+        gap_o = self.true_obstacle_distances.min(axis=2, initial=np.inf) - move
+        gap_u = (self.true_uav_distances - move[:, :, None] - move[:, None, :]).min(axis=2, initial=np.inf)
+        return (gap_o <= sc.uav_radius + NEAR_MARGIN) | (gap_u <= 2.0 * sc.uav_radius + NEAR_MARGIN)
+
     def _goal_check(self) -> np.ndarray:
         """(E,) the formation's centre, as the live UAVs place it, is within goal_radius: P_GC when
         all fly, and still the centre of the formation (not of the survivors' slots) once some
-        have left."""
-        out = np.zeros(self.E, dtype=bool)
-        for e in range(self.E):
-            n, alive = int(self.n[e]), self.alive[e, : self.n[e]]
-            if not alive.any():
-                continue
-            pos = self.position[e, :n]
-            centre = pos.sum(axis=0) / n if alive.all() else (pos[alive] - self.offsets[e, :n][alive]).mean(axis=0)
-            out[e] = math.dist(centre.tolist(), self.goal[e].tolist()) <= self.sc.goal_radius
-        return out
+        have left. Sums run in order over the UAV axis (padding and departed UAVs add exact
+        zeros), distances are ``math.dist``'s: a field decides as it does alone."""
+        alive, valid = self.alive, self.valid
+        every = (alive == valid).all(axis=1)
+        p_gc = np.add.accumulate(np.where(valid[..., None], self.position, 0.0), axis=1)[:, -1] / self.n[:, None]
+        live = np.where(alive[..., None], self.position - self.offsets, 0.0)
+        count = np.maximum(alive.sum(axis=1), 1)
+        centre = np.where(every[:, None], p_gc, np.add.accumulate(live, axis=1)[:, -1] / count[:, None])
+        return alive.any(axis=1) & (distance_to(centre, self.goal) <= self.sc.goal_radius)
 
     # -- life cycle ----------------------------------------------------------------------------
     def ensure_world(self) -> None:

@@ -83,6 +83,9 @@ class BulletWorld:
         self._keys: list[tuple] = []
         self._uav_ids: list[list[int]] = []
         self._obstacle_ids: list[list[int]] = []
+        self._placed = np.zeros((0, 0), dtype=bool)  # (E, N) spheres not parked
+        self._ids = np.zeros((0, 0), dtype=np.int64)  # (E, N) UAV body ids, -1 where a field has fewer
+        self._fresh: set[int] = set()  # fields whose UAV bodies were just created (parked)
         self.obstacles = np.zeros((1, 0, 3))  # (E, M, 3), padded rows have radius 0
         self.obstacle_valid = np.zeros((1, 0), dtype=bool)
         self.altitude = 10.0
@@ -133,6 +136,7 @@ class BulletWorld:
             self.client.resetSimulation()
             self.client.setGravity(0, 0, 0)
             self._keys, self._uav_ids, self._obstacle_ids = [], [], []
+            self._placed = np.zeros((0, 0), dtype=bool)
             self.layer_gap = gap
         self.layer_z = self.layer_gap * np.arange(len(specs), dtype=float)
         m = max(s[3].shape[0] for s in specs)
@@ -192,6 +196,7 @@ class BulletWorld:
                 pybullet.GEOM_CYLINDER, radius=r, length=2.0 * altitude, rgbaColor=[0.45, 0.45, 0.45, 1]
             )
             obst.append(p.createMultiBody(0.0, col, vis, [x, y, altitude + z0]))
+        self._fresh.add(e)
         if e < len(self._keys):
             self._keys[e], self._uav_ids[e], self._obstacle_ids[e] = key, uavs, obst
         else:
@@ -208,6 +213,15 @@ class BulletWorld:
         self._body_field = np.full(size, -1, dtype=np.int64)
         self._body_uav = np.full(size, -1, dtype=np.int64)
         self._body_obstacle = np.full(size, -1, dtype=np.int64)
+        n_max = max(map(len, self._uav_ids), default=0)
+        old, placed = self._placed, np.zeros((len(self._uav_ids), n_max), dtype=bool)
+        self._ids = np.full((len(self._uav_ids), n_max), -1, dtype=np.int64)
+        for e, uavs in enumerate(self._uav_ids):
+            self._ids[e, : len(uavs)] = uavs
+            if e not in self._fresh and e < old.shape[0]:
+                k = min(len(uavs), old.shape[1])
+                placed[e, :k] = old[e, :k]
+        self._placed, self._fresh = placed, set()
         for e, (uavs, obst) in enumerate(zip(self._uav_ids, self._obstacle_ids)):
             self._body_field[uavs + obst] = e
             self._body_uav[uavs] = np.arange(len(uavs))
@@ -236,16 +250,26 @@ class BulletWorld:
         """One field (E = 1): ``push``."""
         self.push(positions[None], alive[None])
 
-    def push(self, positions: np.ndarray, alive: np.ndarray) -> None:
+    def push(self, positions: np.ndarray, alive: np.ndarray, near: np.ndarray | None = None) -> None:
         """Teleport UAV spheres onto the numpy state (E, N, 2); UAVs no longer flying (and padding
-        rows, ``alive`` False) are parked far below every layer."""
+        rows, ``alive`` False) are parked far below every layer. With ``near`` (E, N), only those
+        UAVs are placed and the others parked (once): a sphere far from everything can touch
+        nothing, and one ``resetBasePositionAndOrientation`` per UAV and step is most of a
+        batch's pybullet time."""
         reset = self.client.resetBasePositionAndOrientation  # one bound call for the whole loop
         orn = (0.0, 0.0, 0.0, 1.0)
-        alt = self.altitude
-        for e, ids in enumerate(self._uav_ids):
-            z = alt + float(self.layer_z[e])
-            for i, ((x, y), a) in enumerate(zip(positions[e, : len(ids)].tolist(), alive[e, : len(ids)].tolist())):
-                reset(ids[i], (x, y, z) if a else (0.0, 0.0, self._parked_z(e, i)), orn)
+        ids = self._ids
+        n = ids.shape[1]
+        want = alive[:, :n] if near is None else alive[:, :n] & near[:, :n]
+        want = want & (ids >= 0)
+        todo = (ids >= 0) if near is None else want | self._placed
+        z = self.altitude + self.layer_z
+        for e, i in zip(*np.nonzero(todo)):
+            if want[e, i]:
+                reset(int(ids[e, i]), (float(positions[e, i, 0]), float(positions[e, i, 1]), float(z[e])), orn)
+            else:
+                reset(int(ids[e, i]), (0.0, 0.0, self._parked_z(e, i)), orn)
+        self._placed = want
 
     def contacts(self, n_uavs: int) -> tuple[np.ndarray, np.ndarray]:
         """One field (E = 1): touching pairs, (N, N) UAV-UAV and (N, M) UAV-obstacle."""

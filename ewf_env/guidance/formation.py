@@ -142,21 +142,36 @@ def structure_direction(anchor: np.ndarray, goal: np.ndarray, arrive: float) -> 
     return np.where(moving, to_goal / np.where(moving, dist, 1.0), 0.0)
 
 
+_hypot = np.frompyfunc(math.hypot, 2, 1)  # math.hypot element by element (np.hypot differs in the last bit)
+
+
 def advance_reference(
     reference: np.ndarray, goal: np.ndarray, v_ref: float, dt: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """Eqs. (7)-(8): move the structure reference point toward the goal at V_ref (Euler step).
 
-    Returns the new point and its velocity divided by V_ref (the unit direction theta_r, or zero
-    once the goal is reached: the reference stops on the goal instead of overshooting it).
+    ``reference`` and ``goal``: (2,) or (E, 2), one structure per row. Returns the new points and
+    their velocity divided by V_ref (the unit direction theta_r, or zero once the goal is reached:
+    the reference stops on the goal instead of overshooting it). The distance is ``math.hypot``'s,
+    element by element, so a batch of structures moves bit for bit as each alone.
     """
     step = v_ref * dt
-    dx, dy = float(goal[0] - reference[0]), float(goal[1] - reference[1])
-    dist = math.hypot(dx, dy)
-    if dist <= step:  # as structure_direction, on one point with Python floats (hot path)
-        return np.array(goal, dtype=float), np.zeros(2)
-    direction = np.array([dx / dist, dy / dist])
-    return reference + step * direction, direction
+    ref, g = np.atleast_2d(reference), np.atleast_2d(goal)
+    dx, dy = g[:, 0] - ref[:, 0], g[:, 1] - ref[:, 1]
+    dist = _hypot(dx, dy).astype(float)
+    arrive = dist <= step
+    safe = np.where(arrive, 1.0, dist)
+    direction = np.stack([dx / safe, dy / safe], axis=1)
+    new = np.where(arrive[:, None], g, ref + step * direction)
+    direction = np.where(arrive[:, None], 0.0, direction)
+    if np.ndim(reference) == 1:
+        return new[0], direction[0]
+    return new, direction
+
+
+def distance_to(points: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """(E,) ``math.dist`` of rows of (E, 2) points and targets (bit for bit, unlike ``np.hypot``)."""
+    return _hypot(points[:, 0] - targets[:, 0], points[:, 1] - targets[:, 1]).astype(float)
 
 
 def formation_command(

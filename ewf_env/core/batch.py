@@ -334,8 +334,10 @@ class FieldBatch:
             )
         return absolute_commands(action, sc.v_min, sc.v_max)
 
-    def step(self, action: np.ndarray) -> dict:
-        """Step every field with validated actions (E, N, 2) (padding and departed rows ignored).
+    def step(self, action: np.ndarray, hold: np.ndarray | None = None) -> dict:
+        """Step every field with validated actions (E, N, 2) (padding and departed rows ignored);
+        fields where ``hold`` (E,) is True keep their state (an action-repeat loop that has
+        stopped for them) and their outputs are meaningless.
 
         Returns a dict of arrays: ``obs`` (E, N, obs_dim), ``reward`` (E, N), ``terms`` {term: (E, N)},
         ``terminated``, ``truncated``, ``collided`` (E, N), ``touch_uu`` (E, N, N), ``touch_uo``
@@ -347,6 +349,8 @@ class FieldBatch:
         expert = self.expert
         heading_cmd, speed_cmd = self.commands(flat_action)
         alive = self.alive
+        held = np.zeros(E, dtype=bool) if hold is None else np.asarray(hold, dtype=bool)
+        moving = alive & ~held[:, None]
         position, heading, speed = self.position.reshape(-1, 2), self.heading.reshape(-1), self.speed.reshape(-1)
         new_pos, new_head, new_speed = step_kinematics(
             position,
@@ -358,12 +362,14 @@ class FieldBatch:
             sc.tau_heading,
             sc.tau_speed,
         )
-        flat_alive = alive.reshape(-1)  # UAVs that left the episode stay where they were
+        flat_alive = moving.reshape(-1)  # UAVs that left the episode stay where they were
         self.position = np.where(flat_alive[:, None], new_pos, position).reshape(E, N, 2)
         self.heading = np.where(flat_alive, new_head, heading).reshape(E, N)
         self.speed = np.where(flat_alive, new_speed, speed).reshape(E, N)
-        self.reference, self.reference_direction = advance_reference(self.reference, self.goal, sc.v_ref, sc.dt)
-        self.t += 1
+        reference, direction = advance_reference(self.reference, self.goal, sc.v_ref, sc.dt)
+        self.reference = np.where(held[:, None], self.reference, reference)
+        self.reference_direction = np.where(held[:, None], self.reference_direction, direction)
+        self.t += ~held
 
         self.world.push(self.position, alive, None if self.push_all else self._near(speed.reshape(E, N)))
         touch_uu, touch_uo = self.world.contacts_batch(N)
@@ -374,15 +380,15 @@ class FieldBatch:
         d_uu, d_uo = self.true_uav_distances, self.true_obstacle_distances
         form_err = norm(self.perception.to_formation).reshape(E, N)
         dest = norm(self.destinations - self.position)
-        collided = alive & (touch_uu.any(axis=2) | touch_uo.any(axis=2))
-        goal_reached = self._goal_check()
+        collided = moving & (touch_uu.any(axis=2) | touch_uo.any(axis=2))
+        goal_reached = np.where(held, self.goal_reached, self._goal_check())
         uu_depth, uo_depth = safety_depths(d_uu, d_uo, sc.d_safe_uav, sc.d_safe_obstacle)
         inside = (uu_depth > 0.0) | (uo_depth > 0.0)
         entered = inside & ~self.inside
-        self.inside = inside
-        self.intrusion |= inside
+        self.inside = np.where(held[:, None], self.inside, inside)
+        self.intrusion |= inside & ~held[:, None]
         self.contact |= collided
-        for e in np.nonzero(goal_reached)[0]:
+        for e in np.nonzero(goal_reached & ~held)[0]:
             self.goal_error[e] = np.where(alive[e] & ~collided[e], form_err[e], np.nan)
             self.goal_error_set[e] = True
         approach = None
@@ -414,7 +420,7 @@ class FieldBatch:
             np.repeat(goal_reached, N),
         )
         terms = {k: v.reshape(E, N) for k, v in terms.items()}
-        self.dest_distance = dest
+        self.dest_distance = np.where(held[:, None], self.dest_distance, dest)
         self.goal_reached = goal_reached
         reward = sum(terms.values())
         truncated = np.broadcast_to((self.t >= self.max_cycles)[:, None], (E, N))

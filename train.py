@@ -108,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from ewf_env.training.callbacks import make_callbacks
+    from ewf_env.training.callbacks import PhaseTimer, make_callbacks
     from ewf_env.training.diagnostics import plot_diagnostics
 
     out: Path = cfg.out
@@ -178,6 +178,7 @@ def main(argv: list[str] | None = None) -> int:
     save_vecnormalize(venv, out / PICKLE_NAME)
     steps = model.num_timesteps - start_steps
     eval_s = evaluator.seconds if evaluator is not None else 0.0
+    timer = next(c for c in callbacks if isinstance(c, PhaseTimer))
     summary = {
         "agent_steps": steps,
         "wall_s": wall,
@@ -192,6 +193,10 @@ def main(argv: list[str] | None = None) -> int:
         "action_repeat": cfg.action_repeat,
         # 0.02 s UAV-steps simulated (an upper bound with a repeat: an episode may end mid-hold)
         "simulated_agent_steps_per_s": steps * cfg.action_repeat / wall,
+        # where the time goes: rollouts (env steps + policy forward passes) and updates
+        "rollout_s": timer.rollout_s,
+        "update_s": timer.update_s,
+        "stepping": cfg.stepping,
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
     curve = plot_learning_curve(out)

@@ -146,7 +146,6 @@ class EWFFormationEnv(ParallelEnv):
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.render_mode = render_mode
         self.core = FieldBatch([sc])  # this env is the E = 1 view of the batched core
-        self.max_cycles = sc.max_cycles
         self.n = n = sc.n_uavs
         self.possible_agents = [f"uav_{i}" for i in range(n)]
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
@@ -334,6 +333,15 @@ class EWFFormationEnv(ParallelEnv):
     speed = _field_array("speed")
     alive = _field_array("alive")
     del _field_array
+
+    @property
+    def max_cycles(self) -> int:
+        """Steps after which every UAV is truncated (settable, e.g. by a VecEnv's ``set_attr``)."""
+        return int(self.core.max_cycles[0])
+
+    @max_cycles.setter
+    def max_cycles(self, value: int) -> None:
+        self.core.max_cycles[0] = value
 
     @property
     def _rng(self) -> np.random.Generator:

@@ -73,6 +73,35 @@ class Checkpoints(CheckpointCallback):
         return keep_going
 
 
+class PhaseTimer(BaseCallback):
+    """Wall time in rollouts (env steps and the policy's forward passes) and in updates (between a
+    rollout's end and the next one's start), for train.py's summary: where the time goes."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.rollout_s = self.update_s = 0.0
+        self._mark: float | None = None
+
+    def _on_rollout_start(self) -> None:
+        now = time.perf_counter()
+        if self._mark is not None:
+            self.update_s += now - self._mark
+        self._mark = now
+
+    def _on_rollout_end(self) -> None:
+        now = time.perf_counter()
+        self.rollout_s += now - self._mark
+        self._mark = now
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_training_end(self) -> None:
+        if self._mark is not None:  # the last update
+            self.update_s += time.perf_counter() - self._mark
+            self._mark = None
+
+
 class TimedEval(EvalCallback):
     """EvalCallback that also counts the wall time spent evaluating (for the throughput)."""
 
@@ -109,7 +138,7 @@ def make_callbacks(cfg, train_num_envs: int, eval_env, config_file: Path, eval_d
     from .diagnostics import make_callback
 
     out = Path(cfg.out)
-    callbacks = [make_callback()]
+    callbacks = [make_callback(), PhaseTimer()]
     if cfg.time_budget is not None:
         callbacks.append(StopOnTime(cfg.time_budget))
     if cfg.critic_warmup > 0 and cfg.algo == "ppo":

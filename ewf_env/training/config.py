@@ -135,6 +135,13 @@ class TrainConfig:
         None, "multiplier of the heading residual scale alone (None: --residual-scale's)", "env"
     )
     envs: int = opt(4, "formation envs per process", "env")
+    stepping: str = opt(
+        "batch",
+        "how a process steps its envs: 'batch' (one batched core, training.batch_vec_env) or 'loop' "
+        "(one env after another, training.vec_env); both give the same rollouts bit for bit",
+        "env",
+        ["batch", "loop"],
+    )
     subproc: int = opt(
         1, "processes running envs, --envs each (1: this process only; N>1: this one + N-1 workers)", "env"
     )

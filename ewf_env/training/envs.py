@@ -66,7 +66,6 @@ def make_train_venv(cfg):
     from ewf_env.suite import SuiteFieldSampler
 
     from .subproc import SubprocAgentVecEnv
-    from .vec_env import AgentVecEnv
 
     factory = _factory(cfg)
 
@@ -74,19 +73,28 @@ def make_train_venv(cfg):
         counts = [cfg.n_uavs[(process * cfg.envs + k) % len(cfg.n_uavs)] for k in range(cfg.envs)]
         return [SuiteFieldSampler(cfg.tier, "train", n_uavs=n, stop=cfg.val_start) for n in counts]
 
+    make = partial(_process_venv, cfg, factory)
     if cfg.subproc == 1:
-        return AgentVecEnv([factory] * cfg.envs, scenario_fns=samplers(0))
+        return make(samplers(0))
     # N-1 worker processes + this one (its envs step while the workers step theirs)
-    return SubprocAgentVecEnv(
-        [partial(AgentVecEnv, [factory] * cfg.envs, scenario_fns=samplers(p)) for p in range(cfg.subproc)], in_main=True
-    )
+    return SubprocAgentVecEnv([partial(make, samplers(p)) for p in range(cfg.subproc)], in_main=True)
+
+
+def _process_venv(cfg, factory, fields: list):
+    """One process's VecEnv over ``fields`` (scenario functions or fixed scenarios), by ``cfg.stepping``."""
+    if getattr(cfg, "stepping", "batch") == "batch":
+        from .batch_vec_env import BatchAgentVecEnv
+
+        return BatchAgentVecEnv(factory, fields)
+    from .vec_env import AgentVecEnv
+
+    if all(callable(f) for f in fields):
+        return AgentVecEnv([factory] * len(fields), scenario_fns=fields)
+    return AgentVecEnv([partial(factory, f) for f in fields])
 
 
 def make_eval_venv(cfg):
     """One env per validation field, each always that field: every evaluation flies the same episodes."""
     from ewf_env.suite import suite_scenario
 
-    from .vec_env import AgentVecEnv
-
-    factory = _factory(cfg)
-    return AgentVecEnv([partial(factory, suite_scenario(cfg.tier, s)) for s in validation_seeds(cfg)])
+    return _process_venv(cfg, _factory(cfg), [suite_scenario(cfg.tier, s) for s in validation_seeds(cfg)])

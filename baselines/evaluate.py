@@ -35,6 +35,7 @@ from ewf_env.core.formation_env import EWFFormationEnv
 
 DEFAULT_POLICIES = "ewf,constant,switch,apf,formation"
 DEFAULT_EPISODES = 100  # per policy, for the tiers; the paper suite is one episode
+DEFAULT_BATCH = 16  # fields flown at once by one worker (core.batch)
 
 
 def scenario_for(suite: str, seed: int) -> Any:
@@ -53,8 +54,9 @@ def episode_seeds(suite: str, split: str, episodes: int, offset: int) -> list[in
     return list(suite_seeds(suite, split, episodes, offset=offset))
 
 
-def make_env_and_policy(spec: str, scenario: Any) -> tuple[EWFFormationEnv, Any]:
-    """``spec`` is a policy name (see ``baselines.POLICIES``) or ``residual:PATH``."""
+def make_env_and_policy(spec: str, scenario: Any, policy: bool = True) -> tuple[EWFFormationEnv, Any]:
+    """``spec`` is a policy name (see ``baselines.POLICIES``) or ``residual:PATH``; with
+    ``policy=False`` the env alone (its scenario, as the policy needs it) and None."""
     from baselines import make_policy
 
     name, _, arg = spec.partition(":")
@@ -62,14 +64,14 @@ def make_env_and_policy(spec: str, scenario: Any) -> tuple[EWFFormationEnv, Any]
         from baselines.learned import ResidualModelPolicy, model_env
 
         env = model_env(scenario, arg)
-        return env, ResidualModelPolicy(env, arg)
+        return env, ResidualModelPolicy(env, arg) if policy else None
     if name == "rllib":  # a run of train.py --backend rllib (baselines.rllib_policy)
         from baselines.rllib_policy import RLlibModelPolicy, rllib_env
 
         env = rllib_env(scenario, arg)
-        return env, RLlibModelPolicy(env, arg)
+        return env, RLlibModelPolicy(env, arg) if policy else None
     env = EWFFormationEnv(scenario, action_mode="absolute")
-    return env, make_policy(name, env)
+    return env, make_policy(name, env) if policy else None
 
 
 def fly(spec: str, suite: str, seed: int) -> tuple[dict[str, Any], Trajectory]:
@@ -94,21 +96,64 @@ def run_one(task: tuple[str, str, int]) -> tuple[str, int, dict[str, Any]]:
     return spec, seed, fly(spec, suite, seed)[0]
 
 
-def _run_on_ray(tasks: list[tuple[str, str, int]], address: str, bar) -> list[tuple[str, int, dict]]:
-    """Every episode a Ray task (one CPU) on the cluster at ``address``; the same ``run_one``
-    as the local workers, so the same metrics for the same seeds."""
+def fly_batch(
+    spec: str, suite: str, seeds: list[int], batch: int | None = None
+) -> list[tuple[str, int, dict[str, Any]]]:
+    """The episodes of ``seeds``, ``batch`` fields at a time (default all) in one
+    ``core.batch.FieldBatch`` per group of fields that can share one
+    (``analysis.rollout.run_episodes``): the metrics ``fly`` gives, bit for bit, at a fraction of
+    the time."""
+    from ewf_env.analysis.rollout import run_episodes
+    from ewf_env.core.batch import batch_key
+
+    envs = {s: make_env_and_policy(spec, scenario_for(suite, s), policy=False)[0] for s in seeds}
+    groups: dict[Any, list[int]] = {}
+    for s in seeds:
+        groups.setdefault(batch_key(envs[s].scenario), []).append(s)
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(1)  # as in fly
+    out = []
+    for group in groups.values():
+        _, policy = make_env_and_policy(spec, scenario_for(suite, group[0]))
+        trajs = run_episodes([envs[s].scenario for s in group], policy, group, batch=batch)
+        for s, traj in zip(group, trajs):
+            metrics = episode_metrics(traj, envs[s].scenario)
+            metrics.update(policy=spec, seed=s)
+            out.append((spec, s, metrics))
+    return out
+
+
+def run_batch(task: tuple[str, str, list[int], int]) -> list[tuple[str, int, dict[str, Any]]]:
+    """Worker entry point of the batched harness (``fly_batch``)."""
+    return fly_batch(*task)
+
+
+def _collect(results: list, r, count, bar) -> None:
+    """Add one task's result (one episode, or a batch's list when ``count`` is ``len``)."""
+    if count is None:
+        results.append(r)
+        bar.update(1)
+    else:
+        results.extend(r)
+        bar.update(count(r))
+
+
+def _run_on_ray(tasks: list, address: str, bar, runner=None) -> list[tuple[str, int, dict]]:
+    """Every task a Ray task (one CPU) on the cluster at ``address``; the same ``run_one`` (or
+    ``run_batch``) as the local workers, so the same metrics for the same seeds."""
     from ewf_env.training.rllib import connect, require_rllib
 
     ray = require_rllib("--ray-address")
     connect(ray, address, 0)
     try:
-        remote = ray.remote(num_cpus=1)(run_one)
+        runner = runner or run_one
+        remote = ray.remote(num_cpus=1)(runner)
         pending = [remote.remote(t) for t in tasks]
-        results = []
+        results: list = []
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
-            results.extend(ray.get(done))
-            bar.update(len(done))
+            for r in ray.get(done):
+                _collect(results, r, len if runner is run_batch else None, bar)
         return results
     finally:
         ray.shutdown()
@@ -206,25 +251,32 @@ def evaluate(
     keep_trajectories: bool = True,
     progress: bool = True,
     ray_address: str | None = None,
+    batch: int = DEFAULT_BATCH,
 ) -> dict[str, Any]:
     """Run every policy on the same episodes; returns per-episode metrics, summaries and, per
     policy, the trajectory of its worst episode (collision first, then deepest safety intrusion,
-    then smallest separation), flown again from its seed."""
+    then smallest separation), flown again from its seed. Each task flies up to ``batch`` fields
+    of one policy at once (``fly_batch``; 1: one ``EWFFormationEnv`` per episode, ``fly``): the
+    same metrics either way."""
     seeds = episode_seeds(suite, split, episodes, seed)
-    tasks = [(p, suite, s) for p in policies for s in seeds]
     results: list[tuple[str, int, dict]] = []
-    bar = _progress(len(tasks), progress)
+    bar = _progress(len(policies) * len(seeds), progress)
+    if batch > 1:  # one task per policy and worker; each keeps ``batch`` fields in the air
+        size = -(-len(seeds) // max(workers, 1))
+        tasks = [(p, suite, seeds[i : i + size], batch) for p in policies for i in range(0, len(seeds), size)]
+        runner, count = run_batch, len
+    else:
+        tasks = [(p, suite, s) for p in policies for s in seeds]
+        runner, count = run_one, None
     if ray_address is not None:
-        results = _run_on_ray(tasks, ray_address, bar)
+        results = _run_on_ray(tasks, ray_address, bar, runner)
     elif workers <= 1:
         for t in tasks:
-            results.append(run_one(t))
-            bar.update(1)
+            _collect(results, runner(t), count, bar)
     else:
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            for r in pool.map(run_one, tasks, chunksize=max(1, len(tasks) // (8 * workers))):
-                results.append(r)
-                bar.update(1)
+            for r in pool.map(runner, tasks, chunksize=1 if batch > 1 else max(1, len(tasks) // (8 * workers))):
+                _collect(results, r, count, bar)
     bar.close()
     results.sort(key=lambda r: (policies.index(r[0]), r[1]))
     per_policy: dict[str, list[dict]] = {p: [] for p in policies}
@@ -398,6 +450,12 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="fan the episodes out over the Ray cluster there (auto or HOST:PORT; --workers is then unused)",
     )
+    parser.add_argument(
+        "--batch",
+        type=int,
+        default=DEFAULT_BATCH,
+        help=f"fields one worker flies at once (default {DEFAULT_BATCH}; 1: one env per episode; same metrics)",
+    )
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
     policies = [p.strip() for p in args.policies.split(",") if p.strip()]
@@ -406,6 +464,8 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out or Path("results") / args.suite
     try:
         check_arguments(policies, args.suite, args.split, args.episodes, args.seed, args.workers, out)
+        if args.batch < 1:
+            raise ValueError(f"--batch must be >= 1 (fields flown at once), got {args.batch}")
     except ValueError as exc:
         parser.error(str(exc))
     t0 = time.perf_counter()
@@ -419,6 +479,7 @@ def main(argv: list[str] | None = None) -> int:
             args.workers,
             progress=not args.no_progress,
             ray_address=args.ray_address,
+            batch=args.batch,
         )
     except ConnectionError as exc:  # --ray-address with no cluster there: nothing was written
         parser.error(str(exc))

@@ -125,6 +125,7 @@ class ResidualModelPolicy(ObservationPolicy):
     """
 
     name = "residual"
+    rows_independent = False  # a torch matrix product over another batch size rounds differently
 
     def __init__(self, env, path: str | Path, vecnormalize: str | Path | None = "auto", device: str = "cpu") -> None:
         super().__init__(env)

@@ -118,3 +118,29 @@ def test_shipped_models_are_found_by_name():
     assert _model_file(Path("recommended")).name == "model.zip"
     with pytest.raises(FileNotFoundError, match="shipped models, by name: .*recommended"):
         _model_file(Path("no_such_model"))
+
+
+def _same_episodes(a: dict, b: dict) -> bool:
+    import json
+
+    return json.dumps(a["episodes"], sort_keys=True, default=str) == json.dumps(
+        b["episodes"], sort_keys=True, default=str
+    )
+
+
+def test_batched_harness_gives_the_metrics_of_one_env_per_episode():
+    # 4 easy fields (3-6 UAVs: several batch groups) two at a time, so fields that end take the
+    # next one; scripted policies act on every row at once
+    kw = dict(keep_trajectories=False, progress=False)
+    one = evaluate(["ewf", "apf"], "easy", "test", 4, 0, workers=1, batch=1, **kw)
+    two = evaluate(["ewf", "apf"], "easy", "test", 4, 0, workers=1, batch=2, **kw)
+    assert _same_episodes(one, two)
+
+
+def test_batched_harness_with_a_learned_policy_held_actions():
+    # the shipped model holds its decisions (action_repeat) and acts field by field
+    kw = dict(keep_trajectories=False, progress=False)
+    spec = "residual:assets/models/recommended"
+    one = evaluate([spec], "open", "test", 2, 0, workers=1, batch=1, **kw)
+    two = evaluate([spec], "open", "test", 2, 0, workers=1, batch=2, **kw)
+    assert _same_episodes(one, two)

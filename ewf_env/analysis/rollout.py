@@ -124,6 +124,143 @@ def run_episode(
     )
 
 
+def run_episodes(scenarios: list, policy, seeds: list[int | None], batch: int | None = None) -> list[Trajectory]:
+    """One episode of each scenario, flown ``batch`` at a time (default: all) in one
+    ``core.batch.FieldBatch``; a field that ends takes the next scenario at once, so the batch
+    stays full. Returns, in order, the trajectories ``run_episode(EWFFormationEnv(sc), policy.act,
+    seed)`` records, bit for bit (tests/test_evaluate.py). The scenarios must share a batch
+    (``core.batch.check_batch``).
+
+    ``policy`` is an ``ObservationPolicy`` (``act_batch(obs) -> actions``) built for an env of this
+    configuration. Its rows are computed in one call for every live UAV of every field when the
+    policy says its rows are independent (``rows_independent``, True for the numpy baselines),
+    else in one call per field (a torch model: a matrix product over another batch size rounds
+    differently). A policy with ``action_repeat`` k decides every k-th step of a field's clock and
+    whenever its live UAVs change, as ``core.wrappers.HoldSchedule`` rules (``ResidualModelPolicy``).
+    Fields with nothing left to fly are held (``FieldBatch.step(hold=...)``) until the last one ends.
+    """
+    from ..core.batch import FieldBatch
+    from ..core.wrappers import HoldSchedule
+
+    jobs = len(scenarios)
+    E = min(batch or jobs, jobs)
+    core = FieldBatch(list(scenarios[:E]), n_slots=max(sc.n_uavs for sc in scenarios))
+    N = core.N
+    core.reset_fields(list(range(E)), list(seeds[:E]))
+    together = getattr(policy, "rows_independent", True)
+    repeat = int(getattr(policy, "action_repeat", 1))
+    job = list(range(E))  # the scenario each field flies
+    next_job = E
+    records = [_Record() for _ in range(E)]
+    schedules = [HoldSchedule(repeat) for _ in range(E)]
+    held = np.zeros((E * N, 2), dtype=np.float32)
+    running = np.ones(E, dtype=bool)
+    agents = core.alive.copy()  # the live agents of each field (its episode ends when none is left)
+    done: dict[int, Trajectory] = {}
+    for e in range(E):
+        records[e].snap(core, e)
+    while running.any():
+        obs = core.observe()
+        live = (agents & running[:, None]).reshape(-1)
+        decide = [
+            e for e in np.nonzero(running)[0] if schedules[e].due(int(core.t[e]), np.nonzero(agents[e])[0].tolist())
+        ]
+        if decide:
+            if together:
+                rows = np.concatenate([e * N + np.nonzero(agents[e])[0] for e in decide])
+                held[rows] = policy.act_batch(obs[rows])
+            else:
+                for e in decide:
+                    rows = e * N + np.nonzero(agents[e])[0]
+                    held[rows] = policy.act_batch(obs[rows])
+        action = np.where(live[:, None], held, 0.0).astype(float).reshape(E, N, 2)
+        out = core.step(action, hold=~running)
+        ended = []
+        for e in np.nonzero(running)[0]:
+            n = int(core.n[e])
+            was = agents[e, :n].copy()
+            records[e].step(core, e, out, was)
+            agents[e, :n] = was & ~(out["terminated"][e, :n] | out["truncated"][e, :n])
+            if not agents[e].any():
+                ended.append(e)
+        for e in ended:
+            done[job[e]] = records[e].trajectory(core, e)
+            if next_job < jobs:  # the next scenario in this field
+                core.set_scenario(e, scenarios[next_job])
+                job[e], next_job = next_job, next_job + 1
+                schedules[e], records[e] = HoldSchedule(repeat), _Record()
+            else:
+                running[e] = False
+        refill = [e for e in ended if running[e]]
+        if refill:
+            core.reset_fields(refill, [seeds[job[e]] for e in refill])
+            for e in refill:
+                agents[e] = core.alive[e]
+                records[e].snap(core, e)
+    core.close()
+    return [done[j] for j in range(jobs)]
+
+
+class _Record:
+    """What ``run_episode`` keeps of one field's episode, gathered from a batch."""
+
+    def __init__(self) -> None:
+        self.snaps: list[tuple] = []
+        self.rewards: dict[str, list[np.ndarray]] = {}
+        self.collisions: list[tuple[int, str, list[str]]] = []
+        self.goal_step: int | None = None
+
+    def snap(self, core, e: int) -> None:
+        n, N = int(core.n[e]), core.N
+        rows = slice(e * N, e * N + n)
+        pos = core.position[e, :n]
+        self.snaps.append(
+            (
+                pos.copy(),
+                core.heading[e, :n].copy(),
+                core.speed[e, :n].copy(),
+                core.expert.e_uav[rows].copy(),
+                core.expert.case[rows].copy(),
+                pos + core.perception.to_formation[rows],
+                core.alive[e, :n].copy(),
+            )
+        )
+
+    def step(self, core, e: int, out: dict, was: np.ndarray) -> None:
+        n = was.shape[0]
+        self.snap(core, e)
+        for name, v in out["terms"].items():
+            self.rewards.setdefault(name, []).append(np.where(was, v[e, :n], 0.0))
+        for i in np.nonzero(was & out["collided"][e, :n])[0]:
+            names = [f"uav_{j}" for j in np.nonzero(out["touch_uu"][e, i])[0]]
+            names += [f"obstacle_{m}" for m in np.nonzero(out["touch_uo"][e, i])[0]]
+            self.collisions.append((int(core.t[e]), f"uav_{i}", names))
+        if self.goal_step is None and core.goal_reached[e]:
+            self.goal_step = int(core.t[e])
+
+    def trajectory(self, core, e: int) -> Trajectory:
+        sc, cols = core.scenarios[e], list(zip(*self.snaps))
+        return Trajectory(
+            dt=sc.dt,
+            agents=[f"uav_{i}" for i in range(int(core.n[e]))],
+            obstacles=sc.obstacles.copy(),
+            goal=sc.goal.copy(),
+            position=np.array(cols[0]),
+            heading=np.array(cols[1]),
+            speed=np.array(cols[2]),
+            ewf=np.array(cols[3]),
+            speed_case=np.array(cols[4]),
+            formation_position=np.array(cols[5]),
+            alive=np.array(cols[6]),
+            rewards={k: np.array(v) for k, v in self.rewards.items()},
+            collisions=self.collisions,
+            goal_step=self.goal_step,
+            steps=int(core.t[e]),
+            d_safe_obstacle=sc.d_safe_obstacle,
+            d_sense_obstacle=sc.d_sense_obstacle,
+        )
+
+
 def zero_residual(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """The policy that flies the built-in expert exactly in residual mode."""
     return {a: np.zeros(2, dtype=np.float32) for a in obs}

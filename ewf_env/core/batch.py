@@ -80,6 +80,16 @@ def _same(a, b) -> bool:
     return a == b
 
 
+def batch_key(sc: Scenario) -> tuple:
+    """A hashable key equal for scenarios that can share a batch (``check_batch``)."""
+    key = []
+    for f in dataclasses.fields(Scenario):
+        if f.name not in PER_FIELD:
+            v = getattr(sc, f.name)
+            key.append(v.tobytes() if isinstance(v, np.ndarray) else v)
+    return (*key, sc.neighbours)
+
+
 def check_batch(scenarios: list[Scenario]) -> None:
     """Raise ``ScenarioError`` naming the field index and scenario field where a scenario cannot
     share a batch with scenario 0."""
@@ -103,12 +113,14 @@ class FieldBatch:
     UAV, (E, ...) per field; ``perception``, ``expert``, ``ray_*`` are flat over the U = E N UAV
     rows (row e N + i is UAV i of field e)."""
 
-    def __init__(self, scenarios: list[Scenario]) -> None:
+    def __init__(self, scenarios: list[Scenario], n_slots: int = 0) -> None:
+        """``n_slots``: UAV slots per field, at least the largest UAV count (more leave room for
+        scenarios set later with ``set_scenario``)."""
         check_batch(scenarios)
         self.scenarios = list(scenarios)
         sc = self.sc = scenarios[0]  # the shared fields
         self.E = len(scenarios)
-        self.N = max(s.n_uavs for s in scenarios)
+        self.N = max(max(s.n_uavs for s in scenarios), int(n_slots))
         self.guidance = GuidanceParams(
             look_ahead=sc.look_ahead,
             case22_angle=sc.case22_angle,

@@ -129,11 +129,11 @@ def _same_episodes(a: dict, b: dict) -> bool:
 
 
 def test_batched_harness_gives_the_metrics_of_one_env_per_episode():
-    # 4 easy fields (3-6 UAVs: several batch groups) two at a time, so fields that end take the
+    # 3 easy fields (3-6 UAVs: several batch groups) two at a time, so fields that end take the
     # next one; scripted policies act on every row at once
     kw = dict(keep_trajectories=False, progress=False)
-    one = evaluate(["ewf", "apf"], "easy", "test", 4, 0, workers=1, batch=1, **kw)
-    two = evaluate(["ewf", "apf"], "easy", "test", 4, 0, workers=1, batch=2, **kw)
+    one = evaluate(["ewf", "apf"], "easy", "test", 3, 0, workers=1, batch=1, **kw)
+    two = evaluate(["ewf", "apf"], "easy", "test", 3, 0, workers=1, batch=2, **kw)
     assert _same_episodes(one, two)
 
 

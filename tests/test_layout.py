@@ -102,11 +102,13 @@ PUBLIC = [
     "Scenario",
     "ScenarioError",
     "SingleUAVEnv",
+    "VectorFormationEnv",
     "env",
     "load_scenario",
     "parallel_env",
     "raw_env",
     "scenario_names",
+    "vector_env",
 ]
 
 

@@ -284,11 +284,15 @@ class BulletWorld:
         e_count = len(self._keys)
         uu = np.zeros((e_count, n_uavs, n_uavs), dtype=bool)
         uo = np.zeros((e_count, n_uavs, self.obstacles.shape[1]), dtype=bool)
+        placed = self._placed
         for c in p.getContactPoints():
             if c[8] > 0.0:  # inside the contact-breaking margin but not touching
                 continue
             a, b = c[1], c[2]
             ua, ub = self._body_uav[a], self._body_uav[b]
+            # a parked sphere touches nothing (parked spheres of a large radius overlap each other)
+            if (ua >= 0 and not placed[self._body_field[a], ua]) or (ub >= 0 and not placed[self._body_field[b], ub]):
+                continue
             if ua >= 0 and ub >= 0:
                 f = self._body_field[a]
                 uu[f, ua, ub] = uu[f, ub, ua] = True

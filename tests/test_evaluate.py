@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from baselines.evaluate import evaluate, main
@@ -144,3 +145,23 @@ def test_batched_harness_with_a_learned_policy_held_actions():
     one = evaluate([spec], "open", "test", 2, 0, workers=1, batch=1, **kw)
     two = evaluate([spec], "open", "test", 2, 0, workers=1, batch=2, **kw)
     assert _same_episodes(one, two)
+
+
+def test_run_episodes_refills_a_field_that_ends_and_matches_run_episode():
+    from baselines import make_policy
+    from ewf_env.analysis.rollout import run_episode, run_episodes
+    from ewf_env.core.formation_env import EWFFormationEnv
+    from ewf_env.suite import suite_scenario
+
+    seeds = [95_100, 95_104, 95_101]  # 7, 8, 6 UAVs; three fields two at a time
+    envs = [EWFFormationEnv(suite_scenario("open", s), action_mode="absolute") for s in seeds]
+    policy = make_policy("apf", envs[0])
+    batched = run_episodes([e.scenario for e in envs], policy, seeds, batch=2)
+    for env, seed, traj in zip(envs, seeds, batched):
+        alone = run_episode(env, make_policy("apf", env).act, seed=seed)
+        env.close()
+        assert traj.steps == alone.steps and traj.goal_step == alone.goal_step
+        assert traj.collisions == alone.collisions
+        for name in ("position", "heading", "speed", "ewf", "speed_case", "formation_position", "alive"):
+            assert np.array_equal(getattr(traj, name), getattr(alone, name)), name
+        assert all(np.array_equal(traj.rewards[k], alone.rewards[k]) for k in alone.rewards)

@@ -139,6 +139,8 @@ class FieldBatch:
         self.k = sc.neighbours
         self.not_self = ~np.eye(self.N, dtype=bool)
         self.field_of_row = np.repeat(np.arange(self.E), self.N)
+        self._ie = np.arange(self.E)[:, None, None]  # fancy indices of (E, N, k) gathers
+        self._in = np.arange(self.N)[None, :, None]
         self.world = BulletWorld()
         self.push_all = False  # True: every sphere placed every step (the check of _near)
         self.rngs = [np.random.default_rng() for _ in range(self.E)]
@@ -182,6 +184,8 @@ class FieldBatch:
         )
         self.spacing[e] = s.formation_spacing
         self.ray_length[e] = s.rays_reach
+        self._row_ray_length = self.ray_length[self.field_of_row]  # per UAV row
+        self._row_spacing = self.spacing[self.field_of_row]
         self.max_cycles[e] = s.max_cycles
         self.goal[e] = s.goal
 
@@ -261,7 +265,7 @@ class FieldBatch:
 
         if sc.anchor == "reference":
             anchor = self.reference[:, None, :]
-            direction = np.broadcast_to(self.reference_direction[:, None, :], (E, N, 2))
+            direction = np.repeat(self.reference_direction, N, axis=0)
             self.anchor = self.reference.copy()
         else:
             anchor = centroid_anchor(pos, self.offsets, heard | ~self.not_self)
@@ -272,9 +276,10 @@ class FieldBatch:
 
         cand = np.where(others, d_uu, np.inf)
         order = nearest_neighbours(cand, self.k)  # (E, N, k)
-        nb_mask = np.isfinite(np.take_along_axis(cand, order, axis=2))
-        nb_rel = np.take_along_axis(dxy, order[..., None], axis=2)
-        nb_vel = vel[np.arange(E)[:, None, None], order] - vel[:, :, None, :]
+        ie, i_n = self._ie, self._in
+        nb_mask = np.isfinite(cand[ie, i_n, order])
+        nb_rel = dxy[ie, i_n, order]
+        nb_vel = vel[ie, order] - vel[:, :, None, :]
         if not nb_mask.all():
             nb_rel = np.where(nb_mask[..., None], nb_rel, 0.0)
             nb_vel = np.where(nb_mask[..., None], nb_vel, 0.0)
@@ -289,7 +294,7 @@ class FieldBatch:
 
         rows = self.field_of_row
         flat_pos, flat_alive = pos.reshape(-1, 2), alive.reshape(-1)
-        ray_len = self.ray_length[rows]
+        ray_len = self._row_ray_length
         ray_dist, ray_hit, ray_normal = self.world.cast_rays(
             flat_pos, flat_alive, self.ray_angles, ray_len, surface.reshape(E * N, -1), rows
         )
@@ -322,10 +327,8 @@ class FieldBatch:
     def observe(self) -> np.ndarray:
         """(U, obs_dim) float32 observations of every UAV row."""
         e = self.expert
-        rays = self.ray_distances / self.ray_length[self.field_of_row][:, None]
-        return self.layout.encode(
-            self.perception, rays, e.heading, e.speed, e.e_uav, self.own_dir, self.spacing[self.field_of_row]
-        )
+        rays = self.ray_distances / self._row_ray_length[:, None]
+        return self.layout.encode(self.perception, rays, e.heading, e.speed, e.e_uav, self.own_dir, self._row_spacing)
 
     # -- step -----------------------------------------------------------------------------------
     def commands(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -435,7 +438,7 @@ class FieldBatch:
         self.dest_distance = np.where(held[:, None], self.dest_distance, dest)
         self.goal_reached = goal_reached
         reward = sum(terms.values())
-        truncated = np.broadcast_to((self.t >= self.max_cycles)[:, None], (E, N))
+        truncated = np.repeat((self.t >= self.max_cycles)[:, None], N, axis=1)
         terminated = collided | goal_reached[:, None]
         self.alive = alive & ~collided
         return {

@@ -125,7 +125,9 @@ def reward_terms(
         "collision": -sc.w_collision * collided,
         "progress": sc.w_progress * progress,
         "action": -sc.w_action * np.sum(action_deviation**2, axis=1),
-        "goal": np.where(np.broadcast_to(goal_reached, (n,)), float(sc.w_goal), 0.0),
+        "goal": np.where(goal_reached, float(sc.w_goal), 0.0)
+        if np.ndim(goal_reached)
+        else np.full(n, sc.w_goal if goal_reached else 0.0),
     }
 
 

@@ -52,6 +52,13 @@ def _connect_quietly() -> bullet_client.BulletClient:
         os.close(devnull)
 
 
+def _per_uav(length, n: int) -> np.ndarray:
+    """One ray length per UAV, from one or (n,) lengths."""
+    if isinstance(length, np.ndarray) and length.shape == (n,):
+        return length
+    return np.full(n, float(length))
+
+
 def _surface(positions: np.ndarray, obstacles: np.ndarray, valid: np.ndarray) -> np.ndarray:
     """(U, M) distances from UAV centres to obstacle surfaces (inf for padding rows)."""
     d = (
@@ -323,19 +330,19 @@ class BulletWorld:
         mask = np.zeros((n, r), dtype=bool)
         if self.obstacles.shape[1] == 0:
             return mask
-        obst = self.obstacles[0][None] if field is None else self.obstacles[field]  # (1 or U, M, 3)
         if surface is None:
+            obst = self.obstacles[0][None] if field is None else self.obstacles[field]  # (1 or U, M, 3)
             surface = _surface(
                 positions, obst, self.obstacle_valid[0][None] if field is None else self.obstacle_valid[field]
             )
-        length = np.broadcast_to(np.asarray(length, dtype=float), (n,))
+        length = _per_uav(length, n)
         ui, oi = np.nonzero((surface <= length[:, None]) & alive[:, None])
         if ui.size == 0:
             return mask
-        fi = np.zeros_like(ui) if field is None else ui
-        rad = obst[fi, oi, 2]
-        dx = obst[fi, oi, 0] - positions[ui, 0]
-        dy = obst[fi, oi, 1] - positions[ui, 1]
+        o = self.obstacles[0, oi] if field is None else self.obstacles[field[ui], oi]  # (pairs, 3)
+        rad = o[:, 2]
+        dx = o[:, 0] - positions[ui, 0]
+        dy = o[:, 1] - positions[ui, 1]
         dc = surface[ui, oi] + rad
         inside = dc <= rad
         bearing = np.arctan2(dy, dx)
@@ -365,7 +372,7 @@ class BulletWorld:
         shared, read-only all-miss scan: copy before writing.
         """
         n, r = positions.shape[0], angles.shape[0]
-        lengths = np.broadcast_to(np.asarray(length, dtype=float), (n,))
+        lengths = _per_uav(length, n)
         if self.cull_rays and surface is not None and not (surface <= lengths[:, None]).any():
             return self._no_hits(lengths, r)  # no obstacle within reach of any UAV: every ray misses
         dist = np.repeat(lengths[:, None], r, axis=1)

@@ -257,8 +257,11 @@ class FieldBatch:
         pos, alive = self.position, self.alive
         own_dir = heading_vectors(self.heading.reshape(-1))  # shared by velocities, the expert and encode
         vel = (own_dir * self.speed.reshape(-1)[:, None]).reshape(E, N, 2)
-        dxy = pos[:, None, :, :] - pos[:, :, None, :]  # [e, i, j] = P_j - P_i
-        d_uu = np.sqrt(dxy[..., 0] ** 2 + dxy[..., 1] ** 2)
+        # per component: a trailing axis of size 2 makes numpy's inner loops 2 long (10x slower)
+        px, py = pos[..., 0].copy(), pos[..., 1].copy()
+        dx = px[:, None, :] - px[:, :, None]  # [e, i, j] = x_j - x_i
+        dy = py[:, None, :] - py[:, :, None]
+        d_uu = np.sqrt(dx * dx + dy * dy)
         pair_alive = alive[:, :, None] & alive[:, None, :]
         heard = pair_alive if sc.comm_range is None else pair_alive & (d_uu <= sc.comm_range)
         others = heard & self.not_self
@@ -278,8 +281,9 @@ class FieldBatch:
         order = nearest_neighbours(cand, self.k)  # (E, N, k)
         ie, i_n = self._ie, self._in
         nb_mask = np.isfinite(cand[ie, i_n, order])
-        nb_rel = dxy[ie, i_n, order]
-        nb_vel = vel[ie, order] - vel[:, :, None, :]
+        nb_rel = np.stack([dx[ie, i_n, order], dy[ie, i_n, order]], axis=-1)
+        vx, vy = vel[..., 0].copy(), vel[..., 1].copy()
+        nb_vel = np.stack([vx[ie, order] - vx[:, :, None], vy[ie, order] - vy[:, :, None]], axis=-1)
         if not nb_mask.all():
             nb_rel = np.where(nb_mask[..., None], nb_rel, 0.0)
             nb_vel = np.where(nb_mask[..., None], nb_vel, 0.0)

@@ -402,7 +402,7 @@ class BulletWorld:
         which[hu, hr] = self._body_obstacle[body[hit]]
         dist[hu, hr] = frac[hit] * ray_len[hit]
         if hu.size:
-            normal[hu, hr] = [results[j][4][:2] for j in np.nonzero(hit)[0]]
+            normal[hu, hr] = np.array([results[j][4] for j in np.nonzero(hit)[0].tolist()])[:, :2]
         return dist, which, normal
 
     def _no_hits(self, lengths: np.ndarray, r: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -113,7 +113,7 @@ def threat_slots(p: Perception, g: GuidanceParams, own_dir: np.ndarray) -> Threa
     p_u_t[:, k:] = p.obstacle_rel
     np.negative(p_u_t, out=p_u_t)
     if not mask.all():  # empty slots: any non-degenerate vector, their weight is 0
-        np.copyto(p_u_t, _UNIT_X, where=~mask[..., None])
+        p_u_t[~mask] = _UNIT_X
     dist = np.sqrt(p_u_t[..., 0] ** 2 + p_u_t[..., 1] ** 2)
     goal_rel = np.empty_like(p_u_t)
     goal_rel[:, :k] = p.to_formation[:, None, :]

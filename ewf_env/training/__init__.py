@@ -1,11 +1,12 @@
 """Training on the env with Stable-Baselines3 (the library part of ``train.py``).
 
 - ``vec_env``: ``AgentVecEnv``, every UAV a sub-environment of one SB3 VecEnv;
+- ``batch_vec_env``: ``BatchAgentVecEnv``, the same contract on one batched core (train.py's default);
 - ``subproc``: ``SubprocAgentVecEnv``, several of them in worker processes;
 - ``config``: ``TrainConfig``, train.py's typed configuration and command line (round-trips to config.json);
 - ``envs``: train.py's training and validation vec envs, and the observation fields of config.json;
 - ``algo``: PPO / SAC with the residual-friendly initialisation, ``--resume`` files;
-- ``callbacks``: ``StopOnTime``, ``CriticWarmup``, ``Checkpoints``, ``TimedEval``, ``SaveBest``;
+- ``callbacks``: ``StopOnTime``, ``CriticWarmup``, ``Checkpoints``, ``PhaseTimer``, ``TimedEval``, ``SaveBest``;
 - ``stats``: VecNormalize statistics as JSON (``vecnormalize.json``: reading it runs no code);
 - ``optional``: the install hint when torch or Stable-Baselines3 is missing;
 - ``probe``: the learnability probe's reward; ``diagnostics``: the per-run log and plot;
@@ -23,6 +24,7 @@ from typing import Any
 
 _LAZY = {
     "AgentVecEnv": "vec_env",
+    "BatchAgentVecEnv": "batch_vec_env",
     "formation_success": "vec_env",
     "uav_flags": "vec_env",
     "SubprocAgentVecEnv": "subproc",

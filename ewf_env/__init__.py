@@ -27,7 +27,7 @@ import importlib.util
 import sys
 from typing import Any
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 _PUBLIC = {
     "parallel_env": "ewf_env.core.make",

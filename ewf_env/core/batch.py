@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import math
 
 import numpy as np
 
@@ -474,6 +475,13 @@ class FieldBatch:
         all fly, and still the centre of the formation (not of the survivors' slots) once some
         have left. Sums run in order over the UAV axis (padding and departed UAVs add exact
         zeros), distances are ``math.dist``'s: a field decides as it does alone."""
+        if self.E == 1:  # one field: the scalar form (the single env's hot path), the same operations
+            n, alive = int(self.n[0]), self.alive[0, : self.n[0]]
+            if not alive.any():
+                return np.zeros(1, dtype=bool)
+            pos = self.position[0, :n]
+            centre = pos.sum(axis=0) / n if alive.all() else (pos[alive] - self.offsets[0, :n][alive]).mean(axis=0)
+            return np.array([math.dist(centre.tolist(), self.goal[0].tolist()) <= self.sc.goal_radius])
         alive, valid = self.alive, self.valid
         every = (alive == valid).all(axis=1)
         p_gc = np.add.accumulate(np.where(valid[..., None], self.position, 0.0), axis=1)[:, -1] / self.n[:, None]

@@ -110,6 +110,11 @@ class EWFFormationEnv(ParallelEnv):
       still makes this env, with a ``FutureWarning``. Models trained on v0 fly v1 unchanged
       (``baselines.learned`` compares shapes); SB3's ``PPO.load(path, env=...)`` compares bounds
       too, so pass ``custom_objects={"observation_space": env.observation_space(agent)}`` there.
+      ewf-env 0.3 kept v1's spaces: the env became the E = 1 view of the batched core
+      (``core.batch``; ``ewf_env.vector_env`` is the batched view, each field flying as this env
+      does alone). One behaviour changed: neighbours at exactly equal distances fill their slots in
+      index order for every N (0.2's partition path for N >= 8 ordered such ties its own way), so
+      flights of 8+ UAVs with exact ties (symmetric starts) differ from 0.2's.
 
     **Infos** (after each step): ``reward_terms``, ``expert_heading``, ``expert_speed``,
     ``ewf`` (E_uav), ``speed_case`` (1, 21, 22), ``heading_cmd``, ``speed_cmd`` (what was flown),

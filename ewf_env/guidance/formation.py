@@ -157,6 +157,15 @@ def advance_reference(
     """
     step = v_ref * dt
     ref, g = np.atleast_2d(reference), np.atleast_2d(goal)
+    if ref.shape[0] == 1:  # one structure: Python floats, the same operations (the single env's hot path)
+        x, y = float(g[0, 0] - ref[0, 0]), float(g[0, 1] - ref[0, 1])
+        d = math.hypot(x, y)
+        if d <= step:
+            new, direction = g.astype(float), np.zeros((1, 2))
+        else:
+            direction = np.array([[x / d, y / d]])
+            new = ref + step * direction
+        return (new[0], direction[0]) if np.ndim(reference) == 1 else (new, direction)
     dx, dy = g[:, 0] - ref[:, 0], g[:, 1] - ref[:, 1]
     dist = _hypot(dx, dy).astype(float)
     arrive = dist <= step

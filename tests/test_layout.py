@@ -226,3 +226,12 @@ def test_readme_snippet_runs_as_written():
     out = subprocess.run([sys.executable, "-c", snippet], capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().endswith("True")  # the expert flown through absolute mode reached the goal
+
+
+def test_readme_vector_env_snippet_runs_as_written():
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    block = text.split("```python\n", 2)[2].split("```", 1)[0]
+    snippet = "\n".join(line[2:] if line.startswith("  ") else line for line in block.splitlines())
+    snippet += "\nassert obs.shape[:2] == (64, 10) and rewards.shape == (64, 10)\nprint('ok')"
+    out = subprocess.run([sys.executable, "-c", snippet], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert out.returncode == 0 and out.stdout.strip().endswith("ok"), out.stderr

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..core.formation_env import EWFFormationEnv
+from ..core.formation_env import EWFFormationEnv, contact_names
 
 Policy = Callable[[dict[str, np.ndarray]], dict[str, np.ndarray]]
 
@@ -101,11 +101,15 @@ def run_episode(
             goal_step = env.t
         if on_step is not None:
             on_step(env)
+    return _trajectory(env.scenario, list(env.possible_agents), snaps, rewards, collisions, goal_step, env.t)
+
+
+def _trajectory(sc, agents: list[str], snaps: list[tuple], rewards, collisions, goal_step, steps: int) -> Trajectory:
+    """A Trajectory from per-step snapshots (``_snapshot``'s tuple) and reward rows."""
     cols = list(zip(*snaps))
-    sc = env.scenario
     return Trajectory(
         dt=sc.dt,
-        agents=list(env.possible_agents),
+        agents=agents,
         obstacles=sc.obstacles.copy(),
         goal=sc.goal.copy(),
         position=np.array(cols[0]),
@@ -118,7 +122,7 @@ def run_episode(
         rewards={k: np.array(v) for k, v in rewards.items()},
         collisions=collisions,
         goal_step=goal_step,
-        steps=env.t,
+        steps=steps,
         d_safe_obstacle=sc.d_safe_obstacle,
         d_sense_obstacle=sc.d_sense_obstacle,
     )
@@ -232,32 +236,16 @@ class _Record:
         for name, v in out["terms"].items():
             self.rewards.setdefault(name, []).append(np.where(was, v[e, :n], 0.0))
         for i in np.nonzero(was & out["collided"][e, :n])[0]:
-            names = [f"uav_{j}" for j in np.nonzero(out["touch_uu"][e, i])[0]]
-            names += [f"obstacle_{m}" for m in np.nonzero(out["touch_uo"][e, i])[0]]
-            self.collisions.append((int(core.t[e]), f"uav_{i}", names))
+            self.collisions.append(
+                (int(core.t[e]), f"uav_{i}", contact_names(out["touch_uu"][e, i], out["touch_uo"][e, i]))
+            )
         if self.goal_step is None and core.goal_reached[e]:
             self.goal_step = int(core.t[e])
 
     def trajectory(self, core, e: int) -> Trajectory:
-        sc, cols = core.scenarios[e], list(zip(*self.snaps))
-        return Trajectory(
-            dt=sc.dt,
-            agents=[f"uav_{i}" for i in range(int(core.n[e]))],
-            obstacles=sc.obstacles.copy(),
-            goal=sc.goal.copy(),
-            position=np.array(cols[0]),
-            heading=np.array(cols[1]),
-            speed=np.array(cols[2]),
-            ewf=np.array(cols[3]),
-            speed_case=np.array(cols[4]),
-            formation_position=np.array(cols[5]),
-            alive=np.array(cols[6]),
-            rewards={k: np.array(v) for k, v in self.rewards.items()},
-            collisions=self.collisions,
-            goal_step=self.goal_step,
-            steps=int(core.t[e]),
-            d_safe_obstacle=sc.d_safe_obstacle,
-            d_sense_obstacle=sc.d_sense_obstacle,
+        agents = [f"uav_{i}" for i in range(int(core.n[e]))]
+        return _trajectory(
+            core.scenarios[e], agents, self.snaps, self.rewards, self.collisions, self.goal_step, int(core.t[e])
         )
 
 

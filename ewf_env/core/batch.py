@@ -278,7 +278,9 @@ class FieldBatch:
                 if alive[e].any():
                     self.anchor[e] = anchor[e][alive[e]].mean(axis=0)
 
-        cand = np.where(others, d_uu, np.inf)
+        # the candidates are the true distances when every live UAV hears every other
+        true_uu = np.where(pair_alive & self.not_self, d_uu, np.inf)
+        cand = true_uu if sc.comm_range is None else np.where(others, d_uu, np.inf)
         order = nearest_neighbours(cand, self.k)  # (E, N, k)
         ie, i_n = self._ie, self._in
         nb_mask = np.isfinite(cand[ie, i_n, order])
@@ -295,7 +297,7 @@ class FieldBatch:
         oy = obst[:, None, :, 1] - pos[:, :, None, 1]
         surface = np.where(ovalid[:, None, :], np.hypot(ox, oy) - obst[:, None, :, 2], np.inf)
         self.true_obstacle_distances = np.where(alive[..., None], surface, np.inf)
-        self.true_uav_distances = np.where(pair_alive & self.not_self, d_uu, np.inf)
+        self.true_uav_distances = true_uu
 
         rows = self.field_of_row
         flat_pos, flat_alive = pos.reshape(-1, 2), alive.reshape(-1)

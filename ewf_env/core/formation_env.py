@@ -12,14 +12,51 @@ from pettingzoo import ParallelEnv
 
 from ..guidance.expert import ExpertCommand
 from .actions import absolute_actions, absolute_commands, validate_actions
-from .batch import FieldBatch
+from .batch import FieldBatch, norm
 from .outcome import uav_success
 from .rewards import REWARD_TERMS
 from .scenario import Scenario, load_scenario
 
 
-def _norm(v: np.ndarray) -> np.ndarray:
-    return np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1])
+def contact_names(touch_uu: np.ndarray, touch_uo: np.ndarray) -> list[str]:
+    """What one UAV touched, from its rows of the contact matrices: ``uav_j`` names, then ``obstacle_m``."""
+    return [f"uav_{j}" for j in np.nonzero(touch_uu)[0]] + [f"obstacle_{m}" for m in np.nonzero(touch_uo)[0]]
+
+
+def agent_infos(
+    rows: list[int],
+    terms: dict[str, np.ndarray],
+    expert_heading: np.ndarray,
+    expert_speed: np.ndarray,
+    ewf: np.ndarray,
+    speed_case: np.ndarray,
+    heading_cmd: np.ndarray,
+    speed_cmd: np.ndarray,
+    form_err: np.ndarray,
+    collided: np.ndarray,
+    touch_uu: np.ndarray | None,
+    touch_uo: np.ndarray | None,
+) -> list[dict[str, Any]]:
+    """The info dict (the class docstring's **Infos**) of each UAV row in ``rows``, from per-row
+    arrays; the env and ``training.batch_vec_env`` both build their infos with it."""
+    term_names = tuple(terms)
+    per_row_terms = list(zip(*(v.tolist() for v in terms.values())))  # [i] = row i's terms
+    e_head, e_speed, e_ewf, e_case = expert_heading.tolist(), expert_speed.tolist(), ewf.tolist(), speed_case.tolist()
+    h_cmd, v_cmd, err_l, collided_l = heading_cmd.tolist(), speed_cmd.tolist(), form_err.tolist(), collided.tolist()
+    return [
+        {
+            "reward_terms": dict(zip(term_names, per_row_terms[i])),
+            "expert_heading": e_head[i],
+            "expert_speed": e_speed[i],
+            "ewf": e_ewf[i],
+            "speed_case": e_case[i],
+            "heading_cmd": h_cmd[i],
+            "speed_cmd": v_cmd[i],
+            "formation_error": err_l[i],
+            "collided_with": contact_names(touch_uu[i], touch_uo[i]) if collided_l[i] else [],
+        }
+        for i in rows
+    ]
 
 
 class EWFFormationEnv(ParallelEnv):
@@ -191,7 +228,7 @@ class EWFFormationEnv(ParallelEnv):
             dict.fromkeys(REWARD_TERMS, np.zeros(n)),
             e.heading,
             e.speed,
-            _norm(self.perception.to_formation),
+            norm(self.perception.to_formation),
             np.zeros(n, dtype=bool),
             None,
             None,
@@ -248,29 +285,26 @@ class EWFFormationEnv(ParallelEnv):
     ) -> dict[str, dict[str, Any]]:
         """Per-agent infos of the step that flew ``expert``'s command (plus the residual); reset gives
         the same keys (zero reward terms, the expert's commands)."""
-        names = self.possible_agents
-        term_names = tuple(terms)
-        per_agent_terms = list(zip(*(v.tolist() for v in terms.values())))  # [i] = agent i's terms
-        e_head, e_speed, e_ewf = expert.heading.tolist(), expert.speed.tolist(), expert.e_uav.tolist()
-        e_case, h_cmd, v_cmd = expert.case.tolist(), heading_cmd.tolist(), speed_cmd.tolist()
-        err_l, collided_l = form_err.tolist(), collided.tolist()
+        rows = [self._index[a] for a in agents]
+        e = expert
         infos = {}
-        for a in agents:
-            i = self._index[a]
-            info: dict[str, Any] = {
-                "reward_terms": dict(zip(term_names, per_agent_terms[i])),
-                "expert_heading": e_head[i],
-                "expert_speed": e_speed[i],
-                "ewf": e_ewf[i],
-                "speed_case": e_case[i],
-                "heading_cmd": h_cmd[i],
-                "speed_cmd": v_cmd[i],
-                "formation_error": err_l[i],
-                "collided_with": [names[j] for j in np.nonzero(touch_uu[i])[0]]
-                + [f"obstacle_{m}" for m in np.nonzero(touch_uo[i])[0]]
-                if collided_l[i]
-                else [],
-            }
+        for a, info in zip(
+            agents,
+            agent_infos(
+                rows,
+                terms,
+                e.heading,
+                e.speed,
+                e.e_uav,
+                e.case,
+                heading_cmd,
+                speed_cmd,
+                form_err,
+                collided,
+                touch_uu,
+                touch_uo,
+            ),
+        ):
             if self.numeric_infos:  # numbers only, for clients that turn infos into tensors (TorchRL)
                 info.update({f"reward_{k}": v for k, v in info.pop("reward_terms").items()})
                 info["collided"] = float(bool(info.pop("collided_with")))

@@ -15,11 +15,10 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from .actions import _REAL_KINDS
 from .batch import FieldBatch
 from .outcome import episode_success, uav_success
 from .scenario import Scenario, ScenarioError, load_scenario
-
-_REAL_KINDS = frozenset("fiu")
 
 
 class VectorFormationEnv:

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from ..core.batch import FieldBatch, norm
+from ..core.formation_env import agent_infos
 from ..core.outcome import episode_success, uav_success
 from ..core.rewards import REWARD_TERMS
 from ..core.scenario import load_scenario
@@ -106,13 +107,24 @@ class BatchAgentVecEnv(VecEnv):
         e = core.expert
         err = norm(core.perception.to_formation)
         zeros = np.zeros(len(obs))
+        no_contact = np.zeros(len(obs), dtype=bool)
         for k in fields:
             lo, rows = self.offsets[k], self._rows[self.offsets[k] : self.offsets[k + 1]]
             self._obs[lo : lo + len(rows)] = obs[rows]
-            for j, r in enumerate(rows):
-                self.reset_infos[lo + j] = _info(
-                    {t: zeros for t in REWARD_TERMS}, e, e.heading, e.speed, err, r, None, self.core.N
-                )
+            self.reset_infos[lo : lo + len(rows)] = agent_infos(
+                rows.tolist(),
+                dict.fromkeys(REWARD_TERMS, zeros),
+                e.heading,
+                e.speed,
+                e.e_uav,
+                e.case,
+                e.heading,
+                e.speed,
+                err,
+                no_contact,
+                None,
+                None,
+            )
 
     def reset(self):
         K = self.core.E
@@ -178,13 +190,12 @@ class BatchAgentVecEnv(VecEnv):
         return -np.abs(delta - self.probe_target)
 
     def _finish(self, last, total, terms_sum, ended, alive_before) -> VecEnvStepReturn:
-        core, N = self.core, self.core.N
+        core = self.core
         n = self.num_envs
         rewards = np.zeros(n, dtype=np.float32)
         dones = np.zeros(n, dtype=bool)
         infos: list[dict] = [{} for _ in range(n)]
         flat = {k: v.reshape(-1, *v.shape[2:]) for k, v in last.items()}
-        expert = _Expert(flat["heading"], flat["speed"], flat["e_uav"], flat["case"])
         terms = {t: v.reshape(-1) for t, v in terms_sum.items()}
         total = total.reshape(-1)
         obs_rows = flat["obs"]
@@ -198,13 +209,23 @@ class BatchAgentVecEnv(VecEnv):
                 flags = uav_success(bool(core.goal_reached[k]), core.contact[k, :m], core.intrusion[k, :m], err)
                 success = episode_success(flags)
                 done_fields.append(k)
-            for j, r in enumerate(rows):
+            row_infos = agent_infos(
+                rows.tolist(),
+                terms,
+                flat["heading"],
+                flat["speed"],
+                flat["e_uav"],
+                flat["case"],
+                flat["heading_cmd"],
+                flat["speed_cmd"],
+                flat["formation_error"],
+                flat["collided"],
+                flat["touch_uu"],
+                flat["touch_uo"],
+            )
+            for j, (r, info) in enumerate(zip(rows, row_infos)):
                 s = lo + j
                 rewards[s] = total[r]
-                touch = (flat["touch_uu"][r], flat["touch_uo"][r]) if flat["collided"][r] else None
-                info = _info(
-                    terms, expert, flat["heading_cmd"], flat["speed_cmd"], flat["formation_error"], r, touch, N
-                )
                 if cut:
                     terminated = bool(flat["terminated"][r])
                     truncated = bool(flat["truncated"][r]) or not terminated
@@ -250,29 +271,5 @@ class BatchAgentVecEnv(VecEnv):
         return [False] * len(self._get_indices(indices))
 
 
-class _Expert:
-    def __init__(self, heading, speed, e_uav, case) -> None:
-        self.heading, self.speed, self.e_uav, self.case = heading, speed, e_uav, case
-
-
 def _expand(go: np.ndarray, value: np.ndarray) -> np.ndarray:
     return go.reshape(go.shape + (1,) * (value.ndim - 2))
-
-
-def _info(terms, expert, heading_cmd, speed_cmd, form_err, r: int, touch, n: int) -> dict[str, Any]:
-    """Row ``r``'s info, as ``EWFFormationEnv._infos`` writes it for one agent."""
-    names = []
-    if touch is not None:
-        uu, uo = touch
-        names = [f"uav_{j}" for j in np.nonzero(uu)[0]] + [f"obstacle_{m}" for m in np.nonzero(uo)[0]]
-    return {
-        "reward_terms": {t: float(v[r]) for t, v in terms.items()},
-        "expert_heading": float(expert.heading[r]),
-        "expert_speed": float(expert.speed[r]),
-        "ewf": float(expert.e_uav[r]),
-        "speed_case": int(expert.case[r]),
-        "heading_cmd": float(heading_cmd[r]),
-        "speed_cmd": float(speed_cmd[r]),
-        "formation_error": float(form_err[r]),
-        "collided_with": names,
-    }

@@ -148,6 +148,16 @@ def main(argv: list[str] | None = None) -> int:
         model.set_random_seed(cfg.seed + model.num_timesteps)
         if resume.buffer is not None and cfg.algo == "sac":
             model.load_replay_buffer(str(resume.buffer))
+    taught: dict[str, Any] = {}
+    if cfg.teacher is not None and resume is None:  # the actor starts from the teacher (training.imitation)
+        from ewf_env.training.imitation import pretrain
+
+        taught = pretrain(model, venv, cfg)
+        (out / "teacher").mkdir(exist_ok=True)
+        model.save(out / "teacher" / "model.zip")  # the fitted actor before PPO, flown like any model
+        save_vecnormalize(venv, out / "teacher" / PICKLE_NAME)
+        (out / "teacher" / "config.json").write_text(config_file.read_text())
+        print(f"teacher: {taught['teacher_samples']} decisions, fit loss {taught['teacher_loss_per_epoch'][-1]:.4f}")
     callbacks, evaluator = make_callbacks(
         cfg, venv.num_envs, eval_env, config_file, "eval" if resume is None else f"eval_from{start_steps}"
     )
@@ -197,6 +207,7 @@ def main(argv: list[str] | None = None) -> int:
         "rollout_s": timer.rollout_s,
         "update_s": timer.update_s,
         "stepping": cfg.stepping,
+        **taught,
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
     curve = plot_learning_curve(out)

@@ -8,6 +8,7 @@ name               class                       heading command (speed: V_c of Eq
 ``switch``         ``ModeSwitchPolicy``        pure avoidance while a threat is in range (Ref. 8)
 ``formation``      ``FormationOnlyPolicy``     Eqs. 9-18 only, no avoidance (lower bound)
 ``apf``            ``PotentialFieldPolicy``    Khatib's attractive + repulsive potentials
+``filter``         ``SafetyFilterPolicy``      ``ewf`` with its heading turned (<= 45 deg) to keep 7 m from neighbours
 (not listed)       ``ResidualModelPolicy``     a trained SB3 PPO residual (residual mode only)
 =================  ==========================  ===============================================
 
@@ -27,6 +28,7 @@ from .base import ObservationPolicy, Threats, sense_threats
 from .learned import ResidualModelPolicy
 from .potential_field import PotentialFieldPolicy
 from .registry import POLICIES, make_policy
+from .safety_filter import SafetyFilterPolicy
 from .scripted import ConstantWeightPolicy, EWFPolicy, FormationOnlyPolicy, ModeSwitchPolicy
 
 __all__ = [
@@ -39,6 +41,7 @@ __all__ = [
     "ObservationPolicy",
     "PotentialFieldPolicy",
     "ResidualModelPolicy",
+    "SafetyFilterPolicy",
     "Threats",
     "make_policy",
     "sense_threats",

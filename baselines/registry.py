@@ -8,6 +8,7 @@ from ewf_env.core.expert import EWFExpert
 
 from .base import ObservationPolicy
 from .potential_field import PotentialFieldPolicy
+from .safety_filter import SafetyFilterPolicy
 from .scripted import ConstantWeightPolicy, FormationOnlyPolicy, ModeSwitchPolicy
 
 POLICIES: dict[str, type[ObservationPolicy]] = {
@@ -16,6 +17,7 @@ POLICIES: dict[str, type[ObservationPolicy]] = {
     "switch": ModeSwitchPolicy,
     "formation": FormationOnlyPolicy,
     "apf": PotentialFieldPolicy,
+    "filter": SafetyFilterPolicy,
 }
 
 

@@ -18,6 +18,7 @@ from baselines import (
     ModeSwitchPolicy,
     PotentialFieldPolicy,
     ResidualModelPolicy,
+    SafetyFilterPolicy,
     make_policy,
 )
 from baselines.potential_field import khatib_gain
@@ -119,9 +120,10 @@ def test_registry_and_errors(abs_env):
         "switch": ModeSwitchPolicy,
         "formation": FormationOnlyPolicy,
         "apf": PotentialFieldPolicy,
+        "filter": SafetyFilterPolicy,
     }
     assert make_policy("constant", abs_env, weight=0.3).weight == 0.3
-    with pytest.raises(KeyError, match="valid names are ewf, constant, switch, formation, apf"):
+    with pytest.raises(KeyError, match="valid names are ewf, constant, switch, formation, apf, filter"):
         make_policy("nope", abs_env)
     with pytest.raises(ValueError, match="weight"):
         ConstantWeightPolicy(abs_env, weight=1.5)

@@ -178,6 +178,18 @@ class TrainConfig:
     max_grad_norm: float = opt(0.5, "gradient clip", "algo")
     target_kl: float | None = opt(None, "stop an update's epochs past this KL (None: never)", "algo")
     critic_warmup: int = opt(0, "PPO: the first this many updates train the critic only (actor frozen)", "algo")
+    teacher: str | None = opt(
+        None,
+        "PPO: before learning, fit the actor's mean to a scripted teacher's residual on the teacher's own "
+        "flights (ewf_env.training.imitation; filter: the closest-approach safety filter)",
+        "algo",
+        [None, "filter"],
+    )
+    teacher_decisions: int = opt(600_000, "--teacher: decisions flown by the teacher for the fit", "algo")
+    teacher_epochs: int = opt(8, "--teacher: passes over the teacher's decisions", "algo")
+    teacher_log_std: float = opt(
+        -2.5, "--teacher: the actor's log std after the fit (-2.5: std 0.08, PPO explores near the teacher)", "algo"
+    )
     buffer_size: int = opt(300_000, "SAC replay buffer", "algo")
     learning_starts: int = opt(
         0, "SAC: uniform random actions before learning (0: random residuals would leave the expert)", "algo"
@@ -233,6 +245,12 @@ class TrainConfig:
             raise ValueError("--use-sde: gSDE is wired for PPO on the sb3 backend only (--algo ppo --backend sb3)")
         if self.sde_sample_freq == 0 or self.sde_sample_freq < -1:
             raise ValueError("--sde-sample-freq must be -1 (once per rollout) or >= 1 decisions")
+        if self.teacher is not None and (
+            self.algo != "ppo" or self.backend != "sb3" or self.stepping != "batch" or self.subproc != 1
+        ):
+            raise ValueError("--teacher needs PPO on the sb3 backend with --stepping batch and --subproc 1")
+        if self.teacher_decisions < 1 or self.teacher_epochs < 1:
+            raise ValueError("--teacher-decisions and --teacher-epochs must be >= 1")
         for name in ("envs", "subproc", "eval_episodes", "action_repeat", "env_runners"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{_flag(name)} must be >= 1")

@@ -1,0 +1,121 @@
+"""A scripted teacher's residual fitted into PPO's actor before PPO learns (``train.py --teacher``).
+
+Five attempts of PPO from the zero residual did not beat the expert on ``open`` (docs/training.md):
+the expert's failures are near misses decided within a second, rare per decision, and the policy
+gradient of a Gaussian residual does not find the correction in 3-6 M decisions. A scripted
+correction that does beat the expert exists (``ewf_env.guidance.safety_filter``, the ``filter``
+baseline), so the actor starts from it: the teacher flies the training fields through the same
+VecEnv, VecNormalize and action repeat PPO will use; the actor's mean is fitted to the teacher's
+residual (mean squared error, Adam) on the observations normalised with the final statistics; its
+log std is set to ``teacher_log_std``; PPO then learns on from there (with ``--critic-warmup``
+the critic first learns the teacher's values with the actor frozen).
+
+The teacher's residual is the filter's heading rotation on the env's own expert command divided
+by the residual's heading scale; its speed residual is 0. With ``residual_gate="threat"`` the env
+flies that rotation times the gate 1 - E_uav, as the scripted filter was validated (a residual
+flown at action repeat 5 with the gate: 126 of 150 validation fields against the expert's 110,
+docs/training.md, sixth attempt); in open air (E_uav = 1) it flies nothing, so the fit's small
+errors there cannot spoil the formation's recovery.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from ..guidance.safety_filter import FilterParams, filter_heading
+
+TEACHERS = ("filter",)
+
+
+def teacher_residual(core, params: FilterParams | None = None) -> np.ndarray:
+    """(E * N, 2) residual actions of the filter teacher for every row of a ``FieldBatch``."""
+    sc, p, expert = core.sc, core.perception, core.expert
+    if params is None:
+        params = FilterParams(max_turn=sc.residual_heading_scale, d_sense=sc.d_sense_uav)
+    act = np.zeros((p.heading.shape[0], 2), dtype=np.float32)
+    if sc.residual_heading_scale <= 0.0:
+        return act
+    turn = filter_heading(p, expert.heading, expert.speed, params)
+    act[:, 0] = np.clip(turn / sc.residual_heading_scale, -1.0, 1.0)
+    return act
+
+
+def _batch_env(venv):
+    inner = venv.unwrapped
+    if not hasattr(inner, "core") or not hasattr(inner, "_rows"):
+        raise ValueError("--teacher needs the batched training VecEnv (--stepping batch, --subproc 1)")
+    return inner
+
+
+def collect(venv, decisions: int) -> tuple[np.ndarray, np.ndarray]:
+    """Fly the teacher through ``venv`` (VecNormalize on a ``BatchAgentVecEnv``) for about
+    ``decisions`` decisions; returns the raw observations and the teacher's actions."""
+    inner = _batch_env(venv)
+    venv.reset()
+    obs, act = [], []
+    steps = max(1, -(-decisions // venv.num_envs))
+    for _ in range(steps):
+        a = teacher_residual(inner.core)[inner._rows]
+        obs.append(venv.get_original_obs().copy())
+        act.append(a)
+        venv.step(a)
+    return np.concatenate(obs), np.concatenate(act)
+
+
+def fit_actor(model, obs: np.ndarray, target: np.ndarray, epochs: int, log_std: float, seed: int) -> dict[str, Any]:
+    """Fit ``model.policy``'s action mean to ``target`` on ``obs`` (already normalised)."""
+    import torch
+
+    policy = model.policy
+    params = list(policy.mlp_extractor.policy_net.parameters()) + list(policy.action_net.parameters())
+    opt = torch.optim.Adam(params, lr=1e-3)
+    x = torch.as_tensor(obs, dtype=torch.float32)
+    y = torch.as_tensor(target, dtype=torch.float32)
+    gen = torch.Generator().manual_seed(seed)
+    batch, losses = 1024, []
+    policy.set_training_mode(True)
+    for _ in range(epochs):
+        order = torch.randperm(x.shape[0], generator=gen)
+        total = 0.0
+        for s in range(0, x.shape[0], batch):
+            idx = order[s : s + batch]
+            mean = policy.action_net(policy.mlp_extractor.forward_actor(policy.extract_features(x[idx])))
+            loss = torch.nn.functional.mse_loss(mean, y[idx])
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += float(loss.detach()) * idx.numel()
+        losses.append(total / x.shape[0])
+    policy.set_training_mode(False)
+    with torch.no_grad():
+        policy.log_std.fill_(log_std)
+        mean = policy.action_net(policy.mlp_extractor.forward_actor(policy.extract_features(x)))
+        active = (y[:, 0] != 0).numpy()
+        err = (mean.clamp(-1, 1) - y).abs().numpy()
+    return {
+        "teacher_loss_per_epoch": losses,
+        "teacher_active_fraction": float(active.mean()),
+        "teacher_abs_error_active": float(err[active, 0].mean()) if active.any() else 0.0,
+        "teacher_abs_error_idle": float(err[~active].mean()) if (~active).any() else 0.0,
+    }
+
+
+def pretrain(model, venv, cfg) -> dict[str, Any]:
+    """``collect`` then ``fit_actor``; returns what summary.json records (sizes, losses, seconds)."""
+    if cfg.teacher not in TEACHERS:
+        raise ValueError(f"--teacher must be one of {TEACHERS}, got {cfg.teacher!r}")
+    t0 = time.perf_counter()
+    raw, target = collect(venv, cfg.teacher_decisions)
+    t1 = time.perf_counter()
+    out = fit_actor(model, venv.normalize_obs(raw), target, cfg.teacher_epochs, cfg.teacher_log_std, cfg.seed)
+    venv.reset()  # PPO starts on fresh fields
+    return {
+        "teacher": cfg.teacher,
+        "teacher_samples": int(raw.shape[0]),
+        "teacher_collect_s": t1 - t0,
+        "teacher_fit_s": time.perf_counter() - t1,
+        **out,
+    }

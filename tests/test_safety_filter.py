@@ -1,0 +1,166 @@
+"""The closest-approach safety filter (ewf_env.guidance.safety_filter), its baseline and the
+teacher of train.py --teacher (ewf_env.training.imitation)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from baselines import SafetyFilterPolicy, make_policy
+from ewf_env.core.formation_env import EWFFormationEnv
+from ewf_env.guidance.expert import Perception
+from ewf_env.guidance.safety_filter import FilterParams, closest_approach, filter_heading
+
+ROOT = Path(__file__).resolve().parent.parent
+HAS_SB3 = importlib.util.find_spec("stable_baselines3") is not None
+
+
+def two_uavs(rel, nb_vel_inertial, heading=0.0, speed=16.0) -> Perception:
+    """UAV 0 at the origin flying ``heading``; one neighbour at ``rel`` moving at ``nb_vel_inertial``."""
+    own = np.array([np.cos(heading), np.sin(heading)]) * speed
+    z = np.zeros((1, 2))
+    return Perception(
+        position=z,
+        heading=np.array([heading]),
+        speed=np.array([speed]),
+        to_formation=z,
+        direction=np.array([[1.0, 0.0]]),
+        to_destination=z,
+        neighbour_rel=np.array([[rel]], dtype=float),
+        neighbour_vel=np.array([[np.asarray(nb_vel_inertial, float) - own]]),
+        neighbour_mask=np.array([[True]]),
+        obstacle_rel=np.zeros((1, 0, 2)),
+        obstacle_mask=np.zeros((1, 0), dtype=bool),
+    )
+
+
+def test_closest_approach_of_a_straight_pass():
+    # 10 m ahead, 3 m to the left, closing at 10 m/s along x: passes at 3 m after 1 s
+    assert closest_approach(np.array([10.0, 3.0]), np.array([-10.0, 0.0]), 4.0) == pytest.approx(3.0)
+    # receding: the closest approach is now
+    assert closest_approach(np.array([10.0, 3.0]), np.array([10.0, 0.0]), 4.0) == pytest.approx(np.hypot(10, 3))
+    # the horizon cuts a pass that comes later
+    assert closest_approach(np.array([100.0, 0.0]), np.array([-10.0, 0.0]), 4.0) == pytest.approx(60.0)
+
+
+def test_no_turn_where_nothing_is_near_or_the_pass_is_wide():
+    fp = FilterParams()
+    far = two_uavs([30.0, 0.0], [-16.0, 0.0])  # head-on, but beyond the 12 m of d_sense
+    assert filter_heading(far, far.heading, far.speed, fp)[0] == 0.0
+    wide = two_uavs([10.0, 8.0], [16.0, 0.0])  # abreast, same velocity: stays 12.8 m away
+    assert filter_heading(wide, wide.heading, wide.speed, fp)[0] == 0.0
+
+
+def test_a_converging_neighbour_is_passed_at_the_margin_turning_away():
+    fp = FilterParams()
+    p = two_uavs([10.0, 2.0], [0.0, 0.0])  # a neighbour hovering 10 m ahead, 2 m to the left
+    turn = filter_heading(p, p.heading, p.speed, fp)[0]
+    assert -fp.max_turn <= turn < 0.0  # right, away from it
+    v = np.array([np.cos(turn), np.sin(turn)]) * 16.0
+    assert closest_approach(np.array([10.0, 2.0]), -v, fp.horizon) >= fp.margin
+    # the smallest such turn: one step less does not keep the margin
+    v_less = np.array([np.cos(turn + fp.step), np.sin(turn + fp.step)]) * 16.0
+    assert closest_approach(np.array([10.0, 2.0]), -v_less, fp.horizon) < fp.margin
+
+
+def test_the_turn_is_bounded_and_takes_the_widest_pass_when_none_is_wide_enough():
+    fp = FilterParams(margin=50.0, max_turn=np.radians(20.0))
+    p = two_uavs([8.0, 0.0], [-16.0, 0.0])
+    turn = filter_heading(p, p.heading, p.speed, fp)[0]
+    assert abs(turn) == pytest.approx(np.radians(20.0))
+
+
+@pytest.mark.parametrize(
+    "field, value", [("margin", 0.0), ("horizon", -1.0), ("step", float("nan")), ("max_turn", 4.0)]
+)
+def test_bad_params_name_the_field(field, value):
+    with pytest.raises(ValueError, match=f"FilterParams.{field}"):
+        FilterParams(**{field: value})
+
+
+def test_baseline_is_the_expert_plus_the_filter_and_within_the_residual_authority():
+    env = EWFFormationEnv("paper", action_mode="absolute")
+    policy = make_policy("filter", env)
+    assert isinstance(policy, SafetyFilterPolicy) and policy.filter.max_turn == pytest.approx(np.pi / 4)
+    obs, _ = env.reset(seed=0)
+    ewf = make_policy("ewf", env)
+    for _ in range(300):
+        o = np.stack([obs[a] for a in env.agents])
+        h, v = policy.commands(o)
+        h0, v0 = ewf.commands(o)
+        assert np.array_equal(v, v0)
+        assert np.all(np.abs(np.angle(np.exp(1j * (h - h0)))) <= np.pi / 4 + 1e-9)
+        obs, *_ = env.step(policy.act(obs))
+        if not env.agents:
+            break
+    env.close()
+
+
+@pytest.mark.parametrize("gate", ["none", "threat"])
+def test_teacher_residual_flies_the_filter_turn_on_the_env_expert(gate):
+    from ewf_env.core.batch import FieldBatch
+    from ewf_env.core.scenario import load_scenario
+    from ewf_env.suite import suite_scenario
+    from ewf_env.training.imitation import teacher_residual
+
+    core = FieldBatch([load_scenario(dict(suite_scenario("open", 95_105), residual_gate=gate))])
+    core.reset_fields([0], [0])
+    fp = FilterParams(max_turn=core.sc.residual_heading_scale, d_sense=core.sc.d_sense_uav)
+    turned = 0
+    zero = np.zeros((core.E, core.N, 2))
+    for _ in range(1500):
+        a = teacher_residual(core)
+        assert a.dtype == np.float32 and np.all(a[:, 1] == 0.0) and np.all(np.abs(a) <= 1.0)
+        turn = filter_heading(core.perception, core.expert.heading, core.expert.speed, fp)
+        heading, speed = core.commands(a.astype(float))
+        flown = np.angle(np.exp(1j * (heading - core.expert.heading)))
+        live = core.alive.reshape(-1)
+        if gate == "none":
+            assert np.allclose(flown[live], turn[live], atol=1e-6)
+        else:  # the gate scales the rotation down where the threat is weak
+            assert np.allclose(flown[live], (turn * (1.0 - core.expert.e_uav))[live], atol=1e-6)
+        assert np.allclose(speed, core.expert.speed)
+        turned += int(np.count_nonzero(turn[live]))
+        core.step(zero)
+        if not core.alive.any():
+            break
+    assert turned > 0  # the field has encounters where the filter turns
+
+
+@pytest.mark.skipif(not HAS_SB3, reason="needs the train extra")
+def test_train_with_a_teacher_fits_the_actor_and_saves_it(tmp_path, capsys):
+    spec = importlib.util.spec_from_file_location("train_script", ROOT / "train.py")
+    train = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(train)
+    out = tmp_path / "taught"
+    argv = ["--tier", "open", "--n-uavs", "5", "--envs", "2", "--timesteps", "300", "--n-steps", "32",
+            "--batch-size", "64", "--n-epochs", "1", "--eval-freq", "0", "--checkpoint-freq", "0",
+            "--action-repeat", "5", "--residual-gate", "none", "--teacher", "filter", "--teacher-decisions", "3000",
+            "--teacher-epochs", "2", "--out", str(out), "--verbose", "0", "--no-progress-bar"]  # fmt: skip
+    assert train.main(argv) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["teacher"] == "filter" and summary["teacher_samples"] >= 3000
+    loss = summary["teacher_loss_per_epoch"]
+    assert len(loss) == 2 and loss[1] < loss[0]  # the fit learns
+    assert 0.0 < summary["teacher_active_fraction"] < 1.0
+    assert (out / "teacher" / "model.zip").exists() and (out / "teacher" / "vecnormalize.json").exists()
+    from baselines.learned import ResidualModelPolicy
+    from ewf_env.suite import suite_scenario
+
+    env = EWFFormationEnv(suite_scenario("open", 95_100))
+    policy = ResidualModelPolicy(env, out / "teacher")
+    obs, _ = env.reset(seed=0)
+    assert policy.act(obs).keys() == obs.keys()
+    env.close()
+    for bad, message in (
+        (["--teacher", "filter", "--algo", "sac"], "--teacher needs PPO"),
+        (["--teacher", "filter", "--stepping", "loop"], "--teacher needs PPO"),
+        (["--teacher", "filter", "--teacher-decisions", "0"], "--teacher-decisions"),
+    ):
+        with pytest.raises(SystemExit):
+            train.main([*bad, "--out", str(tmp_path / "bad")])
+        assert message in capsys.readouterr().err

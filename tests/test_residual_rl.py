@@ -10,8 +10,9 @@ import pytest
 
 from ewf_env import parallel_env
 from ewf_env.core.outcome import episode_success, uav_success
-from ewf_env.core.rewards import REWARD_PROFILES, REWARD_TERMS, closest_approach, closing_speed, predicted_approach
+from ewf_env.core.rewards import CPA_HORIZON, REWARD_PROFILES, REWARD_TERMS, predicted_approach
 from ewf_env.core.scenario import ScenarioError, load_scenario
+from ewf_env.guidance.dynamics import closest_approach, closing_speed
 from ewf_env.guidance.formation import rotate
 from ewf_env.suite import suite_scenario
 
@@ -90,9 +91,9 @@ def test_closest_approach_and_closing_speed():
     assert math.isclose(float(closing_speed(rel, vel)), 10.0 * 100.0 / math.hypot(100.0, 3.0))
     t, d = closest_approach(rel, vel, horizon=5.0)  # clipped: d at 5 s
     assert math.isclose(float(t), 5.0) and math.isclose(float(d), math.hypot(50.0, 3.0))
-    t, d = closest_approach(rel, -vel)  # diverging: now is the closest
+    t, d = closest_approach(rel, -vel, CPA_HORIZON)  # diverging: now is the closest
     assert float(t) == 0.0 and math.isclose(float(d), math.hypot(100.0, 3.0))
-    t, d = closest_approach(rel, np.zeros(2))  # no relative motion
+    t, d = closest_approach(rel, np.zeros(2), CPA_HORIZON)  # no relative motion
     assert float(t) == 0.0 and math.isclose(float(d), math.hypot(100.0, 3.0))
 
 

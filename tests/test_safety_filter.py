@@ -12,8 +12,9 @@ import pytest
 
 from baselines import SafetyFilterPolicy, make_policy
 from ewf_env.core.formation_env import EWFFormationEnv
+from ewf_env.guidance.dynamics import closest_approach
 from ewf_env.guidance.expert import Perception
-from ewf_env.guidance.safety_filter import FilterParams, closest_approach, filter_heading
+from ewf_env.guidance.safety_filter import FilterParams, filter_heading
 
 ROOT = Path(__file__).resolve().parent.parent
 HAS_SB3 = importlib.util.find_spec("stable_baselines3") is not None
@@ -40,11 +41,11 @@ def two_uavs(rel, nb_vel_inertial, heading=0.0, speed=16.0) -> Perception:
 
 def test_closest_approach_of_a_straight_pass():
     # 10 m ahead, 3 m to the left, closing at 10 m/s along x: passes at 3 m after 1 s
-    assert closest_approach(np.array([10.0, 3.0]), np.array([-10.0, 0.0]), 4.0) == pytest.approx(3.0)
+    assert closest_approach(np.array([10.0, 3.0]), np.array([-10.0, 0.0]), 4.0)[1] == pytest.approx(3.0)
     # receding: the closest approach is now
-    assert closest_approach(np.array([10.0, 3.0]), np.array([10.0, 0.0]), 4.0) == pytest.approx(np.hypot(10, 3))
+    assert closest_approach(np.array([10.0, 3.0]), np.array([10.0, 0.0]), 4.0)[1] == pytest.approx(np.hypot(10, 3))
     # the horizon cuts a pass that comes later
-    assert closest_approach(np.array([100.0, 0.0]), np.array([-10.0, 0.0]), 4.0) == pytest.approx(60.0)
+    assert closest_approach(np.array([100.0, 0.0]), np.array([-10.0, 0.0]), 4.0)[1] == pytest.approx(60.0)
 
 
 def test_no_turn_where_nothing_is_near_or_the_pass_is_wide():
@@ -61,10 +62,10 @@ def test_a_converging_neighbour_is_passed_at_the_margin_turning_away():
     turn = filter_heading(p, p.heading, p.speed, fp)[0]
     assert -fp.max_turn <= turn < 0.0  # right, away from it
     v = np.array([np.cos(turn), np.sin(turn)]) * 16.0
-    assert closest_approach(np.array([10.0, 2.0]), -v, fp.horizon) >= fp.margin
+    assert closest_approach(np.array([10.0, 2.0]), -v, fp.horizon)[1] >= fp.margin
     # the smallest such turn: one step less does not keep the margin
     v_less = np.array([np.cos(turn + fp.step), np.sin(turn + fp.step)]) * 16.0
-    assert closest_approach(np.array([10.0, 2.0]), -v_less, fp.horizon) < fp.margin
+    assert closest_approach(np.array([10.0, 2.0]), -v_less, fp.horizon)[1] < fp.margin
 
 
 def test_the_turn_is_bounded_and_takes_the_widest_pass_when_none_is_wide_enough():

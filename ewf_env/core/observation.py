@@ -31,8 +31,9 @@ from functools import cached_property
 import numpy as np
 from gymnasium import spaces
 
+from ..guidance.dynamics import closest_approach, closing_speed
 from ..guidance.expert import Perception
-from .rewards import CPA_HORIZON, closest_approach, closing_speed
+from .rewards import CPA_HORIZON
 
 
 @dataclass(frozen=True)
@@ -235,7 +236,7 @@ class BodyObservationLayout(_Fields):
     UAVs divided by ``d_sense_uav``, to obstacles by ``d_sense_obstacle``, formation offsets by
     ``formation_spacing``, speeds by ``v_ref``, times by ``rewards.CPA_HORIZON``. Per neighbour
     and obstacle slot it adds the closing speed and the constant-velocity time and distance of
-    closest approach (``rewards.closest_approach``; for an obstacle, to its sensed point), so an
+    closest approach (``guidance.dynamics.closest_approach``; for an obstacle, to its sensed point), so an
     encounter shows before it enters the expert's sensing range (neighbours are heard at any
     distance unless ``comm_range`` is set). The expert acts on the same perception either way:
     only the encoding differs.

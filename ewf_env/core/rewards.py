@@ -16,7 +16,7 @@ action             -|a|^2 (residual mode) or -|a - a_expert|^2 (absolute mode)
 goal               +1 on the step the goal is reached
 =================  ==========================================================================
 
-**Predicted approach** (constant velocities, ``closest_approach``): for a neighbour or an
+**Predicted approach** (constant velocities, ``guidance.dynamics.closest_approach``): for a neighbour or an
 obstacle at relative position r with relative velocity w, the time of closest approach
 t* = clip(-r.w / |w|^2, 0, T) and the distance then, d* = |r + w t*| (minus the radius for an
 obstacle: a surface distance). Its penalty is clip((d_safe + m - d*) / m, 0, 2) (1 - t* / T) with
@@ -37,6 +37,8 @@ of the return's magnitude (``python scripts/reward_terms.py --tier open --reward
 from __future__ import annotations
 
 import numpy as np
+
+from ..guidance.dynamics import closest_approach
 
 REWARD_TERMS = (
     "formation",
@@ -129,23 +131,6 @@ def reward_terms(
         if np.ndim(goal_reached)
         else np.full(n, sc.w_goal if goal_reached else 0.0),
     }
-
-
-def closest_approach(rel: np.ndarray, vel: np.ndarray, horizon: float = CPA_HORIZON) -> tuple[np.ndarray, np.ndarray]:
-    """(t*, d*) of constant-velocity closest approach for relative positions ``rel`` (..., 2)
-    (other minus self) and relative velocities ``vel`` (..., 2); t* clipped to [0, horizon]."""
-    rx, ry, wx, wy = rel[..., 0], rel[..., 1], vel[..., 0], vel[..., 1]
-    ww = wx * wx + wy * wy
-    t = np.clip(-(rx * wx + ry * wy) / np.where(ww > 1e-12, ww, 1.0), 0.0, horizon)
-    t = np.where(ww > 1e-12, t, 0.0)
-    dx, dy = rx + wx * t, ry + wy * t
-    return t, np.sqrt(dx * dx + dy * dy)
-
-
-def closing_speed(rel: np.ndarray, vel: np.ndarray) -> np.ndarray:
-    """Rate at which the distance shrinks, -d|r|/dt = -r.w / |r| (m/s; > 0 when closing)."""
-    d = np.sqrt(rel[..., 0] ** 2 + rel[..., 1] ** 2)
-    return -(rel[..., 0] * vel[..., 0] + rel[..., 1] * vel[..., 1]) / np.maximum(d, 1e-9)
 
 
 def approach_penalty(

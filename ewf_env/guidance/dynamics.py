@@ -1,4 +1,6 @@
-"""Point-mass UAV kinematics with first-order speed and heading lags (paper Eq. 33)."""
+"""Point-mass UAV kinematics with first-order speed and heading lags (paper Eq. 33), and the
+constant-velocity prediction of a pair's closest approach (not in the paper; used by the
+observation, the rewards and the safety filter)."""
 
 from __future__ import annotations
 
@@ -36,3 +38,21 @@ def step_kinematics(
     new_speed = speed + dt * (speed_cmd - speed) / tau_speed
     new_heading = wrap_angle(heading + dt * wrap_angle(heading_cmd - heading) / tau_heading)
     return new_position, new_heading, new_speed
+
+
+def closest_approach(rel: np.ndarray, vel: np.ndarray, horizon: float) -> tuple[np.ndarray, np.ndarray]:
+    """(t*, d*) of constant-velocity closest approach for relative positions ``rel`` (..., 2)
+    (other minus self) and relative velocities ``vel`` (..., 2); t* clipped to [0, horizon]
+    (s), and t* = 0 where the pair does not move relative to each other."""
+    rx, ry, wx, wy = rel[..., 0], rel[..., 1], vel[..., 0], vel[..., 1]
+    ww = wx * wx + wy * wy
+    t = np.clip(-(rx * wx + ry * wy) / np.where(ww > 1e-12, ww, 1.0), 0.0, horizon)
+    t = np.where(ww > 1e-12, t, 0.0)
+    dx, dy = rx + wx * t, ry + wy * t
+    return t, np.sqrt(dx * dx + dy * dy)
+
+
+def closing_speed(rel: np.ndarray, vel: np.ndarray) -> np.ndarray:
+    """Rate at which the distance shrinks, -d|r|/dt = -r.w / |r| (m/s; > 0 when closing)."""
+    d = np.sqrt(rel[..., 0] ** 2 + rel[..., 1] ** 2)
+    return -(rel[..., 0] * vel[..., 0] + rel[..., 1] * vel[..., 1]) / np.maximum(d, 1e-9)

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .dynamics import closest_approach
 from .expert import Perception
 
 
@@ -48,16 +49,6 @@ class FilterParams:
         return steps[np.argsort(np.abs(steps), kind="stable")]  # 0 first, then -step, +step, ...
 
 
-def closest_approach(rel: np.ndarray, rel_vel: np.ndarray, horizon: float) -> np.ndarray:
-    """Distance of closest approach within [0, horizon] of a relative position ``rel`` (..., 2)
-    moving at ``rel_vel`` (..., 2) (constant velocity)."""
-    ww = rel_vel[..., 0] ** 2 + rel_vel[..., 1] ** 2
-    t = np.clip(-(rel[..., 0] * rel_vel[..., 0] + rel[..., 1] * rel_vel[..., 1]) / np.maximum(ww, 1e-12), 0.0, horizon)
-    cx = rel[..., 0] + rel_vel[..., 0] * t
-    cy = rel[..., 1] + rel_vel[..., 1] * t
-    return np.sqrt(cx * cx + cy * cy)
-
-
 def filter_heading(p: Perception, heading: np.ndarray, speed: np.ndarray, fp: FilterParams) -> np.ndarray:
     """(N,) rotation to add to the heading command ``heading`` (N,) flown at ``speed`` (N,)."""
     rot = fp.rotations()
@@ -73,7 +64,7 @@ def filter_heading(p: Perception, heading: np.ndarray, speed: np.ndarray, fp: Fi
     v_nb = p.neighbour_vel[rows] + own[:, None, :]  # (n, k, 2) the neighbours' inertial velocities
     theta = heading[rows, None] + rot[None, :]  # (n, D)
     v_own = np.stack([np.cos(theta), np.sin(theta)], axis=-1) * speed[rows, None, None]  # (n, D, 2)
-    d = closest_approach(rel[rows][:, None], v_nb[:, None] - v_own[:, :, None], fp.horizon)  # (n, D, k)
+    _, d = closest_approach(rel[rows][:, None], v_nb[:, None] - v_own[:, :, None], fp.horizon)  # (n, D, k)
     worst = np.where(near[rows][:, None, :], d, np.inf).min(axis=-1)  # (n, D)
     ok = worst >= fp.margin
     pick = np.where(ok.any(axis=1), ok.argmax(axis=1), worst.argmax(axis=1))

@@ -80,6 +80,11 @@ class BatchAgentVecEnv(VecEnv):
         super().__init__(self.offsets[-1], obs_space, spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32))
         self._obs = np.zeros((self.num_envs,) + obs_space.shape, dtype=obs_space.dtype)
 
+    def to_slots(self, per_uav: np.ndarray) -> np.ndarray:
+        """The rows of a per-UAV array of the batch, (E * N, ...) in ``core``'s field-major order,
+        as the (num_envs, ...) array of this VecEnv's sub-envs (padding UAVs dropped)."""
+        return per_uav[self._rows]
+
     def _load(self, k: int, episode_seed: int):
         scenario = self._fixed[k] if self.scenario_fns[k] is None else self.scenario_fns[k](episode_seed)
         return load_scenario(scenario, **self.factory.overrides)

@@ -45,7 +45,7 @@ def teacher_residual(core, params: FilterParams | None = None) -> np.ndarray:
 
 def _batch_env(venv):
     inner = venv.unwrapped
-    if not hasattr(inner, "core") or not hasattr(inner, "_rows"):
+    if not hasattr(inner, "core") or not hasattr(inner, "to_slots"):
         raise ValueError("--teacher needs the batched training VecEnv (--stepping batch, --subproc 1)")
     return inner
 
@@ -58,7 +58,7 @@ def collect(venv, decisions: int) -> tuple[np.ndarray, np.ndarray]:
     obs, act = [], []
     steps = max(1, -(-decisions // venv.num_envs))
     for _ in range(steps):
-        a = teacher_residual(inner.core)[inner._rows]
+        a = inner.to_slots(teacher_residual(inner.core))
         obs.append(venv.get_original_obs().copy())
         act.append(a)
         venv.step(a)

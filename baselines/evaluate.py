@@ -74,13 +74,20 @@ def make_env_and_policy(spec: str, scenario: Any, policy: bool = True) -> tuple[
     return env, make_policy(name, env) if policy else None
 
 
+def _one_torch_thread() -> None:
+    """A learned policy flies on one torch intra-op thread wherever its episode runs: a matmul
+    sums in another order on more threads, and a last-bit difference in an action grows into
+    another flight, so local workers and Ray tasks must agree. Called after the policy is built,
+    because building it is what imports torch. (It is also faster: two threads on two busy cores
+    made a 153x128 layer take milliseconds.)"""
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(1)
+
+
 def fly(spec: str, suite: str, seed: int) -> tuple[dict[str, Any], Trajectory]:
     """One episode of one policy: its metrics and its trajectory."""
     env, policy = make_env_and_policy(spec, scenario_for(suite, seed))
-    if "torch" in sys.modules:  # a learned policy: one intra-op thread wherever the episode runs
-        # (a matmul sums in another order on more threads, and a last-bit difference in an action
-        # grows into another flight: local workers and Ray tasks must give the same metrics)
-        sys.modules["torch"].set_num_threads(1)
+    _one_torch_thread()
     try:
         traj = run_episode(env, policy.act, seed=seed)
         metrics = episode_metrics(traj, env.scenario)
@@ -110,11 +117,10 @@ def fly_batch(
     groups: dict[Any, list[int]] = {}
     for s in seeds:
         groups.setdefault(batch_key(envs[s].scenario), []).append(s)
-    if "torch" in sys.modules:
-        sys.modules["torch"].set_num_threads(1)  # as in fly
     out = []
     for group in groups.values():
         _, policy = make_env_and_policy(spec, scenario_for(suite, group[0]))
+        _one_torch_thread()
         trajs = run_episodes([envs[s].scenario for s in group], policy, group, batch=batch)
         for s, traj in zip(group, trajs):
             metrics = episode_metrics(traj, envs[s].scenario)

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from baselines.evaluate import evaluate, main
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_results_do_not_depend_on_the_number_of_workers():
@@ -139,12 +142,28 @@ def test_batched_harness_gives_the_metrics_of_one_env_per_episode():
 
 
 def test_batched_harness_with_a_learned_policy_held_actions():
-    # the shipped model holds its decisions (action_repeat) and acts field by field
-    kw = dict(keep_trajectories=False, progress=False)
-    spec = "residual:assets/models/recommended"
-    one = evaluate([spec], "open", "test", 2, 0, workers=1, batch=1, **kw)
-    two = evaluate([spec], "open", "test", 2, 0, workers=1, batch=2, **kw)
-    assert _same_episodes(one, two)
+    # the shipped model holds its decisions (action_repeat) and acts field by field. A fresh
+    # interpreter, batched run first: torch is imported only when the first policy is built, and
+    # the batched path once set its one thread before that, so its first group flew on the
+    # default thread count (another rounding, another flight) while later calls did not.
+    import subprocess
+    import sys
+
+    code = (
+        "import json\n"
+        "from baselines.evaluate import evaluate\n"
+        "kw = dict(keep_trajectories=False, progress=False)\n"
+        "spec = 'residual:assets/models/recommended'\n"
+        "two = evaluate([spec], 'open', 'test', 2, 0, workers=1, batch=2, **kw)\n"
+        "one = evaluate([spec], 'open', 'test', 2, 0, workers=1, batch=1, **kw)\n"
+        "same = json.dumps(one['episodes'], sort_keys=True, default=str) == "
+        "json.dumps(two['episodes'], sort_keys=True, default=str)\n"
+        "import torch\n"
+        "print(json.dumps({'same': same, 'threads': torch.get_num_threads()}))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    assert result == {"same": True, "threads": 1}
 
 
 def test_run_episodes_refills_a_field_that_ends_and_matches_run_episode():

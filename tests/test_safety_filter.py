@@ -12,7 +12,7 @@ import pytest
 
 from baselines import SafetyFilterPolicy, make_policy
 from ewf_env.core.formation_env import EWFFormationEnv
-from ewf_env.guidance.dynamics import closest_approach
+from ewf_env.guidance.dynamics import closest_approach, wrap_angle
 from ewf_env.guidance.expert import Perception
 from ewf_env.guidance.safety_filter import FilterParams, filter_heading
 
@@ -141,10 +141,12 @@ def test_train_with_a_teacher_fits_the_actor_and_saves_it(tmp_path, capsys):
     argv = ["--tier", "open", "--n-uavs", "5", "--envs", "2", "--timesteps", "300", "--n-steps", "32",
             "--batch-size", "64", "--n-epochs", "1", "--eval-freq", "0", "--checkpoint-freq", "0",
             "--action-repeat", "5", "--residual-gate", "none", "--teacher", "filter", "--teacher-decisions", "3000",
-            "--teacher-epochs", "2", "--out", str(out), "--verbose", "0", "--no-progress-bar"]  # fmt: skip
+            "--teacher-epochs", "2", "--teacher-dagger", "1", "--out", str(out), "--verbose", "0",
+            "--no-progress-bar"]  # fmt: skip
     assert train.main(argv) == 0
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["teacher"] == "filter" and summary["teacher_samples"] >= 3000
+    assert summary["teacher"] == "filter" and summary["teacher_samples"] >= 2 * 3000  # two rounds of 3,000
+    assert [r["flown_by"] for r in summary["teacher_rounds"]] == ["teacher", "actor"]
     loss = summary["teacher_loss_per_epoch"]
     assert len(loss) == 2 and loss[1] < loss[0]  # the fit learns
     assert 0.0 < summary["teacher_active_fraction"] < 1.0
@@ -161,7 +163,37 @@ def test_train_with_a_teacher_fits_the_actor_and_saves_it(tmp_path, capsys):
         (["--teacher", "filter", "--algo", "sac"], "--teacher needs PPO"),
         (["--teacher", "filter", "--stepping", "loop"], "--teacher needs PPO"),
         (["--teacher", "filter", "--teacher-decisions", "0"], "--teacher-decisions"),
+        (["--teacher", "filter", "--teacher-dagger", "-1"], "--teacher-dagger"),
     ):
         with pytest.raises(SystemExit):
             train.main([*bad, "--out", str(tmp_path / "bad")])
         assert message in capsys.readouterr().err
+
+
+def test_dagger_collection_flies_the_actor_and_labels_its_states_with_the_teacher():
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from ewf_env.training.config import parse_args
+    from ewf_env.training.envs import make_train_venv
+    from ewf_env.training.imitation import collect
+
+    cfg = parse_args(["--tier", "open", "--n-uavs", "5", "--envs", "2", "--action-repeat", "5"])
+    venv = VecNormalize(make_train_venv(cfg))
+
+    class HardLeft:  # an "actor" that always turns left by the whole residual authority
+        seen: list = []
+
+        def predict(self, obs, deterministic):
+            assert deterministic and obs.shape == (venv.num_envs,) + venv.observation_space.shape
+            self.seen.append(obs)
+            return np.tile(np.array([1.0, 0.0], dtype=np.float32), (obs.shape[0], 1)), None
+
+    actor = HardLeft()
+    raw, labels = collect(venv, 40 * venv.num_envs, model=actor)
+    assert len(actor.seen) == 40 and raw.shape[0] == labels.shape[0] == 40 * venv.num_envs
+    assert np.all(np.abs(labels) <= 1.0) and not np.all(labels[:, 0] == 1.0)  # the teacher's, not the actor's
+    np.testing.assert_array_equal(labels[:, 1], 0.0)  # the filter leaves the speed alone
+    core = venv.unwrapped.core  # the actor's turn was flown: every UAV heads left of its expert
+    turned = wrap_angle(core.heading.ravel() - core.expert.heading)[core.alive.ravel()]
+    assert np.median(turned) > 0.5 * core.sc.residual_heading_scale
+    venv.close()

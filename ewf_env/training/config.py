@@ -187,6 +187,9 @@ class TrainConfig:
     )
     teacher_decisions: int = opt(600_000, "--teacher: decisions flown by the teacher for the fit", "algo")
     teacher_epochs: int = opt(8, "--teacher: passes over the teacher's decisions", "algo")
+    teacher_dagger: int = opt(
+        0, "--teacher: DAgger rounds after the first fit (the actor flies, the teacher labels; 0: none)", "algo"
+    )
     teacher_log_std: float = opt(
         -2.5, "--teacher: the actor's log std after the fit (-2.5: std 0.08, PPO explores near the teacher)", "algo"
     )
@@ -251,6 +254,8 @@ class TrainConfig:
             raise ValueError("--teacher needs PPO on the sb3 backend with --stepping batch and --subproc 1")
         if self.teacher_decisions < 1 or self.teacher_epochs < 1:
             raise ValueError("--teacher-decisions and --teacher-epochs must be >= 1")
+        if self.teacher_dagger < 0:
+            raise ValueError(f"--teacher-dagger must be >= 0 (DAgger rounds), got {self.teacher_dagger}")
         for name in ("envs", "subproc", "eval_episodes", "action_repeat", "env_runners"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{_flag(name)} must be >= 1")

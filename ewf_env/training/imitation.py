@@ -10,6 +10,14 @@ residual (mean squared error, Adam) on the observations normalised with the fina
 log std is set to ``teacher_log_std``; PPO then learns on from there (with ``--critic-warmup``
 the critic first learns the teacher's values with the actor frozen).
 
+**DAgger** (``--teacher-dagger K``; Ross, Gordon and Bagnell 2011): a fit on the teacher's own
+flights only ever saw the states the teacher reaches, and an actor that errs a little in an
+encounter meets states it was never shown. After the first fit, K more rounds: the fitted actor
+(its deterministic mean) flies ``teacher_decisions`` more decisions, the teacher labels every state
+the actor visits with the action it would take there, and the actor is fitted again on all the
+labelled states so far (``teacher_epochs`` passes). The learner flies alone (DAgger's beta = 0
+after the first round).
+
 The teacher's residual is the filter's heading rotation on the env's own expert command divided
 by the residual's heading scale; its speed residual is 0. With ``residual_gate="threat"`` the env
 flies that rotation times the gate 1 - E_uav, as the scripted filter was validated (a residual
@@ -50,18 +58,21 @@ def _batch_env(venv):
     return inner
 
 
-def collect(venv, decisions: int) -> tuple[np.ndarray, np.ndarray]:
-    """Fly the teacher through ``venv`` (VecNormalize on a ``BatchAgentVecEnv``) for about
-    ``decisions`` decisions; returns the raw observations and the teacher's actions."""
+def collect(venv, decisions: int, model=None) -> tuple[np.ndarray, np.ndarray]:
+    """Fly ``venv`` (VecNormalize on a ``BatchAgentVecEnv``) for about ``decisions`` decisions and
+    label every state with the teacher's action; the teacher flies, or with ``model`` the model's
+    deterministic action (DAgger). Returns the raw observations and the teacher's actions."""
     inner = _batch_env(venv)
-    venv.reset()
+    flown = venv.reset()
     obs, act = [], []
     steps = max(1, -(-decisions // venv.num_envs))
     for _ in range(steps):
         a = inner.to_slots(teacher_residual(inner.core))
         obs.append(venv.get_original_obs().copy())
         act.append(a)
-        venv.step(a)
+        if model is not None:
+            a, _ = model.predict(flown, deterministic=True)
+        flown, *_ = venv.step(a)
     return np.concatenate(obs), np.concatenate(act)
 
 
@@ -104,18 +115,28 @@ def fit_actor(model, obs: np.ndarray, target: np.ndarray, epochs: int, log_std: 
 
 
 def pretrain(model, venv, cfg) -> dict[str, Any]:
-    """``collect`` then ``fit_actor``; returns what summary.json records (sizes, losses, seconds)."""
+    """``collect`` then ``fit_actor``, then ``cfg.teacher_dagger`` DAgger rounds; returns what
+    summary.json records (sizes, losses, seconds; per round in ``teacher_rounds``)."""
     if cfg.teacher not in TEACHERS:
         raise ValueError(f"--teacher must be one of {TEACHERS}, got {cfg.teacher!r}")
-    t0 = time.perf_counter()
-    raw, target = collect(venv, cfg.teacher_decisions)
-    t1 = time.perf_counter()
-    out = fit_actor(model, venv.normalize_obs(raw), target, cfg.teacher_epochs, cfg.teacher_log_std, cfg.seed)
+    raws, targets, rounds = [], [], []
+    for k in range(1 + cfg.teacher_dagger):
+        t0 = time.perf_counter()
+        raw, target = collect(venv, cfg.teacher_decisions, model if k > 0 else None)
+        raws.append(raw)
+        targets.append(target)
+        t1 = time.perf_counter()
+        all_raw, all_target = np.concatenate(raws), np.concatenate(targets)
+        x = venv.normalize_obs(all_raw)  # the statistics as they stand now, as PPO will see them
+        out = fit_actor(model, x, all_target, cfg.teacher_epochs, cfg.teacher_log_std, cfg.seed + k)
+        flown_by = "teacher" if k == 0 else "actor"
+        rounds.append({"flown_by": flown_by, "collect_s": t1 - t0, "fit_s": time.perf_counter() - t1, **out})
     venv.reset()  # PPO starts on fresh fields
     return {
         "teacher": cfg.teacher,
-        "teacher_samples": int(raw.shape[0]),
-        "teacher_collect_s": t1 - t0,
-        "teacher_fit_s": time.perf_counter() - t1,
+        "teacher_samples": int(all_raw.shape[0]),
+        "teacher_collect_s": sum(r["collect_s"] for r in rounds),
+        "teacher_fit_s": sum(r["fit_s"] for r in rounds),
+        "teacher_rounds": rounds,
         **out,
     }

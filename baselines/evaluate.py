@@ -103,6 +103,34 @@ def run_one(task: tuple[str, str, int]) -> tuple[str, int, dict[str, Any]]:
     return spec, seed, fly(spec, suite, seed)[0]
 
 
+def uav_count_buckets(seeds: list[int], n_uavs: list[int], size: int) -> list[list[int]]:
+    """``seeds`` split into runs of neighbouring UAV counts, each of at least ``size`` fields
+    where there are that many (the last run may be smaller, merged into the one before).
+
+    A batch pads every field to its largest UAV count, and pairwise work grows with the square
+    of it: on the hard tier (8-20 UAVs) one batch for all fields pays for 20 UAVs in a field of 8.
+    Runs of a few neighbouring counts keep the padding small and each batch full. The order of
+    the seeds inside a run, and so every flight, is unchanged (fly_batch's metrics are
+    ``fly``'s, bit for bit, whatever the batches).
+    """
+    by_count: dict[int, list[int]] = {}
+    for s, n in zip(seeds, n_uavs):
+        by_count.setdefault(n, []).append(s)
+    runs: list[list[int]] = []
+    current: list[int] = []
+    for n in sorted(by_count):
+        current += by_count[n]
+        if len(current) >= size:
+            runs.append(current)
+            current = []
+    if current:
+        if runs:
+            runs[-1] += current
+        else:
+            runs.append(current)
+    return [sorted(r, key=seeds.index) for r in runs]
+
+
 def fly_batch(
     spec: str, suite: str, seeds: list[int], batch: int | None = None
 ) -> list[tuple[str, int, dict[str, Any]]]:
@@ -117,8 +145,10 @@ def fly_batch(
     groups: dict[Any, list[int]] = {}
     for s in seeds:
         groups.setdefault(batch_key(envs[s].scenario), []).append(s)
+    size = batch or len(seeds)
+    buckets = [b for g in groups.values() for b in uav_count_buckets(g, [envs[s].scenario.n_uavs for s in g], size)]
     out = []
-    for group in groups.values():
+    for group in buckets:
         _, policy = make_env_and_policy(spec, scenario_for(suite, group[0]))
         _one_torch_thread()
         trajs = run_episodes([envs[s].scenario for s in group], policy, group, batch=batch)

@@ -184,3 +184,17 @@ def test_run_episodes_refills_a_field_that_ends_and_matches_run_episode():
         for name in ("position", "heading", "speed", "ewf", "speed_case", "formation_position", "alive"):
             assert np.array_equal(getattr(traj, name), getattr(alone, name)), name
         assert all(np.array_equal(traj.rewards[k], alone.rewards[k]) for k in alone.rewards)
+
+
+def test_uav_count_buckets_keep_every_seed_once_in_runs_of_neighbouring_counts():
+    from baselines.evaluate import uav_count_buckets
+
+    seeds = list(range(10))
+    counts = [8, 20, 8, 9, 12, 20, 10, 8, 19, 9]
+    runs = uav_count_buckets(seeds, counts, 3)
+    assert sorted(s for r in runs for s in r) == seeds
+    assert all(len(r) >= 3 for r in runs)
+    spans = [sorted(counts[s] for s in r) for r in runs]
+    assert all(a[-1] <= b[0] for a, b in zip(spans, spans[1:]))  # no two runs interleave counts
+    assert spans[0] == [8, 8, 8] and all(r == sorted(r) for r in runs)  # seed order kept inside a run
+    assert uav_count_buckets([4, 2], [5, 6], 16) == [[4, 2]]  # fewer seeds than a batch: one run

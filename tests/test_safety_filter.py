@@ -181,7 +181,8 @@ def test_dagger_collection_flies_the_actor_and_labels_its_states_with_the_teache
     venv = VecNormalize(make_train_venv(cfg))
 
     class HardLeft:  # an "actor" that always turns left by the whole residual authority
-        seen: list = []
+        def __init__(self) -> None:
+            self.seen: list[np.ndarray] = []
 
         def predict(self, obs, deterministic):
             assert deterministic and obs.shape == (venv.num_envs,) + venv.observation_space.shape

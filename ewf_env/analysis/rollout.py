@@ -106,20 +106,25 @@ def run_episode(
 
 def _trajectory(sc, agents: list[str], snaps: list[tuple], rewards, collisions, goal_step, steps: int) -> Trajectory:
     """A Trajectory from per-step snapshots (``_snapshot``'s tuple) and reward rows."""
-    cols = list(zip(*snaps))
+    cols = [np.array(c) for c in zip(*snaps)]
+    return _from_columns(sc, agents, cols, {k: np.array(v) for k, v in rewards.items()}, collisions, goal_step, steps)
+
+
+def _from_columns(sc, agents: list[str], cols: list, rewards: dict, collisions, goal_step, steps: int) -> Trajectory:
+    """A Trajectory from ``_snapshot``'s quantities stacked over time and (T, N) reward arrays."""
     return Trajectory(
         dt=sc.dt,
         agents=agents,
         obstacles=sc.obstacles.copy(),
         goal=sc.goal.copy(),
-        position=np.array(cols[0]),
-        heading=np.array(cols[1]),
-        speed=np.array(cols[2]),
-        ewf=np.array(cols[3]),
-        speed_case=np.array(cols[4]),
-        formation_position=np.array(cols[5]),
-        alive=np.array(cols[6]),
-        rewards={k: np.array(v) for k, v in rewards.items()},
+        position=cols[0],
+        heading=cols[1],
+        speed=cols[2],
+        ewf=cols[3],
+        speed_case=cols[4],
+        formation_position=cols[5],
+        alive=cols[6],
+        rewards=rewards,
         collisions=collisions,
         goal_step=goal_step,
         steps=steps,
@@ -155,14 +160,14 @@ def run_episodes(scenarios: list, policy, seeds: list[int | None], batch: int | 
     repeat = int(getattr(policy, "action_repeat", 1))
     job = list(range(E))  # the scenario each field flies
     next_job = E
-    records = [_Record() for _ in range(E)]
+    record = _BatchRecord(core, max(sc.max_cycles for sc in scenarios) + 2)
     schedules = [HoldSchedule(repeat) for _ in range(E)]
     held = np.zeros((E * N, 2), dtype=np.float32)
     running = np.ones(E, dtype=bool)
     agents = core.alive.copy()  # the live agents of each field (its episode ends when none is left)
     done: dict[int, Trajectory] = {}
     for e in range(E):
-        records[e].snap(core, e)
+        record.start(core, e)
     while running.any():
         obs = core.observe()
         live = (agents & running[:, None]).reshape(-1)
@@ -179,20 +184,15 @@ def run_episodes(scenarios: list, policy, seeds: list[int | None], batch: int | 
                     held[rows] = policy.act_batch(obs[rows])
         action = np.where(live[:, None], held, 0.0).astype(float).reshape(E, N, 2)
         out = core.step(action, hold=~running)
-        ended = []
-        for e in np.nonzero(running)[0]:
-            n = int(core.n[e])
-            was = agents[e, :n].copy()
-            records[e].step(core, e, out, was)
-            agents[e, :n] = was & ~(out["terminated"][e, :n] | out["truncated"][e, :n])
-            if not agents[e].any():
-                ended.append(e)
+        record.step(core, out, agents & running[:, None])
+        agents &= ~(out["terminated"] | out["truncated"])  # fields not running have no agents left
+        ended = np.nonzero(running & ~agents.any(axis=1))[0].tolist()
         for e in ended:
-            done[job[e]] = records[e].trajectory(core, e)
+            done[job[e]] = record.trajectory(core, e)
             if next_job < jobs:  # the next scenario in this field
                 core.set_scenario(e, scenarios[next_job])
                 job[e], next_job = next_job, next_job + 1
-                schedules[e], records[e] = HoldSchedule(repeat), _Record()
+                schedules[e] = HoldSchedule(repeat)
             else:
                 running[e] = False
         refill = [e for e in ended if running[e]]
@@ -200,52 +200,86 @@ def run_episodes(scenarios: list, policy, seeds: list[int | None], batch: int | 
             core.reset_fields(refill, [seeds[job[e]] for e in refill])
             for e in refill:
                 agents[e] = core.alive[e]
-                records[e].snap(core, e)
+                record.start(core, e)
     core.close()
     return [done[j] for j in range(jobs)]
 
 
-class _Record:
-    """What ``run_episode`` keeps of one field's episode, gathered from a batch."""
+def _batch_snapshot(core) -> tuple:
+    """``_snapshot``'s quantities for every field of a batch, as (E, N, ...) arrays."""
+    E, N = core.E, core.N
+    return (
+        core.position,
+        core.heading,
+        core.speed,
+        core.expert.e_uav.reshape(E, N),
+        core.expert.case.reshape(E, N),
+        core.position + core.perception.to_formation.reshape(E, N, 2),
+        core.alive,
+    )
 
-    def __init__(self) -> None:
-        self.snaps: list[tuple] = []
-        self.rewards: dict[str, list[np.ndarray]] = {}
-        self.collisions: list[tuple[int, str, list[str]]] = []
-        self.goal_step: int | None = None
 
-    def snap(self, core, e: int) -> None:
-        n, N = int(core.n[e]), core.N
-        rows = slice(e * N, e * N + n)
-        pos = core.position[e, :n]
-        self.snaps.append(
-            (
-                pos.copy(),
-                core.heading[e, :n].copy(),
-                core.speed[e, :n].copy(),
-                core.expert.e_uav[rows].copy(),
-                core.expert.case[rows].copy(),
-                pos + core.perception.to_formation[rows],
-                core.alive[e, :n].copy(),
-            )
-        )
+class _BatchRecord:
+    """What ``run_episode`` keeps of each field's episode, written for the whole batch at once.
 
-    def step(self, core, e: int, out: dict, was: np.ndarray) -> None:
-        n = was.shape[0]
-        self.snap(core, e)
+    Every step's quantities go into ring buffers of ``capacity`` steps (E, N, ...) in one write
+    each, and a field's Trajectory is its slice of them from its reset to its end (the snapshot at
+    its reset is kept apart, since a refilled field resets after the step its predecessor ended
+    on). One write per quantity and step, not one per field: at E = 16 the per-field records
+    were as many numpy calls as the step itself. ``capacity`` must exceed every field's
+    episode length (its scenario's ``max_cycles``).
+    """
+
+    def __init__(self, core, capacity: int) -> None:
+        self.capacity = capacity
+        self.count = 0  # steps written so far
+        self.buffers: list[np.ndarray] | None = None
+        self.terms: dict[str, np.ndarray] = {}
+        E = core.E
+        self.first = [0] * E  # the step index of each field's first step since its reset
+        self.reset_snap: list[tuple] = [()] * E
+        self.collisions: list[list[tuple[int, str, list[str]]]] = [[] for _ in range(E)]
+        self.goal_step: list[int | None] = [None] * E
+
+    def start(self, core, e: int) -> None:
+        n = int(core.n[e])
+        self.reset_snap[e] = tuple(a[e, :n].copy() for a in _batch_snapshot(core))
+        self.first[e] = self.count
+        self.collisions[e], self.goal_step[e] = [], None
+
+    def step(self, core, out: dict, was: np.ndarray) -> None:
+        """Record the step just taken; ``was`` (E, N): the agents live before it (fields not running
+        have none)."""
+        snap = _batch_snapshot(core)
+        if self.buffers is None:
+            self.buffers = [np.empty((self.capacity,) + a.shape, dtype=a.dtype) for a in snap]
+        row = self.count % self.capacity
+        for buf, a in zip(self.buffers, snap):
+            buf[row] = a
         for name, v in out["terms"].items():
-            self.rewards.setdefault(name, []).append(np.where(was, v[e, :n], 0.0))
-        for i in np.nonzero(was & out["collided"][e, :n])[0]:
-            self.collisions.append(
+            if name not in self.terms:
+                self.terms[name] = np.empty((self.capacity,) + v.shape)
+            np.copyto(self.terms[name][row], np.where(was, v, 0.0))
+        self.count += 1
+        for e, i in zip(*np.nonzero(was & out["collided"])):
+            self.collisions[e].append(
                 (int(core.t[e]), f"uav_{i}", contact_names(out["touch_uu"][e, i], out["touch_uo"][e, i]))
             )
-        if self.goal_step is None and core.goal_reached[e]:
-            self.goal_step = int(core.t[e])
+        for e in np.nonzero(core.goal_reached & was.any(axis=1))[0]:
+            if self.goal_step[e] is None:
+                self.goal_step[e] = int(core.t[e])
 
     def trajectory(self, core, e: int) -> Trajectory:
-        agents = [f"uav_{i}" for i in range(int(core.n[e]))]
-        return _trajectory(
-            core.scenarios[e], agents, self.snaps, self.rewards, self.collisions, self.goal_step, int(core.t[e])
+        n, first = int(core.n[e]), self.first[e]
+        if self.count - first > self.capacity:
+            raise RuntimeError(f"field {e} flew {self.count - first} steps, more than the record holds")
+        rows = np.arange(first, self.count) % self.capacity
+        assert self.buffers is not None
+        cols = [np.concatenate([r[None], buf[rows, e, :n]]) for r, buf in zip(self.reset_snap[e], self.buffers)]
+        rewards = {name: buf[rows, e, :n] for name, buf in self.terms.items()}
+        agents = [f"uav_{i}" for i in range(n)]
+        return _from_columns(
+            core.scenarios[e], agents, cols, rewards, self.collisions[e], self.goal_step[e], int(core.t[e])
         )
 
 

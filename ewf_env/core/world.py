@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+from itertools import chain
 
 import numpy as np
 import pybullet
@@ -102,6 +103,7 @@ class BulletWorld:
         self._body_uav = np.zeros(0, dtype=np.int64)
         self._body_obstacle = np.zeros(0, dtype=np.int64)
         self._empty_scan: tuple | None = None
+        self._directions: tuple | None = None
 
     # -- life cycle -------------------------------------------------------------------------
     @property
@@ -345,12 +347,25 @@ class BulletWorld:
         dy = o[:, 1] - positions[ui, 1]
         dc = surface[ui, oi] + rad
         inside = dc <= rad
-        bearing = np.arctan2(dy, dx)
+        # a ray is in the window when its angle to the bearing is at most ``half``: as a dot
+        # product with the unit bearing, which needs no angle wrapping
         half = np.arcsin(np.minimum(1.0, rad / np.maximum(dc, 1e-12))) + _WINDOW_MARGIN
-        diff = np.abs((angles[None, :] - bearing[:, None] + np.pi) % (2 * np.pi) - np.pi)
-        hit = (diff <= half[:, None]) | inside[:, None]
-        np.logical_or.at(mask, ui, hit)
+        inv = 1.0 / np.maximum(dc, 1e-12)
+        cos_k, sin_k = self._ray_directions(angles)
+        dot = np.multiply.outer(dx * inv, cos_k)
+        dot += np.multiply.outer(dy * inv, sin_k)
+        hit = (dot >= np.cos(half)[:, None]) | inside[:, None]
+        # ui is sorted (np.nonzero's row-major order): OR each UAV's pairs with one reduceat
+        first = np.flatnonzero(np.r_[True, ui[1:] != ui[:-1]])
+        mask[ui[first]] = np.logical_or.reduceat(hit, first, axis=0)
         return mask
+
+    def _ray_directions(self, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """cos and sin of the ray angles, kept for the last angles seen (a scenario's are fixed)."""
+        cached = self._directions
+        if cached is None or cached[0].shape != angles.shape or not np.array_equal(cached[0], angles):
+            cached = self._directions = (angles.copy(), np.cos(angles), np.sin(angles))
+        return cached[1], cached[2]
 
     def cast_rays(
         self,
@@ -395,14 +410,17 @@ class BulletWorld:
             results += self.client.rayTestBatch(
                 starts[s : s + MAX_RAYS_PER_CALL], ends[s : s + MAX_RAYS_PER_CALL], collisionFilterMask=_OBSTACLE_GROUP
             )
-        body = np.fromiter((h[0] for h in results), dtype=np.int64, count=ui.size)
-        frac = np.fromiter((h[2] for h in results), dtype=float, count=ui.size)
+        # each result is (body, link, fraction, position, normal): one C-level pass flattens them
+        flat = np.fromiter(chain.from_iterable(results), dtype=object, count=5 * ui.size).reshape(-1, 5)
+        body = flat[:, 0].astype(np.int64)
         hit = body >= 0
         hu, hr = ui[hit], ri[hit]
         which[hu, hr] = self._body_obstacle[body[hit]]
-        dist[hu, hr] = frac[hit] * ray_len[hit]
+        dist[hu, hr] = flat[hit, 2].astype(float) * ray_len[hit]
         if hu.size:
-            normal[hu, hr] = np.array([results[j][4] for j in np.nonzero(hit)[0].tolist()])[:, :2]
+            normal[hu, hr] = np.fromiter(chain.from_iterable(flat[hit, 4]), dtype=float, count=3 * hu.size).reshape(
+                -1, 3
+            )[:, :2]
         return dist, which, normal
 
     def _no_hits(self, lengths: np.ndarray, r: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

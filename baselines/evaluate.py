@@ -132,12 +132,13 @@ def uav_count_buckets(seeds: list[int], n_uavs: list[int], size: int) -> list[li
 
 
 def fly_batch(
-    spec: str, suite: str, seeds: list[int], batch: int | None = None
+    spec: str, suite: str, seeds: list[int], batch: int | None = None, worst: list | None = None
 ) -> list[tuple[str, int, dict[str, Any]]]:
     """The episodes of ``seeds``, ``batch`` fields at a time (default all) in one
     ``core.batch.FieldBatch`` per group of fields that can share one
     (``analysis.rollout.run_episodes``): the metrics ``fly`` gives, bit for bit, at a fraction of
-    the time."""
+    the time. With ``worst`` (a list), appends ``(seed, Trajectory)`` of the worst of these
+    episodes (``_badness``; the lowest seed among equals), the trajectory ``fly`` would record."""
     from ewf_env.analysis.rollout import run_episodes
     from ewf_env.core.batch import batch_key
 
@@ -156,25 +157,37 @@ def fly_batch(
             metrics = episode_metrics(traj, envs[s].scenario)
             metrics.update(policy=spec, seed=s)
             out.append((spec, s, metrics))
+            rank = (_badness(metrics), -s)  # evaluate's max(key=_badness) over episodes sorted by seed
+            if worst is not None and (not worst or rank > worst[0][0]):
+                worst[:] = [(rank, s, traj)]
+    if worst:
+        worst[:] = [worst[0][1:]]
     return out
 
 
-def run_batch(task: tuple[str, str, list[int], int]) -> list[tuple[str, int, dict[str, Any]]]:
-    """Worker entry point of the batched harness (``fly_batch``)."""
-    return fly_batch(*task)
+def run_batch(task: tuple[str, str, list[int], int]) -> tuple[list[tuple[str, int, dict[str, Any]]], tuple]:
+    """Worker entry point of the batched harness (``fly_batch``): the metrics, and the seed and
+    trajectory of the task's worst episode (so that ``evaluate`` need not fly it again)."""
+    worst: list = []
+    rows = fly_batch(*task, worst=worst)
+    return rows, worst[0]
 
 
-def _collect(results: list, r, count, bar) -> None:
-    """Add one task's result (one episode, or a batch's list when ``count`` is ``len``)."""
+def _collect(results: list, r, count, bar, flown: dict | None = None) -> None:
+    """Add one task's result (one episode, or a batch's rows and its worst episode when
+    ``count`` is ``len``; that trajectory goes into ``flown``, by (policy, seed))."""
     if count is None:
         results.append(r)
         bar.update(1)
     else:
-        results.extend(r)
-        bar.update(count(r))
+        rows, (seed, traj) = r
+        results.extend(rows)
+        if flown is not None and rows:
+            flown[(rows[0][0], seed)] = traj
+        bar.update(count(rows))
 
 
-def _run_on_ray(tasks: list, address: str, bar, runner=None) -> list[tuple[str, int, dict]]:
+def _run_on_ray(tasks: list, address: str, bar, runner=None, flown: dict | None = None) -> list[tuple[str, int, dict]]:
     """Every task a Ray task (one CPU) on the cluster at ``address``; the same ``run_one`` (or
     ``run_batch``) as the local workers, so the same metrics for the same seeds."""
     from ewf_env.training.rllib import connect, require_rllib
@@ -189,7 +202,7 @@ def _run_on_ray(tasks: list, address: str, bar, runner=None) -> list[tuple[str, 
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
             for r in ray.get(done):
-                _collect(results, r, len if runner is run_batch else None, bar)
+                _collect(results, r, len if runner is run_batch else None, bar, flown)
         return results
     finally:
         ray.shutdown()
@@ -304,15 +317,16 @@ def evaluate(
     else:
         tasks = [(p, suite, s) for p in policies for s in seeds]
         runner, count = run_one, None
+    flown: dict[tuple[str, int], Trajectory] = {}  # trajectories the tasks sent back
     if ray_address is not None:
-        results = _run_on_ray(tasks, ray_address, bar, runner)
+        results = _run_on_ray(tasks, ray_address, bar, runner, flown)
     elif workers <= 1:
         for t in tasks:
-            _collect(results, runner(t), count, bar)
+            _collect(results, runner(t), count, bar, flown)
     else:
         with ProcessPoolExecutor(max_workers=workers) as pool:
             for r in pool.map(runner, tasks, chunksize=1 if batch > 1 else max(1, len(tasks) // (8 * workers))):
-                _collect(results, r, count, bar)
+                _collect(results, r, count, bar, flown)
     bar.close()
     results.sort(key=lambda r: (policies.index(r[0]), r[1]))
     per_policy: dict[str, list[dict]] = {p: [] for p in policies}
@@ -322,7 +336,8 @@ def evaluate(
     if keep_trajectories:
         for spec in policies:
             m = max(per_policy[spec], key=_badness)
-            worst[spec] = (fly(spec, suite, m["seed"])[1], m["seed"])
+            traj = flown.get((spec, m["seed"]))
+            worst[spec] = (traj if traj is not None else fly(spec, suite, m["seed"])[1], m["seed"])
     return {
         "suite": suite,
         "split": split,

@@ -141,6 +141,24 @@ def test_batched_harness_gives_the_metrics_of_one_env_per_episode():
     assert _same_episodes(one, two)
 
 
+def test_batched_harness_keeps_the_worst_trajectory_it_flew_instead_of_flying_it_again(monkeypatch):
+    import baselines.evaluate as ev
+
+    one = evaluate(["formation", "ewf"], "easy", "test", 3, 0, workers=1, batch=1, progress=False)
+    refly = []
+    monkeypatch.setattr(ev, "fly", lambda *a: refly.append(a) or pytest.fail("the worst episode was flown again"))
+    two = evaluate(["formation", "ewf"], "easy", "test", 3, 0, workers=1, batch=2, progress=False)
+    assert not refly
+    for spec in ("formation", "ewf"):
+        (t1, s1), (t2, s2) = one["worst"][spec], two["worst"][spec]
+        assert s1 == s2
+        for name in ("position", "heading", "speed", "ewf", "speed_case", "formation_position", "alive"):
+            assert np.array_equal(getattr(t1, name), getattr(t2, name)), (spec, name)
+        assert t1.rewards.keys() == t2.rewards.keys()
+        assert all(np.array_equal(t1.rewards[k], t2.rewards[k]) for k in t1.rewards)
+        assert (t1.collisions, t1.goal_step, t1.steps) == (t2.collisions, t2.goal_step, t2.steps)
+
+
 def test_batched_harness_with_a_learned_policy_held_actions():
     # the shipped model holds its decisions (action_repeat) and acts field by field. A fresh
     # interpreter, batched run first: torch is imported only when the first policy is built, and

@@ -59,15 +59,20 @@ def ray_threats(
     Returns:
         rel (N, k, 2) threat point - P_UAV, and mask (N, k).
     """
-    n = position.shape[0]
-    ui, ri = np.nonzero(hit_body >= 0)
-    if ui.size == 0 or k == 0:
+    n, r = hit_body.shape
+    body = hit_body.reshape(-1)
+    idx = np.flatnonzero(body >= 0)  # flat (UAV, ray) indices of the hits: one gather per array
+    if idx.size == 0 or k == 0:
         return np.zeros((n, k, 2)), np.zeros((n, k), dtype=bool)
-    oi = hit_body[ui, ri]
-    d = distance[ui, ri]
+    ui = idx // r
+    oi = body[idx]
+    d = distance.reshape(-1)[idx]
     # Sort hits by (UAV, obstacle, distance): each (UAV, obstacle) group is contiguous, nearest first.
-    order = np.lexsort((d, oi, ui))
-    ui, ri, oi, d = ui[order], ri[order], oi[order], d[order]
+    # (np.lexsort's order: a stable sort by distance, then a stable sort by (UAV, obstacle).)
+    order = np.argsort(d, kind="stable")
+    order = order[np.argsort((ui * (int(oi.max()) + 1) + oi)[order], kind="stable")]
+    idx, ui, oi, d = idx[order], ui[order], oi[order], d[order]
+    ri = idx % r
     new = np.empty(ui.size, dtype=bool)
     new[0] = True
     new[1:] = (ui[1:] != ui[:-1]) | (oi[1:] != oi[:-1])
@@ -79,7 +84,7 @@ def ray_threats(
     cols[:, 1] = d * np.sin(ray_angles[ri])
     rel = cols[first, 0:2]
     if estimate == "fit":
-        cols[:, 2:4] = normal[ui, ri]
+        cols[:, 2:4] = normal.reshape(-1, 2)[idx]
         cols[:, 4] = cols[:, 0] * cols[:, 2] + cols[:, 1] * cols[:, 3]
         cols[:, 5] = cols[:, 2] ** 2 + cols[:, 3] ** 2
         cols[:, 6] = 1.0

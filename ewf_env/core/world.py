@@ -410,17 +410,17 @@ class BulletWorld:
             results += self.client.rayTestBatch(
                 starts[s : s + MAX_RAYS_PER_CALL], ends[s : s + MAX_RAYS_PER_CALL], collisionFilterMask=_OBSTACLE_GROUP
             )
-        # each result is (body, link, fraction, position, normal): one C-level pass flattens them
-        flat = np.fromiter(chain.from_iterable(results), dtype=object, count=5 * ui.size).reshape(-1, 5)
-        body = flat[:, 0].astype(np.int64)
+        # each result is (body, link, fraction, position, normal): transposed in C, not per ray
+        body_ids, _, fractions, _, normals = zip(*results)
+        body = np.array(body_ids, dtype=np.int64)
         hit = body >= 0
         hu, hr = ui[hit], ri[hit]
         which[hu, hr] = self._body_obstacle[body[hit]]
-        dist[hu, hr] = flat[hit, 2].astype(float) * ray_len[hit]
+        dist[hu, hr] = np.array(fractions)[hit] * ray_len[hit]
         if hu.size:
-            normal[hu, hr] = np.fromiter(chain.from_iterable(flat[hit, 4]), dtype=float, count=3 * hu.size).reshape(
-                -1, 3
-            )[:, :2]
+            normal[hu, hr] = np.fromiter(chain.from_iterable(normals), dtype=float, count=3 * ui.size).reshape(-1, 3)[
+                hit, :2
+            ]
         return dist, which, normal
 
     def _no_hits(self, lengths: np.ndarray, r: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

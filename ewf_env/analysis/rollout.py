@@ -168,8 +168,8 @@ def run_episodes(scenarios: list, policy, seeds: list[int | None], batch: int | 
     done: dict[int, Trajectory] = {}
     for e in range(E):
         record.start(core, e)
+    obs = core.observe()
     while running.any():
-        obs = core.observe()
         live = (agents & running[:, None]).reshape(-1)
         decide = [
             e for e in np.nonzero(running)[0] if schedules[e].due(int(core.t[e]), np.nonzero(agents[e])[0].tolist())
@@ -184,6 +184,7 @@ def run_episodes(scenarios: list, policy, seeds: list[int | None], batch: int | 
                     held[rows] = policy.act_batch(obs[rows])
         action = np.where(live[:, None], held, 0.0).astype(float).reshape(E, N, 2)
         out = core.step(action, hold=~running)
+        obs = out["obs"].reshape(E * N, -1)  # the step's observations; observed again after a refill
         record.step(core, out, agents & running[:, None])
         agents &= ~(out["terminated"] | out["truncated"])  # fields not running have no agents left
         ended = np.nonzero(running & ~agents.any(axis=1))[0].tolist()
@@ -201,6 +202,7 @@ def run_episodes(scenarios: list, policy, seeds: list[int | None], batch: int | 
             for e in refill:
                 agents[e] = core.alive[e]
                 record.start(core, e)
+            obs = core.observe()
     core.close()
     return [done[j] for j in range(jobs)]
 

@@ -185,3 +185,30 @@ def test_rgb_frame_shows_obstacles():
     grey = np.all(np.abs(frame.astype(int) - frame[..., :1]) < 8, axis=2) & (frame[..., 0] < 150)
     assert grey.mean() > 0.005  # the cylinders are drawn
     assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 10  # and the overlays
+
+
+def test_visual_shapes_come_with_the_first_camera_image_and_change_no_flight():
+    # bodies are built without visual shapes; the first camera image rebuilds the layers with
+    # them (UAVs placed as last pushed), which must leave rays, contacts and so every step alone
+    seen, blind = parallel_env("paper", render_mode="rgb_array"), parallel_env("paper")
+    zero = np.zeros(2, np.float32)
+    for env in (seen, blind):
+        env.reset(seed=3)
+    assert not seen.world.visuals
+    frame = None
+    for t in range(1200):
+        if t % 300 == 150:
+            frame = seen.render()
+        a = {k: zero for k in seen.agents}
+        o1, r1, *_ = seen.step(a)
+        o2, r2, *_ = blind.step({k: zero for k in blind.agents})
+        assert o1.keys() == o2.keys() and all(np.array_equal(o1[k], o2[k]) for k in o1), t
+        assert r1 == r2, t
+        if not seen.agents:
+            break
+    assert seen.world.visuals and not blind.world.visuals
+    assert np.array_equal(seen.ray_distances, blind.ray_distances)
+    grey = np.all(np.abs(frame.astype(int) - 115) < 20, axis=2)  # the obstacles' rgba 0.45 grey, shaded
+    assert grey.any()
+    seen.close()
+    blind.close()

@@ -104,6 +104,10 @@ class BulletWorld:
         self._body_obstacle = np.zeros(0, dtype=np.int64)
         self._empty_scan: tuple | None = None
         self._directions: tuple | None = None
+        # Bodies get visual shapes only once a camera image is asked for: rays and contacts never
+        # read them, and one costs a third of a body's creation (a batch's reset is mostly that).
+        self.visuals = False
+        self._pushed: tuple | None = None  # the last push, to place the UAVs of a rebuilt world
 
     # -- life cycle -------------------------------------------------------------------------
     @property
@@ -192,7 +196,11 @@ class BulletWorld:
             for body in self._uav_ids[e] + self._obstacle_ids[e]:
                 p.removeBody(body)
         uav_col = p.createCollisionShape(pybullet.GEOM_SPHERE, radius=uav_radius)
-        uav_vis = p.createVisualShape(pybullet.GEOM_SPHERE, radius=uav_radius, rgbaColor=[0.1, 0.3, 0.9, 1])
+        uav_vis = (
+            p.createVisualShape(pybullet.GEOM_SPHERE, radius=uav_radius, rgbaColor=[0.1, 0.3, 0.9, 1])
+            if self.visuals
+            else -1
+        )
         uavs = []
         for i in range(n_uavs):
             body = p.createMultiBody(1.0, uav_col, uav_vis, [0.0, 0.0, self._parked_z(e, i)])
@@ -201,8 +209,12 @@ class BulletWorld:
         obst = []
         for x, y, r in obstacles:
             col = p.createCollisionShape(pybullet.GEOM_CAPSULE, radius=r, height=2.0 * altitude)
-            vis = p.createVisualShape(
-                pybullet.GEOM_CYLINDER, radius=r, length=2.0 * altitude, rgbaColor=[0.45, 0.45, 0.45, 1]
+            vis = (
+                p.createVisualShape(
+                    pybullet.GEOM_CYLINDER, radius=r, length=2.0 * altitude, rgbaColor=[0.45, 0.45, 0.45, 1]
+                )
+                if self.visuals
+                else -1
             )
             obst.append(p.createMultiBody(0.0, col, vis, [x, y, altitude + z0]))
         self._fresh.add(e)
@@ -265,6 +277,7 @@ class BulletWorld:
         UAVs are placed and the others parked (once): a sphere far from everything can touch
         nothing, and one ``resetBasePositionAndOrientation`` per UAV and step is most of a
         batch's pybullet time."""
+        self._pushed = (positions.copy(), alive.copy(), None if near is None else near.copy())
         reset = self.client.resetBasePositionAndOrientation  # one bound call for the whole loop
         orn = (0.0, 0.0, 0.0, 1.0)
         ids = self._ids
@@ -451,12 +464,27 @@ class BulletWorld:
         return out
 
     # -- rendering ----------------------------------------------------------------------------
+    def _add_visuals(self) -> None:
+        """Rebuild every layer with visual shapes, the UAVs placed as last pushed. The bodies and
+        their collision shapes are the same, so rays and contacts are too (tests/test_world.py)."""
+        self.visuals = True
+        fields = [
+            (len(u), k[1], self.altitude, self.obstacles[i][self.obstacle_valid[i]])
+            for i, (u, k) in enumerate(zip(self._uav_ids, self._keys))
+        ]
+        self.layer_gap = 0.0  # build_fields re-lays every layer
+        self.build_fields(fields)
+        if self._pushed is not None:
+            self.push(*self._pushed)
+
     def camera_image(self, center: np.ndarray, extent: tuple[float, float], size: tuple[int, int]) -> np.ndarray:
         """Top-down orthographic RGB image (H, W, 3) uint8 of the bodies, from the TinyRenderer.
 
         World x maps to image columns (left to right) and world y to rows (bottom to top) over
         ``extent`` = (width, height) metres around ``center``.
         """
+        if not self.visuals:
+            self._add_visuals()
         p = self.client
         width_px, height_px = size
         half_w, half_h = extent[0] / 2.0, extent[1] / 2.0

@@ -304,7 +304,8 @@ def evaluate(
 ) -> dict[str, Any]:
     """Run every policy on the same episodes; returns per-episode metrics, summaries and, per
     policy, the trajectory of its worst episode (collision first, then deepest safety intrusion,
-    then smallest separation), flown again from its seed. Each task flies up to ``batch`` fields
+    then smallest separation): the one a batched task flew and sent back, or (``batch`` 1) flown
+    again from its seed. Each task flies up to ``batch`` fields
     of one policy at once (``fly_batch``; 1: one ``EWFFormationEnv`` per episode, ``fly``): the
     same metrics either way."""
     seeds = episode_seeds(suite, split, episodes, seed)

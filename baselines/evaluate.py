@@ -134,7 +134,7 @@ def fly_batch(
     ``core.batch.FieldBatch`` per group of fields that can share one
     (``analysis.rollout.run_episodes``): the metrics ``fly`` gives, bit for bit, at a fraction of
     the time. With ``worst`` (a list), appends ``(seed, Trajectory)`` of the worst of these
-    episodes (``_badness``; the lowest seed among equals), the trajectory ``fly`` would record."""
+    episodes (``_worst_rank``), the trajectory ``fly`` would record."""
     from ewf_env.analysis.rollout import run_episodes
     from ewf_env.core.batch import batch_key
 
@@ -145,6 +145,7 @@ def fly_batch(
     size = batch or len(seeds)
     buckets = [b for g in groups.values() for b in uav_count_buckets(g, [envs[s].scenario.n_uavs for s in g], size)]
     out = []
+    kept = None  # (rank, seed, trajectory) of the worst episode so far
     for group in buckets:
         _, policy = make_env_and_policy(spec, scenario_for(suite, group[0]))
         _one_torch_thread()
@@ -153,11 +154,10 @@ def fly_batch(
             metrics = episode_metrics(traj, envs[s].scenario)
             metrics.update(policy=spec, seed=s)
             out.append((spec, s, metrics))
-            rank = (_badness(metrics), -s)  # evaluate's max(key=_badness) over episodes sorted by seed
-            if worst is not None and (not worst or rank > worst[0][0]):
-                worst[:] = [(rank, s, traj)]
-    if worst:
-        worst[:] = [worst[0][1:]]
+            if worst is not None and (kept is None or _worst_rank(metrics) > kept[0]):
+                kept = (_worst_rank(metrics), s, traj)
+    if worst is not None and kept is not None:
+        worst.append(kept[1:])
     return out
 
 
@@ -286,6 +286,11 @@ def _badness(m: dict[str, Any]) -> tuple:
     return (m["collision"], m["violation_depth"], -m["min_uav_obstacle"], -m["min_uav_uav"])
 
 
+def _worst_rank(m: dict[str, Any]) -> tuple:
+    """The worst episode has the highest rank: ``_badness``, then the lowest seed."""
+    return (_badness(m), -m["seed"])
+
+
 def evaluate(
     policies: list[str],
     suite: str,
@@ -332,7 +337,7 @@ def evaluate(
     worst = {}
     if keep_trajectories:
         for spec in policies:
-            m = max(per_policy[spec], key=_badness)
+            m = max(per_policy[spec], key=_worst_rank)
             traj = flown.get((spec, m["seed"]))
             worst[spec] = (traj if traj is not None else fly(spec, suite, m["seed"])[1], m["seed"])
     return {

@@ -164,15 +164,19 @@ class BulletWorld:
         obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
         spec = (int(n_uavs), float(uav_radius), float(altitude), obstacles)
         if self._gap([spec]) > self.layer_gap or obstacles.shape[0] > self.obstacles.shape[1]:
-            fields = [
-                (len(u), k[1], self.altitude, self.obstacles[i][self.obstacle_valid[i]])
-                for i, (u, k) in enumerate(zip(self._uav_ids, self._keys))
-            ]
+            fields = self._field_specs()
             fields[e] = spec
             self.build_fields(fields)
             return
         self._place(e, *spec)
         self._index_bodies()
+
+    def _field_specs(self) -> list[tuple[int, float, float, np.ndarray]]:
+        """``build_fields``' arguments for the fields as they are now."""
+        return [
+            (len(u), k[1], self.altitude, self.obstacles[i][self.obstacle_valid[i]])
+            for i, (u, k) in enumerate(zip(self._uav_ids, self._keys))
+        ]
 
     @staticmethod
     def _gap(specs) -> float:
@@ -468,12 +472,8 @@ class BulletWorld:
         """Rebuild every layer with visual shapes, the UAVs placed as last pushed. The bodies and
         their collision shapes are the same, so rays and contacts are too (tests/test_world.py)."""
         self.visuals = True
-        fields = [
-            (len(u), k[1], self.altitude, self.obstacles[i][self.obstacle_valid[i]])
-            for i, (u, k) in enumerate(zip(self._uav_ids, self._keys))
-        ]
         self.layer_gap = 0.0  # build_fields re-lays every layer
-        self.build_fields(fields)
+        self.build_fields(self._field_specs())
         if self._pushed is not None:
             self.push(*self._pushed)
 

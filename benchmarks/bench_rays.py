@@ -7,7 +7,8 @@
 ``rayTestBatch`` calls are captured (the rays as sent, and where every obstacle and UAV sphere
 was), and each is cast again, side by side, in fresh worlds: as sent; with a collision mask no
 body matches (no hit can be reported); with every ray ending 1 % of its length past where it hit;
-without the UAV spheres; in an empty world. Prints the median µs per ray of each.
+without the UAV spheres; in an empty world. Prints the median µs per ray of each, then the
+same for one capsule alone, crossed and passed by.
 
 **Harness** (``--harness``): ``baselines.evaluate`` on 100 hard test fields, the five scripted
 baselines, 2 workers, with a timer around every ``rayTestBatch`` call. Prints each task's CPU time
@@ -126,6 +127,24 @@ def _per_ray(p, starts, ends, mask: int = 2, repeats: int = 15) -> tuple[float, 
     return 1e6 * statistics.median(times) / len(starts), result
 
 
+def one_capsule() -> None:
+    """A world of one capsule (radius 6 m, the hard tier's size): rays that cross its bounding box
+    against rays that pass beside it."""
+    import pybullet
+
+    from ewf_env.core.world import _connect_quietly
+
+    p = _connect_quietly()
+    col = p.createCollisionShape(pybullet.GEOM_CAPSULE, radius=6.0, height=20.0)
+    p.createMultiBody(0.0, col, -1, [0.0, 0.0, 10.0])
+    ang = np.linspace(-0.1, 0.1, 2000)
+    s = np.stack([-40.0 * np.cos(ang), -40.0 * np.sin(ang), np.full(ang.size, 10.0)], axis=1)
+    e = s + np.stack([64.0 * np.cos(ang), 64.0 * np.sin(ang), np.zeros(ang.size)], axis=1)
+    across, _ = _per_ray(p, s, e)
+    beside, _ = _per_ray(p, s + [0.0, 20.0, 0.0], e + [0.0, 20.0, 0.0])
+    print(f"one capsule alone: {across:.2f} µs per ray through it, {beside:.2f} µs per ray beside its box")
+
+
 def replay(captured: list[dict]) -> None:
     print("µs per ray, median of 15 casts of each captured call (mask 2: the obstacles' group)")
     cols = ("as sent", "mask 4", "to hit+1%", "no UAVs", "empty")
@@ -204,6 +223,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         subprocess.run([sys.executable, "-c", code], check=True, cwd=tmp, stdout=subprocess.DEVNULL)
         replay(pickle.loads((tmp / "cap.pkl").read_bytes()))
+        one_capsule()
         if args.harness:
             harness(tmp)
     return 0

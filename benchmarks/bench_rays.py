@@ -54,7 +54,8 @@ def _wrap_ray_calls(on_call) -> None:
 
 
 def capture(out: Path) -> list[dict]:
-    """Fly 16 hard test fields with ``ewf`` and keep the rays of the ``CAPTURE_AT`` calls."""
+    """Fly 16 hard test fields with ``ewf`` and keep the rays of the ``CAPTURE_AT`` calls, with
+    the world's fields and its last push (what ``_world`` needs to build the same world)."""
     import ewf_env.core.world as world_module
 
     worlds: list = []
@@ -73,17 +74,12 @@ def capture(out: Path) -> list[dict]:
         result = method(starts, ends, **kw)
         if count[0] in CAPTURE_AT:
             w = worlds[0]
-            uavs = [client.getBasePositionAndOrientation(int(b))[0] for b in w._ids.reshape(-1) if b >= 0]
             captured.append(
                 {
                     "starts": np.array(starts),
                     "ends": np.array(ends),
-                    "obstacles": w.obstacles.copy(),
-                    "valid": w.obstacle_valid.copy(),
-                    "layer_z": w.layer_z.copy(),
-                    "altitude": w.altitude,
-                    "uavs": uavs,
-                    "uav_radius": w._keys[0][1],
+                    "fields": w._field_specs(),
+                    "pushed": w._pushed,
                     "fractions": np.array([r[2] for r in result]),
                     "normals": np.array([r[4] for r in result]),
                 }
@@ -99,22 +95,15 @@ def capture(out: Path) -> list[dict]:
 
 
 def _world(c: dict, uavs: bool = True, obstacles: bool = True):
-    import pybullet
+    """A ``BulletWorld`` built as the captured one was (optionally without its UAV spheres or its
+    obstacles)."""
+    from ewf_env.core.world import BulletWorld
 
-    from ewf_env.core.world import _connect_quietly
-
-    p = _connect_quietly()
-    p.setGravity(0, 0, 0)
-    if obstacles:
-        for e in range(c["obstacles"].shape[0]):
-            for x, y, r in c["obstacles"][e][c["valid"][e]]:
-                col = p.createCollisionShape(pybullet.GEOM_CAPSULE, radius=r, height=2.0 * c["altitude"])
-                p.createMultiBody(0.0, col, -1, [x, y, c["altitude"] + float(c["layer_z"][e])])
+    world = BulletWorld()
+    world.build_fields([(n if uavs else 0, r, alt, o if obstacles else o[:0]) for n, r, alt, o in c["fields"]])
     if uavs:
-        col = p.createCollisionShape(pybullet.GEOM_SPHERE, radius=c["uav_radius"])
-        for pos in c["uavs"]:
-            p.createMultiBody(1.0, col, -1, pos)
-    return p
+        world.push(*c["pushed"])
+    return world
 
 
 def _per_ray(p, starts, ends, mask: int = 2, repeats: int = 15) -> tuple[float, list]:
@@ -128,20 +117,18 @@ def _per_ray(p, starts, ends, mask: int = 2, repeats: int = 15) -> tuple[float, 
 
 
 def one_capsule() -> None:
-    """A world of one capsule (radius 6 m, the hard tier's size): rays that cross its bounding box
-    against rays that pass beside it."""
-    import pybullet
+    """A world of one capsule (radius 6 m, the hard tier's size): rays that cross it against rays
+    that pass beside its bounding box."""
+    from ewf_env.core.world import BulletWorld
 
-    from ewf_env.core.world import _connect_quietly
-
-    p = _connect_quietly()
-    col = p.createCollisionShape(pybullet.GEOM_CAPSULE, radius=6.0, height=20.0)
-    p.createMultiBody(0.0, col, -1, [0.0, 0.0, 10.0])
+    world = BulletWorld()
+    world.build(0, 0.5, 10.0, np.array([[0.0, 0.0, 6.0]]))
     ang = np.linspace(-0.1, 0.1, 2000)
     s = np.stack([-40.0 * np.cos(ang), -40.0 * np.sin(ang), np.full(ang.size, 10.0)], axis=1)
     e = s + np.stack([64.0 * np.cos(ang), 64.0 * np.sin(ang), np.zeros(ang.size)], axis=1)
-    across, _ = _per_ray(p, s, e)
-    beside, _ = _per_ray(p, s + [0.0, 20.0, 0.0], e + [0.0, 20.0, 0.0])
+    across, _ = _per_ray(world.client, s, e)
+    beside, _ = _per_ray(world.client, s + [0.0, 20.0, 0.0], e + [0.0, 20.0, 0.0])
+    world.close()
     print(f"one capsule alone: {across:.2f} µs per ray through it, {beside:.2f} µs per ray beside its box")
 
 
@@ -151,13 +138,15 @@ def replay(captured: list[dict]) -> None:
     print(f"{'call':>5} {'rays':>6} {'hits':>6} | " + " ".join(f"{c:>9}" for c in cols))
     for k, c in zip(CAPTURE_AT, captured):
         s, e = c["starts"], c["ends"]
-        full = _world(c)
-        as_sent, result = _per_ray(full, s, e)
-        no_group, _ = _per_ray(full, s, e, mask=4)  # no body is in group 4
+        full, bare, empty_world = _world(c), _world(c, uavs=False), _world(c, uavs=False, obstacles=False)
+        as_sent, result = _per_ray(full.client, s, e)
+        no_group, _ = _per_ray(full.client, s, e, mask=4)  # no body is in group 4
         frac = np.array([r[2] for r in result])
-        short, _ = _per_ray(full, s, s + (e - s) * np.minimum(1.0, frac + 0.01)[:, None])
-        no_uavs, _ = _per_ray(_world(c, uavs=False), s, e)
-        empty, _ = _per_ray(_world(c, uavs=False, obstacles=False), s, e)
+        short, _ = _per_ray(full.client, s, s + (e - s) * np.minimum(1.0, frac + 0.01)[:, None])
+        no_uavs, _ = _per_ray(bare.client, s, e)
+        empty, _ = _per_ray(empty_world.client, s, e)
+        for world in (full, bare, empty_world):
+            world.close()
         hits = sum(r[0] >= 0 for r in result)
         same = np.array_equal(frac, c["fractions"]) and np.array_equal(np.array([r[4] for r in result]), c["normals"])
         row = " ".join(f"{v:>9.2f}" for v in (as_sent, no_group, short, no_uavs, empty))

@@ -61,16 +61,8 @@ class Trajectory:
 
 
 def _snapshot(env: EWFFormationEnv) -> tuple:
-    form = env.position + env.perception.to_formation
-    return (
-        env.position.copy(),
-        env.heading.copy(),
-        env.speed.copy(),
-        env.expert.e_uav.copy(),
-        env.expert.case.copy(),
-        form,
-        env.alive.copy(),
-    )
+    """What a Trajectory keeps of one step: ``_batch_snapshot`` of the env's one field."""
+    return tuple(a[0, : env.n].copy() for a in _batch_snapshot(env.core))
 
 
 def run_episode(

@@ -373,7 +373,7 @@ class BulletWorld:
         dot += np.multiply.outer(dy * inv, sin_k)
         hit = (dot >= np.cos(half)[:, None]) | inside[:, None]
         # ui is sorted (np.nonzero's row-major order): OR each UAV's pairs with one reduceat
-        first = np.flatnonzero(np.r_[True, ui[1:] != ui[:-1]])
+        first = np.concatenate(([0], np.flatnonzero(ui[1:] != ui[:-1]) + 1))
         mask[ui[first]] = np.logical_or.reduceat(hit, first, axis=0)
         return mask
 

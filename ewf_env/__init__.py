@@ -36,6 +36,8 @@ _PUBLIC = {
     "EWFFormationEnv": "ewf_env.core.formation_env",
     "vector_env": "ewf_env.core.vector",
     "VectorFormationEnv": "ewf_env.core.vector",
+    "uav_slot_env": "ewf_env.core.vector",
+    "UAVSlotVectorEnv": "ewf_env.core.vector",
     "REWARD_TERMS": "ewf_env.core.rewards",
     "EWFExpert": "ewf_env.core.expert",
     "Scenario": "ewf_env.core.scenario",
@@ -110,6 +112,12 @@ def _register() -> None:
     else:
         if "ewf/SingleUAV-v0" not in gymnasium.registry:
             gymnasium.register("ewf/SingleUAV-v0", entry_point="ewf_env.core.single_agent:SingleUAVEnv")
+        if "ewf/UAVSlots-v0" not in gymnasium.registry:
+            gymnasium.register(
+                "ewf/UAVSlots-v0",
+                entry_point="ewf_env.core.single_agent:single_slot_env",
+                vector_entry_point="ewf_env.core.vector:uav_slot_env",
+            )
     try:
         import pettingzoo
         from pettingzoo import register

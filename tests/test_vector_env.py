@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from gymnasium.vector import AutoresetMode
 
 from ewf_env import parallel_env, vector_env
 from ewf_env.core.rewards import REWARD_TERMS
@@ -13,64 +14,90 @@ from ewf_env.suite import suite_scenario
 OPEN = [suite_scenario("open", s) for s in (95_100, 95_101, 95_102, 95_104)]  # 7, 6, 6, 8 UAVs; 7, 7, 5, 3 obstacles
 
 
-def _fly_batched(scenarios, seed, steps, actions, **kw):
-    venv = vector_env(scenarios, **kw)
+def _episodes_batched(scenarios, seed, steps, actions, mode, **kw):
+    """Each field's episodes as the vector env flies them: [reset obs, (acted, uav rewards, flags,
+    infos, obs after), ...]; field e's k-th transition takes ``actions[k, e]`` whatever the mode."""
+    venv = vector_env(scenarios, autoreset_mode=mode, **kw)
     obs, infos = venv.reset(seed=seed)
-    log = [(obs.copy(), None, None, None, infos["active"].copy())]
-    for t in range(steps):
-        obs, rew, term, trunc, infos = venv.step(actions[t])
-        log.append((obs.copy(), rew, term, trunc, infos))
+    E = len(scenarios)
+    eps = [[[obs[e].copy()]] for e in range(E)]
+    count = np.zeros(E, dtype=int)
+    active = infos["active"].copy()
+    while count.min() < steps:
+        act = actions[np.minimum(count, steps - 1), np.arange(E)]
+        obs, rew, term, trunc, infos = venv.step(act)
+        assert rew.shape == term.shape == trunc.shape == (E,)
+        for e in range(E):
+            if mode == AutoresetMode.NEXT_STEP and not active[e].any():  # the reset step
+                assert rew[e] == 0.0 and not term[e] and not trunc[e]
+                eps[e].append([obs[e].copy()])
+                continue
+            last = obs[e] if mode == AutoresetMode.NEXT_STEP or not (term[e] or trunc[e]) else infos["final_obs"][e]
+            step_infos = infos["final_info"] if mode == AutoresetMode.SAME_STEP and (term[e] or trunc[e]) else infos
+            assert rew[e] == infos["uav_reward"][e].sum() and not infos["uav_reward"][e][~active[e]].any()
+            eps[e][-1].append(
+                (
+                    active[e].copy(),
+                    infos["uav_reward"][e].copy(),
+                    infos["uav_terminated"][e].copy(),
+                    infos["uav_truncated"][e].copy(),
+                    {k: step_infos["reward_terms"][k][e].copy() for k in REWARD_TERMS},
+                    step_infos["heading_cmd"][e].copy(),
+                    np.array(last),
+                    bool(term[e] or trunc[e]),
+                )
+            )
+            count[e] += 1
+            if mode == AutoresetMode.SAME_STEP and (term[e] or trunc[e]):
+                eps[e].append([obs[e].copy()])
+        active = infos["active"].copy()
     venv.close()
-    return log
+    return eps
 
 
-def _fly_alone(scenario, e, seed, steps, actions, **kw):
+def _episodes_alone(scenario, e, seed, steps, actions, **kw):
     """Field e as a ParallelEnv: reset with seed + e, reset again (no seed) whenever it ends."""
     env = parallel_env(scenario, **kw)
     obs, _ = env.reset(seed=seed + e)
-    log = [(obs, None, None, None, None)]
+    eps = [[obs]]
     for t in range(steps):
         act = {a: actions[t, e, env._index[a]].astype(np.float32) for a in env.agents}
         obs, rew, term, trunc, infos = env.step(act)
-        final = obs
+        eps[-1].append((rew, term, trunc, infos, obs, not env.agents))
         if not env.agents:
             obs, _ = env.reset()
-        log.append((obs, rew, term, trunc, infos, final))
+            eps.append([obs])
     env.close()
-    return log
+    return eps
 
 
 def _compare(scenarios, steps, seed=3, **kw):
     rng = np.random.default_rng(seed)
     n_max = max(len(s["start_positions"]) for s in scenarios)
     actions = rng.uniform(-1, 1, size=(steps, len(scenarios), n_max, 2)).astype(np.float32)
-    batched = _fly_batched(scenarios, seed, steps, actions, **kw)
-    ends = sum(int(b[4]["episode_end"].sum()) for b in batched[1:])
-    collisions = sum(int(b[4]["collided"].sum()) for b in batched[1:])
-    for e, sc in enumerate(scenarios):
-        alone = _fly_alone(sc, e, seed, steps, actions, **kw)
-        for t in range(steps + 1):
-            b_obs = batched[t][0][e]
-            a_obs = alone[t][0]
-            for a, o in a_obs.items():
-                assert np.array_equal(b_obs[int(a[4:])], o), (e, t, a)
-            if t == 0:
-                continue
-            _, rew, term, trunc, infos = batched[t]
-            _, a_rew, a_term, a_trunc, a_infos, a_final = alone[t]
-            assert (
-                sorted(int(a[4:]) for a in a_rew)
-                == np.nonzero(batched[t - 1][4][e] if t == 1 else batched[t - 1][4]["active"][e])[0].tolist()
-            )
-            for a in a_rew:
-                i = int(a[4:])
-                assert rew[e, i] == a_rew[a] and term[e, i] == a_term[a] and trunc[e, i] == a_trunc[a], (e, t, a)
-                for k in REWARD_TERMS:
-                    assert infos["reward_terms"][k][e, i] == a_infos[a]["reward_terms"][k]
-                assert infos["heading_cmd"][e, i] == a_infos[a]["heading_cmd"]
-            if infos["episode_end"][e]:
-                for a, o in a_final.items():
-                    assert np.array_equal(infos["final_observation"][e, int(a[4:])], o)
+    ends = collisions = 0
+    for mode in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+        batched = _episodes_batched(scenarios, seed, steps, actions, mode, **kw)
+        for e, sc in enumerate(scenarios):
+            alone = _episodes_alone(sc, e, seed, steps, actions, **kw)
+            got = batched[e][: len(alone)]
+            assert len(got) == len(alone)
+            for k, (b_ep, a_ep) in enumerate(zip(got, alone)):
+                for a, o in a_ep[0].items():
+                    assert np.array_equal(b_ep[0][int(a[4:])], o), (mode, e, k, "reset", a)
+                for t, (b, a_step) in enumerate(zip(b_ep[1:], a_ep[1:])):
+                    acted, rew, term, trunc, terms, heading, last, done = b
+                    a_rew, a_term, a_trunc, a_infos, a_obs, a_done = a_step
+                    assert sorted(int(a[4:]) for a in a_rew) == np.nonzero(acted)[0].tolist(), (mode, e, k, t)
+                    assert done == a_done
+                    for a in a_rew:
+                        i = int(a[4:])
+                        assert rew[i] == a_rew[a] and term[i] == a_term[a] and trunc[i] == a_trunc[a], (mode, e, t, a)
+                        assert all(terms[n][i] == a_infos[a]["reward_terms"][n] for n in REWARD_TERMS)
+                        assert heading[i] == a_infos[a]["heading_cmd"]
+                        assert np.array_equal(last[i], a_obs[a]), (mode, e, k, t, a)
+                        collisions += bool(a_infos[a]["collided_with"])
+            ends += len(alone) - 1
     return ends, collisions
 
 
@@ -106,20 +133,24 @@ def test_shapes_spaces_and_padding():
     venv = vector_env(OPEN)
     obs, infos = venv.reset(seed=0)
     n = [len(s["start_positions"]) for s in OPEN]
-    assert obs.shape == (4, max(n), venv.single_observation_space.shape[0]) and obs.dtype == np.float32
+    assert obs.shape == (4, max(n), venv.core.layout.space().shape[0]) and obs.dtype == np.float32
     assert infos["active"].sum(axis=1).tolist() == n
     pad = ~infos["active"]
-    assert not obs[pad].any()  # padding rows are zeros
+    assert (obs[pad] == venv.episodes.padding_obs).all()  # padding rows: zeros moved into the bounds
+    assert venv.observation_space.contains(obs)
+    assert venv.observation_space.shape == (4, *venv.single_observation_space.shape) == obs.shape
+    assert venv.single_action_space.shape == (max(n), 2) and venv.action_space.shape == (4, max(n), 2)
     obs, rew, term, trunc, infos = venv.step(np.zeros((4, max(n), 2), np.float32))
-    assert rew.shape == term.shape == trunc.shape == (4, max(n))
-    assert not rew[pad].any() and not term[pad].any()
+    assert rew.shape == term.shape == trunc.shape == (4,)
+    assert not infos["uav_reward"][pad].any() and not infos["uav_terminated"][pad].any()
+    assert venv.observation_space.contains(obs)
     venv.close()
 
 
 @pytest.mark.parametrize(
     "bad, match",
     [
-        (lambda a: a[:, :3], r"shape \(num_envs, n_uavs, 2\) = \(2, 7, 2\).*\(2, 3, 2\)"),
+        (lambda a: a[:, :3], r"shape \(2, 7, 2\).*\(2, 3, 2\)"),
         (lambda a: a.astype(str), r"real numbers"),
         (lambda a: _set(a, (1, 2), np.nan), r"field 1, uav_2 must be finite"),
         (lambda a: _set(a, (0, 4), 1.5), r"field 0, uav_4 must be in \[-1, 1\]"),
@@ -175,7 +206,9 @@ def test_only_near_spheres_are_placed_and_contacts_are_the_same():
         venv = vector_env(fields, **kw)
         venv.core.push_all = push_all
         venv.reset(seed=5)
-        runs.append([venv.step(actions[t])[4]["collided"].copy() for t in range(200)])
+        runs.append(
+            [venv.step(np.where(venv.active[..., None], actions[t], 0.0))[4]["collided"].copy() for t in range(200)]
+        )
         venv.close()
     assert sum(c.sum() for c in runs[0]) >= 2
     assert all(np.array_equal(a, b) for a, b in zip(*runs))

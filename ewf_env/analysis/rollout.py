@@ -2,14 +2,22 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..core.formation_env import EWFFormationEnv, contact_names
+from ..core.batch import Snapshot, StepResult
+from ..core.episodes import contact_names
+from ..core.formation_env import EWFFormationEnv
 
 Policy = Callable[[dict[str, np.ndarray]], dict[str, np.ndarray]]
+SNAPSHOT_FIELDS = tuple(f.name for f in dataclasses.fields(Snapshot))
+
+
+def _items(snap: Snapshot):
+    return ((f, getattr(snap, f)) for f in SNAPSHOT_FIELDS)
 
 
 @dataclass
@@ -60,9 +68,9 @@ class Trajectory:
         return np.where(self.alive[:, None, :], out, np.inf)
 
 
-def _snapshot(env: EWFFormationEnv) -> tuple:
-    """What a Trajectory keeps of one step: ``_batch_snapshot`` of the env's one field."""
-    return tuple(a[0, : env.n].copy() for a in _batch_snapshot(env.core))
+def _snapshot(env: EWFFormationEnv) -> Snapshot:
+    """What a Trajectory keeps of one step of the single env: its field's ``FieldBatch.snapshot``."""
+    return env.core.snapshot().field(0, env.n)
 
 
 def run_episode(
@@ -96,26 +104,28 @@ def run_episode(
     return _trajectory(env.scenario, list(env.possible_agents), snaps, rewards, collisions, goal_step, env.t)
 
 
-def _trajectory(sc, agents: list[str], snaps: list[tuple], rewards, collisions, goal_step, steps: int) -> Trajectory:
-    """A Trajectory from per-step snapshots (``_snapshot``'s tuple) and reward rows."""
-    cols = [np.array(c) for c in zip(*snaps)]
+def _trajectory(sc, agents: list[str], snaps: list[Snapshot], rewards, collisions, goal_step, steps: int) -> Trajectory:
+    """A Trajectory from per-step snapshots of one field and reward rows."""
+    cols = Snapshot(*(np.array([getattr(s, f) for s in snaps]) for f in SNAPSHOT_FIELDS))
     return _from_columns(sc, agents, cols, {k: np.array(v) for k, v in rewards.items()}, collisions, goal_step, steps)
 
 
-def _from_columns(sc, agents: list[str], cols: list, rewards: dict, collisions, goal_step, steps: int) -> Trajectory:
-    """A Trajectory from ``_snapshot``'s quantities stacked over time and (T, N) reward arrays."""
+def _from_columns(
+    sc, agents: list[str], cols: Snapshot, rewards: dict, collisions, goal_step, steps: int
+) -> Trajectory:
+    """A Trajectory from one field's snapshots stacked over time and (T, N) reward arrays."""
     return Trajectory(
         dt=sc.dt,
         agents=agents,
         obstacles=sc.obstacles.copy(),
         goal=sc.goal.copy(),
-        position=cols[0],
-        heading=cols[1],
-        speed=cols[2],
-        ewf=cols[3],
-        speed_case=cols[4],
-        formation_position=cols[5],
-        alive=cols[6],
+        position=cols.position,
+        heading=cols.heading,
+        speed=cols.speed,
+        ewf=cols.ewf,
+        speed_case=cols.speed_case,
+        formation_position=cols.formation_position,
+        alive=cols.alive,
         rewards=rewards,
         collisions=collisions,
         goal_step=goal_step,
@@ -176,9 +186,9 @@ def run_episodes(scenarios: list, policy, seeds: list[int | None], batch: int | 
                     held[rows] = policy.act_batch(obs[rows])
         action = np.where(live[:, None], held, 0.0).astype(float).reshape(E, N, 2)
         out = core.step(action, hold=~running)
-        obs = out["obs"].reshape(E * N, -1)  # the step's observations; observed again after a refill
+        obs = out.obs.reshape(E * N, -1)  # the step's observations; observed again after a refill
         record.step(core, out, agents & running[:, None])
-        agents &= ~(out["terminated"] | out["truncated"])  # fields not running have no agents left
+        agents &= ~(out.terminated | out.truncated)  # fields not running have no agents left
         ended = np.nonzero(running & ~agents.any(axis=1))[0].tolist()
         for e in ended:
             done[job[e]] = record.trajectory(core, e)
@@ -199,20 +209,6 @@ def run_episodes(scenarios: list, policy, seeds: list[int | None], batch: int | 
     return [done[j] for j in range(jobs)]
 
 
-def _batch_snapshot(core) -> tuple:
-    """``_snapshot``'s quantities for every field of a batch, as (E, N, ...) arrays."""
-    E, N = core.E, core.N
-    return (
-        core.position,
-        core.heading,
-        core.speed,
-        core.expert.e_uav.reshape(E, N),
-        core.expert.case.reshape(E, N),
-        core.position + core.perception.to_formation.reshape(E, N, 2),
-        core.alive,
-    )
-
-
 class _BatchRecord:
     """What ``run_episode`` keeps of each field's episode, written for the whole batch at once.
 
@@ -227,37 +223,37 @@ class _BatchRecord:
     def __init__(self, core, capacity: int) -> None:
         self.capacity = capacity
         self.count = 0  # steps written so far
-        self.buffers: list[np.ndarray] | None = None
+        self.buffers: dict[str, np.ndarray] | None = None
         self.terms: dict[str, np.ndarray] = {}
         E = core.E
         self.first = [0] * E  # the step index of each field's first step since its reset
-        self.reset_snap: list[tuple] = [()] * E
+        self.reset_snap: list[Snapshot | None] = [None] * E
         self.collisions: list[list[tuple[int, str, list[str]]]] = [[] for _ in range(E)]
         self.goal_step: list[int | None] = [None] * E
 
     def start(self, core, e: int) -> None:
         n = int(core.n[e])
-        self.reset_snap[e] = tuple(a[e, :n].copy() for a in _batch_snapshot(core))
+        self.reset_snap[e] = core.snapshot().field(e, n)
         self.first[e] = self.count
         self.collisions[e], self.goal_step[e] = [], None
 
-    def step(self, core, out: dict, was: np.ndarray) -> None:
+    def step(self, core, out: StepResult, was: np.ndarray) -> None:
         """Record the step just taken; ``was`` (E, N): the agents live before it (fields not running
         have none)."""
-        snap = _batch_snapshot(core)
+        snap = core.snapshot()
         if self.buffers is None:
-            self.buffers = [np.empty((self.capacity,) + a.shape, dtype=a.dtype) for a in snap]
+            self.buffers = {f: np.empty((self.capacity,) + a.shape, dtype=a.dtype) for f, a in _items(snap)}
         row = self.count % self.capacity
-        for buf, a in zip(self.buffers, snap):
-            buf[row] = a
-        for name, v in out["terms"].items():
+        for f, a in _items(snap):
+            self.buffers[f][row] = a
+        for name, v in out.terms.items():
             if name not in self.terms:
                 self.terms[name] = np.empty((self.capacity,) + v.shape)
             np.copyto(self.terms[name][row], np.where(was, v, 0.0))
         self.count += 1
-        for e, i in zip(*np.nonzero(was & out["collided"])):
+        for e, i in zip(*np.nonzero(was & out.collided)):
             self.collisions[e].append(
-                (int(core.t[e]), f"uav_{i}", contact_names(out["touch_uu"][e, i], out["touch_uo"][e, i]))
+                (int(core.t[e]), f"uav_{i}", contact_names(out.touch_uu[e, i], out.touch_uo[e, i]))
             )
         for e in np.nonzero(core.goal_reached & was.any(axis=1))[0]:
             if self.goal_step[e] is None:
@@ -269,7 +265,11 @@ class _BatchRecord:
             raise RuntimeError(f"field {e} flew {self.count - first} steps, more than the record holds")
         rows = np.arange(first, self.count) % self.capacity
         assert self.buffers is not None
-        cols = [np.concatenate([r[None], buf[rows, e, :n]]) for r, buf in zip(self.reset_snap[e], self.buffers)]
+        first_snap = self.reset_snap[e]
+        assert first_snap is not None
+        cols = Snapshot(
+            *(np.concatenate([getattr(first_snap, f)[None], self.buffers[f][rows, e, :n]]) for f in SNAPSHOT_FIELDS)
+        )
         rewards = {name: buf[rows, e, :n] for name, buf in self.terms.items()}
         agents = [f"uav_{i}" for i in range(n)]
         return _from_columns(

@@ -70,6 +70,53 @@ PER_FIELD = frozenset(
 )
 
 
+@dataclasses.dataclass
+class StepResult:
+    """One step of every field of a batch: (E, N) per UAV unless said (``FieldBatch.step``).
+
+    Rows of padding UAVs, of UAVs that had left and of held fields are meaningless."""
+
+    obs: np.ndarray  # (E, N, obs_dim) float32, after the step
+    reward: np.ndarray  # the sum of ``terms``
+    terms: dict[str, np.ndarray]  # term -> (E, N), ``rewards.REWARD_TERMS``
+    terminated: np.ndarray  # bool: a contact in this step, or the goal reached
+    truncated: np.ndarray  # bool: max_cycles reached
+    collided: np.ndarray  # bool: a live UAV touched something in this step
+    touch_uu: np.ndarray  # (E, N, N) bool: UAV i touches UAV j
+    touch_uo: np.ndarray  # (E, N, M) bool: UAV i touches obstacle m
+    heading_cmd: np.ndarray  # what was flown
+    speed_cmd: np.ndarray
+    formation_error: np.ndarray  # m, after the step
+    expert_heading: np.ndarray  # the expert's command the step was flown on
+    expert_speed: np.ndarray
+    ewf: np.ndarray  # its E_uav
+    speed_case: np.ndarray
+    alive_before: np.ndarray  # bool: the UAVs live before the step
+
+
+@dataclasses.dataclass
+class Snapshot:
+    """What a trajectory keeps of every field at one instant, (E, N, ...) (``FieldBatch.snapshot``)."""
+
+    position: np.ndarray  # (E, N, 2)
+    heading: np.ndarray
+    speed: np.ndarray
+    ewf: np.ndarray  # the expert's E_uav on the current perception
+    speed_case: np.ndarray
+    formation_position: np.ndarray  # (E, N, 2)
+    alive: np.ndarray
+
+    def field(self, e: int, n: int) -> Snapshot:
+        """Field ``e``'s first ``n`` rows, copied."""
+        return Snapshot(*(getattr(self, f.name)[e, :n].copy() for f in dataclasses.fields(self)))
+
+
+def rows(a: np.ndarray) -> np.ndarray:
+    """An (E, N, ...) array as the (E N, ...) flat rows the guidance law works on (row e N + i is
+    UAV i of field e); a view where numpy can give one. The one place the two conventions meet."""
+    return a.reshape(-1, *a.shape[2:])
+
+
 def norm(v: np.ndarray) -> np.ndarray:
     """|v| over the last axis of size 2."""
     return np.sqrt(v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1])
@@ -356,15 +403,23 @@ class FieldBatch:
             )
         return absolute_commands(action, sc.v_min, sc.v_max)
 
-    def step(self, action: np.ndarray, hold: np.ndarray | None = None) -> dict:
+    def snapshot(self) -> Snapshot:
+        """The trajectory quantities of every field now (views of the state: copy to keep)."""
+        E, N = self.E, self.N
+        return Snapshot(
+            position=self.position,
+            heading=self.heading,
+            speed=self.speed,
+            ewf=self.expert.e_uav.reshape(E, N),
+            speed_case=self.expert.case.reshape(E, N),
+            formation_position=self.position + self.perception.to_formation.reshape(E, N, 2),
+            alive=self.alive,
+        )
+
+    def step(self, action: np.ndarray, hold: np.ndarray | None = None) -> StepResult:
         """Step every field with validated actions (E, N, 2) (padding and departed rows ignored);
         fields where ``hold`` (E,) is True keep their state (an action-repeat loop that has
-        stopped for them) and their outputs are meaningless.
-
-        Returns a dict of arrays: ``obs`` (E, N, obs_dim), ``reward`` (E, N), ``terms`` {term: (E, N)},
-        ``terminated``, ``truncated``, ``collided`` (E, N), ``touch_uu`` (E, N, N), ``touch_uo``
-        (E, N, M), ``heading_cmd``, ``speed_cmd``, ``formation_error`` (E, N) and ``expert``, the
-        command of the step (flat rows)."""
+        stopped for them, a field waiting for its reset) and their outputs are meaningless."""
         self.ensure_world()
         sc, E, N = self.sc, self.E, self.N
         flat_action = action.reshape(E * N, 2)
@@ -448,21 +503,24 @@ class FieldBatch:
         truncated = np.repeat((self.t >= self.max_cycles)[:, None], N, axis=1)
         terminated = collided | goal_reached[:, None]
         self.alive = alive & ~collided
-        return {
-            "obs": obs,
-            "reward": reward,
-            "terms": terms,
-            "terminated": terminated,
-            "truncated": truncated,
-            "collided": collided,
-            "touch_uu": touch_uu,
-            "touch_uo": touch_uo,
-            "heading_cmd": heading_cmd.reshape(E, N),
-            "speed_cmd": speed_cmd.reshape(E, N),
-            "formation_error": form_err,
-            "expert": expert,
-            "alive_before": alive,
-        }
+        return StepResult(
+            obs=obs,
+            reward=reward,
+            terms=terms,
+            terminated=terminated,
+            truncated=truncated,
+            collided=collided,
+            touch_uu=touch_uu,
+            touch_uo=touch_uo,
+            heading_cmd=heading_cmd.reshape(E, N),
+            speed_cmd=speed_cmd.reshape(E, N),
+            formation_error=form_err,
+            expert_heading=expert.heading.reshape(E, N),
+            expert_speed=expert.speed.reshape(E, N),
+            ewf=expert.e_uav.reshape(E, N),
+            speed_case=expert.case.reshape(E, N),
+            alive_before=alive,
+        )
 
     def _near(self, speed: np.ndarray) -> np.ndarray:
         """(E, N) UAVs that may touch something after this step (from the distances of the last

@@ -10,53 +10,13 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from ..guidance.expert import ExpertCommand
 from .actions import absolute_actions, absolute_commands, validate_actions
-from .batch import FieldBatch, norm
+from .batch import FieldBatch
+from .episodes import AgentInfo, contact_names
 from .outcome import uav_success
-from .rewards import REWARD_TERMS
 from .scenario import Scenario, load_scenario
 
-
-def contact_names(touch_uu: np.ndarray, touch_uo: np.ndarray) -> list[str]:
-    """What one UAV touched, from its rows of the contact matrices: ``uav_j`` names, then ``obstacle_m``."""
-    return [f"uav_{j}" for j in np.nonzero(touch_uu)[0]] + [f"obstacle_{m}" for m in np.nonzero(touch_uo)[0]]
-
-
-def agent_infos(
-    rows: list[int],
-    terms: dict[str, np.ndarray],
-    expert_heading: np.ndarray,
-    expert_speed: np.ndarray,
-    ewf: np.ndarray,
-    speed_case: np.ndarray,
-    heading_cmd: np.ndarray,
-    speed_cmd: np.ndarray,
-    form_err: np.ndarray,
-    collided: np.ndarray,
-    touch_uu: np.ndarray | None,
-    touch_uo: np.ndarray | None,
-) -> list[dict[str, Any]]:
-    """The info dict (the class docstring's **Infos**) of each UAV row in ``rows``, from per-row
-    arrays; the env and ``training.batch_vec_env`` both build their infos with it."""
-    term_names = tuple(terms)
-    per_row_terms = list(zip(*(v.tolist() for v in terms.values())))  # [i] = row i's terms
-    e_head, e_speed, e_ewf, e_case = expert_heading.tolist(), expert_speed.tolist(), ewf.tolist(), speed_case.tolist()
-    h_cmd, v_cmd, err_l, collided_l = heading_cmd.tolist(), speed_cmd.tolist(), form_err.tolist(), collided.tolist()
-    return [
-        {
-            "reward_terms": dict(zip(term_names, per_row_terms[i])),
-            "expert_heading": e_head[i],
-            "expert_speed": e_speed[i],
-            "ewf": e_ewf[i],
-            "speed_case": e_case[i],
-            "heading_cmd": h_cmd[i],
-            "speed_cmd": v_cmd[i],
-            "formation_error": err_l[i],
-            "collided_with": contact_names(touch_uu[i], touch_uo[i]) if collided_l[i] else [],
-        }
-        for i in rows
-    ]
+__all__ = ["EWFFormationEnv", "contact_names"]
 
 
 class EWFFormationEnv(ParallelEnv):
@@ -221,18 +181,7 @@ class EWFFormationEnv(ParallelEnv):
         self._started = True
         self.agents = list(self.possible_agents)
         obs = core.observe()
-        e, n = self.expert, self.n
-        infos = self._infos(
-            self.agents,
-            e,
-            dict.fromkeys(REWARD_TERMS, np.zeros(n)),
-            e.heading,
-            e.speed,
-            norm(self.perception.to_formation),
-            np.zeros(n, dtype=bool),
-            None,
-            None,
-        )
+        infos = self._infos(self.agents, AgentInfo.at_reset(core))
         return {a: obs[self._index[a]] for a in self.agents}, infos
 
     def step(self, actions: dict[str, Any]):
@@ -242,74 +191,27 @@ class EWFFormationEnv(ParallelEnv):
             raise RuntimeError("step() with no live agents: call reset() first (or after the episode ended)")
         action = validate_actions(actions, self.agents, self._index, self.n)
         out = self.core.step(action[None])
-        obs = out["obs"][0]
-        terms = {k: v[0] for k, v in out["terms"].items()}
-        reward, collided = out["reward"][0], out["collided"][0]
-        goal_reached, truncated = bool(self.core.goal_reached[0]), bool(out["truncated"][0, 0])
+        obs = out.obs[0]
+        goal_reached, truncated = bool(self.core.goal_reached[0]), bool(out.truncated[0, 0])
 
         observations, rewards, terminations, truncations = {}, {}, {}, {}
-        reward_l, collided_l = reward.tolist(), collided.tolist()
+        reward_l, collided_l = out.reward[0].tolist(), out.collided[0].tolist()
         for a in self.agents:
             i = self._index[a]
             observations[a] = obs[i]
             rewards[a] = reward_l[i]
             terminations[a] = collided_l[i] or goal_reached
             truncations[a] = truncated
-        infos = self._infos(
-            self.agents,
-            out["expert"],
-            terms,
-            out["heading_cmd"][0],
-            out["speed_cmd"][0],
-            out["formation_error"][0],
-            collided,
-            out["touch_uu"][0],
-            out["touch_uo"][0],
-        )
+        infos = self._infos(self.agents, AgentInfo.of_step(out))
         self.agents = [a for a in self.agents if not (terminations[a] or truncations[a])]
         if self.render_mode == "human":
             self.render()
         return observations, rewards, terminations, truncations, infos
 
-    def _infos(
-        self,
-        agents: list[str],
-        expert: ExpertCommand,
-        terms: dict[str, np.ndarray],
-        heading_cmd: np.ndarray,
-        speed_cmd: np.ndarray,
-        form_err: np.ndarray,
-        collided: np.ndarray,
-        touch_uu: np.ndarray | None,
-        touch_uo: np.ndarray | None,
-    ) -> dict[str, dict[str, Any]]:
-        """Per-agent infos of the step that flew ``expert``'s command (plus the residual); reset gives
-        the same keys (zero reward terms, the expert's commands)."""
-        rows = [self._index[a] for a in agents]
-        e = expert
-        infos = {}
-        for a, info in zip(
-            agents,
-            agent_infos(
-                rows,
-                terms,
-                e.heading,
-                e.speed,
-                e.e_uav,
-                e.case,
-                heading_cmd,
-                speed_cmd,
-                form_err,
-                collided,
-                touch_uu,
-                touch_uo,
-            ),
-        ):
-            if self.numeric_infos:  # numbers only, for clients that turn infos into tensors (TorchRL)
-                info.update({f"reward_{k}": v for k, v in info.pop("reward_terms").items()})
-                info["collided"] = float(bool(info.pop("collided_with")))
-            infos[a] = info
-        return infos
+    def _infos(self, agents: list[str], info: AgentInfo) -> dict[str, dict[str, Any]]:
+        """Per-agent infos (the class docstring's **Infos**) of ``agents``."""
+        cells = [(0, self._index[a]) for a in agents]
+        return dict(zip(agents, info.dicts(cells, numeric=self.numeric_infos)))
 
     def state(self) -> np.ndarray:
         if not self._started:

@@ -1,202 +1,485 @@
-"""The batched env: E fields stepped at once, arrays in and out (``ewf_env.vector_env``).
+"""The batched core as Gymnasium vector envs (``gymnasium.vector.VectorEnv``), two shapes of one engine.
 
-from ewf_env import vector_env
-from ewf_env.suite import suite_scenario
-venv = vector_env([suite_scenario("open", s) for s in range(95_000, 95_064)], k_neighbours=9)
-obs, infos = venv.reset(seed=0)                    # (E, N, obs_dim) float32
-obs, rew, term, trunc, infos = venv.step(actions)  # actions (E, N, 2); rew, term, trunc (E, N)
+    from ewf_env import vector_env, uav_slot_env
+    venv = vector_env("paper", num_envs=8)            # E fields: obs (E, N, obs_dim), actions (E, N, 2)
+    slots = uav_slot_env("open", num_envs=64)         # 64 UAV sub-envs: obs (64, obs_dim), actions (64, 2)
+    slots = gymnasium.make_vec("ewf/UAVSlots-v0", num_envs=64, vectorization_mode="vector_entry_point")
+
+Both are presenters of ``core.episodes.EpisodeBatch``: the episode rules (action repeat, the
+zero-scale mask, the probe, the episode end, success, auto-reset, field streams) live there.
+
+**Auto-reset**: ``metadata["autoreset_mode"]`` is ``AutoresetMode.NEXT_STEP`` by default,
+Gymnasium's default and the mode its vector wrappers (``RecordEpisodeStatistics`` counts the step
+after an episode's end as the reset) and RLlib's env runners assume: the step after a sub-env's
+episode ended returns its first observation, reward 0 and no flags, and ignores its action. A
+field that waits for its reset is held for that step (it costs one held row of the batch).
+``autoreset_mode=AutoresetMode.SAME_STEP`` resets at once (SB3's rule) and returns the last
+observation in ``infos["final_obs"]`` (an object array, ``infos["_final_obs"]`` the mask) and the
+last step's infos in ``infos["final_info"]``; the top-level infos of those sub-envs are then the
+new episode's reset infos, as Gymnasium's ``SyncVectorEnv`` does. Either way every field flies
+the same transitions (tests/test_episodes.py).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
 
 from .actions import _REAL_KINDS
-from .batch import FieldBatch
-from .outcome import episode_success, uav_success
+from .episodes import AgentInfo, EpisodeBatch, EpisodeStep
 from .scenario import Scenario, ScenarioError, load_scenario
 
+RENDER_FPS = 50  # one frame per 0.02 s step: videos play in real time
 
-class VectorFormationEnv:
-    """E fields of ``EWFFormationEnv`` stepped together by one ``core.batch.FieldBatch``.
 
-    Each field is what ``EWFFormationEnv(scenario_e)`` is (the same spaces, dynamics, rewards,
-    episode end), and flies bit for bit as that env does alone, auto-resets included
-    (tests/test_vector_env.py). The fields may differ in geometry, UAV count and obstacle count
-    (``core.batch``: which fields can share a batch, and the padding rule).
+def _info_arrays(info: AgentInfo, pick=None) -> dict[str, Any]:
+    """An ``AgentInfo`` as Gymnasium infos (a dict of arrays), rows taken by ``pick`` (default all)."""
 
-    **Rows**: N = the largest UAV count; row (e, i) is ``uav_i`` of field e. Rows of a field with
-    fewer UAVs are padding, never active.
+    def take(a):
+        return a if pick is None else pick(a)
 
-    **reset(seed=None)** -> ``obs`` (E, N, obs_dim) float32, ``infos``. ``seed`` an int s seeds
-    field e with s + e (as Gymnasium's and SB3's vector envs), a sequence of E ints (or None)
-    seeds each field; None continues each field's own generator.
+    out: dict[str, Any] = {"reward_terms": {k: take(v) for k, v in info.reward_terms.items()}}
+    for key in ("expert_heading", "expert_speed", "ewf", "speed_case", "heading_cmd", "speed_cmd", "formation_error"):
+        out[key] = take(getattr(info, key))
+    out["collided"] = take(info.collided)
+    return out
 
-    **step(actions)**: ``actions`` (E, N, 2) real numbers in [-1, 1] for every active row
-    (``infos["active"]`` of the previous call); other rows are ignored, NaN included. Returns
-    ``obs`` (E, N, obs_dim) float32, ``rewards`` (E, N) float64, ``terminations`` and
-    ``truncations`` (E, N) bool, ``infos``. Rows not active in this step get reward 0 and False
-    flags. A field whose episode ends in this step (no agent left) is **reset at once**: its
-    ``obs`` row is the first observation of the next episode (its generator continues), the last
-    one is ``infos["final_observation"]``; its rewards and flags are those of the step that ended
-    it.
 
-    **Infos**, a dict of arrays: ``active`` (E, N) the rows that act next; ``n_uavs`` (E,);
-    after a step also ``reward_terms`` {term: (E, N)}, ``expert_heading``, ``expert_speed``,
-    ``ewf``, ``speed_case``, ``heading_cmd``, ``speed_cmd``, ``formation_error``, ``collided``
-    (E, N), the per-agent infos of ``EWFFormationEnv`` as arrays; ``episode_end`` (E,) the fields
-    reset in this step, with their ``final_observation`` (E, N, obs_dim), ``uav_success`` (E, N)
-    and ``episode_success`` (E,) (the harness's definitions, ``core.outcome``; zero elsewhere).
+def _check_actions(actions: Any, shape: tuple[int, ...], active: np.ndarray, where) -> np.ndarray:
+    """``actions`` as float64 of ``shape`` with rows not ``active`` zeroed, or the ValueError naming
+    the first bad row (``where(index) -> str``); nothing is changed before this returns."""
+    try:
+        arr = np.asarray(actions)
+    except (TypeError, ValueError):
+        arr = None
+    if arr is None or arr.dtype.kind not in _REAL_KINDS:
+        kind = type(actions).__name__ if arr is None else str(arr.dtype)
+        raise ValueError(f"actions must be real numbers in an array of shape {shape}, got {kind}")
+    if arr.shape != shape:
+        raise ValueError(f"actions must have shape {shape} (heading, speed per UAV), got {arr.shape}")
+    arr = np.where(active[..., None], arr.astype(float), 0.0)
+    bad = ~(np.abs(arr) <= 1.0 + 1e-6).all(axis=-1)  # NaN fails every comparison, inf the bound
+    if bad.any():
+        index = tuple(int(v) for v in np.argwhere(bad)[0])
+        what = "finite" if not np.isfinite(arr[index]).all() else "in [-1, 1] (the action space)"
+        raise ValueError(f"action of {where(index)} must be {what}, got {arr[index].tolist()}")
+    return np.clip(arr, -1.0, 1.0)
 
-    **Bad input** (the single env's errors, naming the field and UAV): actions of another shape,
-    dtype or range raise ``ValueError`` and change no field; a scenario that is invalid or cannot
-    share the batch raises ``ScenarioError`` naming its index.
-    """
 
-    metadata = {"name": "ewf_formation_vector_v1"}
+def _seeds(seed: int | Sequence[int | None] | None, count: int, firsts: Sequence[int]) -> list[int | None]:
+    """Per-field seeds from Gymnasium's ``reset(seed=...)``: an int s seeds sub-env i with s + i (a
+    field with the seed of its first sub-env, ``firsts``), a sequence gives one per sub-env."""
+    if seed is None:
+        return [None] * len(firsts)
+    if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+        return [int(seed) + f for f in firsts]
+    if isinstance(seed, (str, bytes)) or not isinstance(seed, Sequence):
+        raise ValueError(f"seed must be an int, None or a sequence of {count} seeds, got {seed!r}")
+    seeds = list(seed)
+    if len(seeds) != count:
+        raise ValueError(f"seed must be an int, None or a sequence of {count} seeds, got {len(seeds)}")
+    return [seeds[f] for f in firsts]
 
-    def __init__(self, scenarios: Sequence[Scenario]) -> None:
-        self.core = FieldBatch(list(scenarios))
-        self.num_envs, self.n_uavs = self.core.E, self.core.N
-        self.single_observation_space = self.core.layout.space()
-        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        self.active = np.zeros((self.num_envs, self.n_uavs), dtype=bool)
+
+def _field_view(core, e: int) -> SimpleNamespace:
+    """What ``render.render_frame`` reads of one field of a batch, under the single env's names;
+    its camera sees the field's own altitude layer."""
+    n, N = int(core.n[e]), core.N
+    rows = slice(e * N, e * N + n)
+    world = core.world
+    return SimpleNamespace(
+        scenario=core.scenarios[e],
+        position=core.position[e, :n],
+        alive=core.alive[e, :n],
+        perception=SimpleNamespace(to_formation=core.perception.to_formation[rows]),
+        ray_hits=core.ray_hits[rows],
+        ray_distances=core.ray_distances[rows],
+        ray_angles=core.ray_angles,
+        t=int(core.t[e]),
+        world=SimpleNamespace(camera_image=lambda *args: world.camera_image(*args, field=e)),
+    )
+
+
+class _BatchVectorEnv(VectorEnv):
+    """What both vector views share: the episode batch, reset, render, close."""
+
+    episodes: EpisodeBatch
+    _closed = True  # until _setup: a constructor that failed has nothing to close
+
+    def _setup(self, render_mode: str | None) -> None:
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.render_mode = render_mode
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._closed = False
-        self._started = False
+        self.last_step: EpisodeStep | None = None  # the engine's typed result of the last step
+
+    @property
+    def core(self):
+        """The ``core.batch.FieldBatch`` underneath."""
+        return self.episodes.core
 
     @property
     def scenarios(self) -> list[Scenario]:
-        return self.core.scenarios
+        return self.episodes.core.scenarios
 
-    # -- API ---------------------------------------------------------------------------------------
-    def reset(self, seed: int | Sequence[int | None] | None = None, options: dict | None = None):
+    def _check_open(self, call: str) -> None:
         if self._closed:
-            raise RuntimeError("reset() after close(): create a new vector env")
-        E = self.num_envs
-        if seed is None or isinstance(seed, (int, np.integer)):
-            seeds = [None] * E if seed is None else [int(seed) + e for e in range(E)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != E:
-                raise ValueError(f"seed must be an int, None or a sequence of {E} seeds, got {len(seeds)}")
-        self.core.reset_fields(list(range(E)), seeds)
-        self.active = self.core.alive.copy()
-        self._started = True
-        obs = self._observe()
-        return obs, {"active": self.active.copy(), "n_uavs": self.core.n.copy()}
-
-    def step(self, actions: Any):
-        if self._closed:
-            raise RuntimeError("step() after close(): create a new vector env")
-        if not self._started:
+            raise RuntimeError(f"{call}() after close(): create a new vector env")
+        if call == "step" and not self.episodes.started:
             raise RuntimeError("step() before reset(): call reset() first")
-        action = self._validate(actions)
-        core, E, N = self.core, self.num_envs, self.n_uavs
-        out = core.step(action)
-        was = self.active
-        terminations = out["terminated"] & was
-        truncations = out["truncated"] & was
-        rewards = np.where(was, out["reward"], 0.0)
-        still = was & ~(terminations | truncations)
-        ended = ~still.any(axis=1)
-        expert = out["expert"]
-        infos: dict[str, Any] = {
-            "reward_terms": {k: np.where(was, v, 0.0) for k, v in out["terms"].items()},
-            "expert_heading": expert.heading.reshape(E, N),
-            "expert_speed": expert.speed.reshape(E, N),
-            "ewf": expert.e_uav.reshape(E, N),
-            "speed_case": expert.case.reshape(E, N),
-            "heading_cmd": out["heading_cmd"],
-            "speed_cmd": out["speed_cmd"],
-            "formation_error": out["formation_error"],
-            "collided": out["collided"] & was,
-            "episode_end": ended,
-            "n_uavs": core.n.copy(),
-        }
-        obs = out["obs"]
-        obs[~core.valid] = 0.0
-        final_obs = np.zeros_like(obs)
-        success = np.zeros((E, N), dtype=bool)
-        done = np.nonzero(ended)[0].tolist()
-        if done:
-            final_obs[done] = obs[done]
-            for e in done:
-                n = int(core.n[e])
-                err = core.goal_error[e, :n] if core.goal_error_set[e] else None
-                success[e, :n] = uav_success(
-                    bool(core.goal_reached[e]), core.contact[e, :n], core.intrusion[e, :n], err
-                )
-            core.reset_fields(done)
-            obs = obs.copy()
-            obs[done] = self._observe()[done]
-            still[done] = core.alive[done]
-        infos["final_observation"] = final_obs
-        infos["uav_success"] = success
-        infos["episode_success"] = np.array(
-            [bool(ended[e]) and episode_success(success[e, : core.n[e]]) for e in range(E)], dtype=bool
-        )
-        self.active = still
-        infos["active"] = still.copy()
-        return obs, rewards, terminations, truncations, infos
 
-    def _observe(self) -> np.ndarray:
-        obs = self.core.observe().reshape(self.num_envs, self.n_uavs, -1)
-        obs[~self.core.valid] = 0.0  # padding rows
-        return obs
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        """One (H, W, 3) frame per field (``render_mode="rgb_array"``), as ``EWFFormationEnv.render``."""
+        self._check_open("render")
+        if self.render_mode is None:
+            return None
+        if not self.episodes.started:
+            raise RuntimeError("render() before reset(): call reset() first")
+        from .render import render_frame
 
-    def close(self) -> None:
-        self.core.close()
+        core = self.episodes.core
+        core.ensure_world()
+        return tuple(render_frame(_field_view(core, e)) for e in range(core.E))
+
+    def close(self, **kwargs: Any) -> None:
+        if not self._closed:
+            self.episodes.close()
         self._closed = True
 
-    # -- input checks --------------------------------------------------------------------------------
-    def _validate(self, actions: Any) -> np.ndarray:
-        """(E, N, 2) float64 actions with inactive rows zeroed, or the error naming what is wrong
-        (nothing is changed before this returns)."""
+
+class VectorFormationEnv(_BatchVectorEnv):
+    """E fields of ``EWFFormationEnv``, each a sub-env of a Gymnasium ``VectorEnv`` (``ewf_env.vector_env``).
+
+    Each field is what ``EWFFormationEnv(scenario_e)`` is (the same dynamics, rewards, episode end:
+    UAVs leave one by one, the episode ends when none is left) and flies bit for bit as that env
+    does alone, auto-resets included (tests/test_vector_env.py). The fields may differ in geometry,
+    UAV count and obstacle count (``core.batch``: which fields can share a batch, the padding rule).
+
+    **Spaces**: ``single_observation_space`` ``Box`` (N, obs_dim), ``single_action_space``
+    ``Box(-1, 1, (N, 2))``, N the largest UAV count; row i is ``uav_i``; the rows of a field with
+    fewer UAVs are padding (never active; their observation is zeros moved into the bounds). ``observation_space`` and
+    ``action_space`` are their batches over E.
+
+    **step(actions)**: ``actions`` (E, N, 2) real numbers in [-1, 1] for every active row
+    (``infos["active"]``); other rows are ignored, NaN included. Returns ``obs`` (E, N, obs_dim)
+    float32, ``rewards`` (E,) the field's team reward (the sum over the UAVs that acted),
+    ``terminations`` / ``truncations`` (E,) (the field's episode ended: truncated when a UAV
+    reached ``max_cycles`` in its last step, else terminated), ``infos``.
+
+    **Infos** (dicts of arrays): ``uav_reward``, ``uav_terminated``, ``uav_truncated`` (E, N), each
+    UAV's own; ``active`` (E, N) the rows that act next; ``n_uavs`` (E,); the per-agent infos of
+    ``EWFFormationEnv`` as (E, N) arrays (``reward_terms`` {term: (E, N)}, ``expert_heading``,
+    ``expert_speed``, ``ewf``, ``speed_case``, ``heading_cmd``, ``speed_cmd``,
+    ``formation_error``, ``collided``); at an episode end ``uav_success`` (E, N) and
+    ``episode_success`` (E,) (``core.outcome``), masked by ``_uav_success`` / ``_episode_success``.
+    **reset(seed)**: an int s seeds field e with s + e; a sequence of E seeds, one each.
+
+    **Bad input**: actions of another shape, dtype or range raise ``ValueError`` naming the field
+    and UAV and change nothing; a scenario that is invalid or cannot share the batch raises
+    ``ScenarioError`` naming its index.
+    """
+
+    metadata = {
+        "name": "ewf_formation_vector_v2",
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+        "render_modes": ["rgb_array"],
+        "render_fps": RENDER_FPS,
+    }
+
+    def __init__(
+        self,
+        scenarios: Sequence[Scenario | str | dict],
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        render_mode: str | None = None,
+    ) -> None:
+        self.episodes = EpisodeBatch(list(scenarios), cut="last", autoreset_mode=autoreset_mode)
+        self.metadata = dict(self.metadata, autoreset_mode=self.episodes.autoreset_mode)
+        core = self.episodes.core
+        self.num_envs, self.n_uavs = core.E, core.N
+        one = core.layout.space()
+        self.single_observation_space = spaces.Box(
+            np.broadcast_to(one.low, (core.N, *one.shape)).copy(),
+            np.broadcast_to(one.high, (core.N, *one.shape)).copy(),
+            dtype=one.dtype,
+        )
+        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(core.N, 2), dtype=np.float32)
+        self._setup(render_mode)
+
+    @property
+    def active(self) -> np.ndarray:
+        return self.episodes.active
+
+    def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict | None = None):
+        self._check_open("reset")
+        obs = self.episodes.reset(_seeds(seed, self.num_envs, list(range(self.num_envs))))
+        infos = _info_arrays(AgentInfo.at_reset(self.core))
+        infos.update(active=self.active.copy(), n_uavs=self.core.n.copy())
+        return obs, infos
+
+    def step(self, actions: Any):
+        self._check_open("step")
         E, N = self.num_envs, self.n_uavs
-        try:
-            arr = np.asarray(actions)
-        except (TypeError, ValueError):
-            arr = None
-        if arr is None or arr.dtype.kind not in _REAL_KINDS:
-            kind = type(actions).__name__ if arr is None else str(arr.dtype)
-            raise ValueError(f"actions must be real numbers in an (E, N, 2) = ({E}, {N}, 2) array, got {kind}")
-        if arr.shape != (E, N, 2):
-            raise ValueError(
-                f"actions must have shape (num_envs, n_uavs, 2) = ({E}, {N}, 2) (heading, speed per UAV), "
-                f"got {arr.shape}"
-            )
-        arr = np.where(self.active[..., None], arr.astype(float), 0.0)
-        bad = ~(np.abs(arr) <= 1.0 + 1e-6).all(axis=2)  # NaN fails every comparison, inf the bound
-        if bad.any():
-            e, i = (int(v) for v in np.argwhere(bad)[0])
-            what = "finite" if not np.isfinite(arr[e, i]).all() else "in [-1, 1] (the action space)"
-            raise ValueError(f"action of field {e}, uav_{i} must be {what}, got {arr[e, i].tolist()}")
-        return np.clip(arr, -1.0, 1.0)
+        action = _check_actions(actions, (E, N, 2), self.active, lambda ix: f"field {ix[0]}, uav_{ix[1]}")
+        s = self.last_step = self.episodes.step(action)
+        truncations = s.ended & (s.truncated & s.acted).any(axis=1)
+        terminations = s.ended & ~truncations
+        infos = _info_arrays(s.info)
+        infos.update(
+            uav_reward=s.reward,
+            uav_terminated=s.terminated,
+            uav_truncated=s.truncated,
+            active=s.active,
+            n_uavs=self.core.n.copy(),
+            uav_success=s.uav_success,
+            _uav_success=s.ended.copy(),
+            episode_success=s.episode_success,
+            _episode_success=s.ended.copy(),
+        )
+        if self.episodes.autoreset_mode == AutoresetMode.SAME_STEP and s.ended.any():
+            final = np.full(E, None, dtype=object)
+            for e in np.nonzero(s.ended)[0]:
+                final[e] = s.final_obs[e]
+            step_infos = dict(infos)
+            assert s.start_info is not None
+            fresh = _info_arrays(s.start_info)
+            for key, value in fresh.items():  # the new episodes' reset infos, as SyncVectorEnv
+                infos[key] = (
+                    {k: np.where(s.ended[:, None], v, infos[key][k]) for k, v in value.items()}
+                    if isinstance(value, dict)
+                    else np.where(s.ended[:, None], value, infos[key])
+                )
+            infos.update(final_obs=final, _final_obs=s.ended.copy(), final_info=step_infos, _final_info=s.ended.copy())
+        return s.obs, s.reward.sum(axis=1), terminations, truncations, infos
 
 
-def vector_env(
-    scenario: str | dict | Scenario | Sequence[str | dict | Scenario] = "paper",
-    num_envs: int | None = None,
-    **overrides: Any,
-) -> VectorFormationEnv:
-    """E fields at once: ``scenario`` one scenario (flown in ``num_envs`` fields, each with its
-    own generator) or a list of E; ``overrides`` apply to every field (``load_scenario``)."""
-    many = isinstance(scenario, (list, tuple))
-    items = list(scenario) if many else [scenario] * (1 if num_envs is None else num_envs)
-    if many and num_envs is not None and num_envs != len(items):
-        raise ValueError(f"num_envs={num_envs} but {len(items)} scenarios were given; pass one or the other")
-    if not items:
-        raise ValueError("vector_env needs at least one field (num_envs >= 1)")
-    if isinstance(num_envs, bool) or (num_envs is not None and (not isinstance(num_envs, int) or num_envs < 1)):
-        raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+class UAVSlotVectorEnv(_BatchVectorEnv):
+    """Every UAV of K fields one sub-env of a Gymnasium ``VectorEnv`` (``ewf_env.uav_slot_env``).
+
+    One policy shared by all UAVs, as train.py trains: sub-env j is one UAV (``slot_field[j]``,
+    ``slot_uav[j]``) of one field, fields stepped together in one ``core.batch.FieldBatch``.
+
+    Args:
+        fields: one per field: a scenario, or ``episode_seed -> scenario`` (a new field every
+            episode, e.g. ``ewf_env.suite.SuiteFieldSampler``; it must keep the field's UAV count,
+            since a vector env has a fixed number of sub-envs).
+        action_repeat: env steps (0.02 s) each action is held for; a step of this env is a decision.
+        probe_target: the learnability probe's reward instead of the env's (``core.episodes``).
+        autoreset_mode: see the module docstring.
+        overrides: scenario fields every field gets.
+
+    **What a slot does when its UAV leaves before its field ends**: it does not. A UAV that
+    touches something, or the goal, or ``max_cycles``, ends its field's episode for every slot of
+    that field in the same step (``EpisodeBatch(cut="first")``): the UAV that left gets its own
+    flags (``terminated`` for a contact or the goal, ``truncated`` at ``max_cycles``); the other
+    slots of the field are *cut*: ``truncated=True`` and ``infos["episode_cut"]``, so a learner
+    bootstraps their value as at a time limit; all reset together. A vector env has no notion of
+    an inactive sub-env, so the alternative (a slot that goes on with dummy transitions) would
+    train the policy and the critic on actions with no effect. What it gives up is the rest of an
+    episode that has already failed (any contact fails it). The transitions are those of
+    ``training.batch_vec_env.BatchAgentVecEnv``, SB3's view of this env.
+
+    **Spaces**: ``single_observation_space`` the env's per-UAV ``Box`` (obs_dim,),
+    ``single_action_space`` ``Box(-1, 1, (2,))``. **Rewards** (K,) per UAV, summed over the held
+    steps. **reset(seed)**: an int s seeds slot j with s + j, so a field with the seed of its
+    first slot (SB3's rule); a stream field draws each episode's seed from that generator.
+
+    **Infos** (dicts of arrays over the K slots): the per-agent infos (``reward_terms``
+    {term: (K,)}, ``expert_heading``, ``expert_speed``, ``ewf``, ``speed_case``, ``heading_cmd``,
+    ``speed_cmd``, ``formation_error``, ``collided``), ``episode_cut`` (K,), and at an episode end
+    ``uav_success`` and ``episode_success`` (K,) masked by ``_uav_success`` / ``_episode_success``.
+    """
+
+    metadata = {
+        "name": "ewf_uav_slots_v0",
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+        "render_modes": ["rgb_array"],
+        "render_fps": RENDER_FPS,
+    }
+
+    def __init__(
+        self,
+        fields: Sequence[Any],
+        action_repeat: int = 1,
+        probe_target: float | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        render_mode: str | None = None,
+        **overrides: Any,
+    ) -> None:
+        self.episodes = EpisodeBatch(
+            list(fields),
+            overrides=overrides,
+            action_repeat=action_repeat,
+            probe_target=probe_target,
+            cut="first",
+            autoreset_mode=autoreset_mode,
+            fixed_counts=True,
+        )
+        self.metadata = dict(self.metadata, autoreset_mode=self.episodes.autoreset_mode)
+        core = self.episodes.core
+        self.slots = core.n.tolist()  # UAVs per field, fixed for the life of the env
+        self.num_envs = int(sum(self.slots))
+        self.offsets = np.cumsum([0] + self.slots).tolist()
+        self.slot_field = np.repeat(np.arange(core.E), self.slots)
+        self.slot_uav = np.concatenate([np.arange(n) for n in self.slots])
+        self.single_observation_space = core.layout.space()
+        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self._setup(render_mode)
+
+    def to_slots(self, per_uav: np.ndarray) -> np.ndarray:
+        """An (E, N, ...) array of the batch as the (K, ...) array of the slots (padding dropped)."""
+        return per_uav[self.slot_field, self.slot_uav]
+
+    def from_slots(self, per_slot: np.ndarray) -> np.ndarray:
+        """A (K, ...) array of the slots as the batch's (E, N, ...) array (padding zero)."""
+        core = self.core
+        out = np.zeros((core.E, core.N, *per_slot.shape[1:]), dtype=per_slot.dtype)
+        out[self.slot_field, self.slot_uav] = per_slot
+        return out
+
+    @property
+    def episode_seeds(self) -> list[int | None]:
+        """The episode seed of each field's current episode."""
+        return self.episodes.episode_seeds
+
+    def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict | None = None):
+        self._check_open("reset")
+        obs = self.episodes.reset(_seeds(seed, self.num_envs, self.offsets[:-1]))
+        return self.to_slots(obs), _info_arrays(AgentInfo.at_reset(self.core), self.to_slots)
+
+    def step(self, actions: Any):
+        self._check_open("step")
+        K = self.num_envs
+        action = _check_actions(actions, (K, 2), np.ones(K, dtype=bool), lambda ix: f"slot {ix[0]}")
+        s = self.last_step = self.episodes.step(self.from_slots(action))
+        t = self.to_slots
+        infos = _info_arrays(s.info, t)
+        done = t(s.ended[:, None] & s.acted)
+        infos.update(
+            episode_cut=t(s.cut),
+            uav_success=t(s.uav_success),
+            _uav_success=done,
+            episode_success=s.episode_success[self.slot_field],
+            _episode_success=done,
+        )
+        if self.episodes.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
+            final = np.full(K, None, dtype=object)
+            fobs = t(s.final_obs)
+            for j in np.nonzero(done)[0]:
+                final[j] = fobs[j]
+            step_infos = dict(infos)
+            assert s.start_info is not None
+            fresh = _info_arrays(s.start_info, t)
+            for key, value in fresh.items():
+                infos[key] = (
+                    {k: np.where(done, v, infos[key][k]) for k, v in value.items()}
+                    if isinstance(value, dict)
+                    else np.where(done, value, infos[key])
+                )
+            infos.update(final_obs=final, _final_obs=done, final_info=step_infos, _final_info=done)
+        return t(s.obs), t(s.reward), t(s.terminated), t(s.truncated), infos
+
+
+# -- constructors ------------------------------------------------------------------------------------
+def _load_all(items: list, overrides: dict[str, Any]) -> list[Scenario]:
     loaded = []
     for e, item in enumerate(items):
         try:
             loaded.append(load_scenario(item, **overrides))
         except ScenarioError as err:
             raise ScenarioError(f"field {e}: {err}") from None
-    return VectorFormationEnv(loaded)
+    return loaded
+
+
+def _count(num_envs: Any) -> int | None:
+    if num_envs is None:
+        return None
+    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+        raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+    return int(num_envs)
+
+
+def vector_env(
+    scenario: str | dict | Scenario | Sequence[str | dict | Scenario] = "paper",
+    num_envs: int | None = None,
+    autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+    render_mode: str | None = None,
+    **overrides: Any,
+) -> VectorFormationEnv:
+    """E fields at once: ``scenario`` one scenario (flown in ``num_envs`` fields, each with its
+    own generator) or a list of E; ``overrides`` apply to every field (``load_scenario``)."""
+    many = isinstance(scenario, (list, tuple))
+    count = _count(num_envs)
+    items = list(scenario) if many else [scenario] * (1 if count is None else count)
+    if many and count is not None and count != len(items):
+        raise ValueError(f"num_envs={num_envs} but {len(items)} scenarios were given; pass one or the other")
+    if not items:
+        raise ValueError("vector_env needs at least one field (num_envs >= 1)")
+    return VectorFormationEnv(_load_all(items, overrides), autoreset_mode=autoreset_mode, render_mode=render_mode)
+
+
+def slot_fields(total: int, counts: Sequence[int], lo: int, hi: int) -> list[int]:
+    """UAV counts of the fields that fill ``total`` slots: ``counts`` in turn while they fit; what is
+    left is one more field if it has ``lo``..``hi`` UAVs, else spread one UAV at a time over the
+    fields (each at most ``hi``). 64 slots of 5-UAV fields: 4 fields of 6 and 8 of 5."""
+    fields: list[int] = []
+    while total - sum(fields) >= counts[len(fields) % len(counts)]:
+        fields.append(counts[len(fields) % len(counts)])
+    rest = total - sum(fields)
+    if rest >= lo:
+        return fields + [rest]
+    room = [j for j, n in enumerate(fields) for _ in range(hi - n)]
+    if not fields or rest > len(room):
+        raise ValueError(f"{total} slots cannot be split into fields of {lo}..{hi} UAVs from n_uavs={list(counts)}")
+    j = 0
+    while rest:
+        if fields[j % len(fields)] < hi:
+            fields[j % len(fields)] += 1
+            rest -= 1
+        j += 1
+    return fields
+
+
+def uav_slot_env(
+    tier: str = "open",
+    num_envs: int = 64,
+    n_uavs: int | Sequence[int] = 5,
+    split: str = "train",
+    start: int | None = None,
+    stop: int | None = None,
+    seed: int | None = None,
+    action_repeat: int = 1,
+    autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+    render_mode: str | None = None,
+    **overrides: Any,
+) -> UAVSlotVectorEnv:
+    """``num_envs`` UAV slots over streams of suite fields of ``tier`` (a new field every episode).
+
+    Fields take their UAV counts from ``n_uavs`` in turn (``slot_fields``). ``seed`` seeds the field
+    streams (as ``reset(seed=...)``). ``overrides`` are scenario fields (``observation_frame``,
+    ``reward_profile``, ``max_cycles``, ...). The id ``ewf/UAVSlots-v0`` makes this env with
+    ``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``."""
+    from ..suite import SuiteFieldSampler, tier_n_uavs
+
+    total = _count(num_envs)
+    counts = [int(n_uavs)] if isinstance(n_uavs, (int, np.integer)) else [int(n) for n in n_uavs]
+    if not counts:
+        raise ValueError("n_uavs must name at least one UAV count")
+    lo, hi = tier_n_uavs(tier)
+    if any(not lo <= n <= hi for n in counts):
+        raise ValueError(f"n_uavs={counts}: tier {tier!r} draws {lo}..{hi} UAVs per field")
+    fields = slot_fields(total, counts, lo, hi)
+    samplers = [SuiteFieldSampler(tier, split, n_uavs=n, start=start, stop=stop) for n in fields]
+    env = UAVSlotVectorEnv(
+        samplers, action_repeat=action_repeat, autoreset_mode=autoreset_mode, render_mode=render_mode, **overrides
+    )
+    if seed is not None:
+        env.reset(seed=seed)
+    return env

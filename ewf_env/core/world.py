@@ -477,11 +477,15 @@ class BulletWorld:
         if self._pushed is not None:
             self.push(*self._pushed)
 
-    def camera_image(self, center: np.ndarray, extent: tuple[float, float], size: tuple[int, int]) -> np.ndarray:
+    def camera_image(
+        self, center: np.ndarray, extent: tuple[float, float], size: tuple[int, int], field: int | None = None
+    ) -> np.ndarray:
         """Top-down orthographic RGB image (H, W, 3) uint8 of the bodies, from the TinyRenderer.
 
         World x maps to image columns (left to right) and world y to rows (bottom to top) over
-        ``extent`` = (width, height) metres around ``center``.
+        ``extent`` = (width, height) metres around ``center``. ``field``: the image of that
+        field's layer alone (the clipping planes are moved in to its height; None: field 0 as the
+        single env has always drawn it).
         """
         if not self.visuals:
             self._add_visuals()
@@ -492,9 +496,13 @@ class BulletWorld:
         # A far, narrow perspective camera is orthographic to within 0.1 %: the TinyRenderer
         # draws nothing with a hand-made orthographic matrix.
         distance = 20.0 * max(half_w, half_h)
-        view = p.computeViewMatrix([cx, cy, self.altitude + distance], [cx, cy, self.altitude], [0.0, 1.0, 0.0])
+        z = self.altitude + (0.0 if field is None else float(self.layer_z[field]))
+        view = p.computeViewMatrix([cx, cy, z + distance], [cx, cy, z], [0.0, 1.0, 0.0])
         fov = float(np.degrees(2.0 * np.arctan(half_h / distance)))
-        proj = p.computeProjectionMatrixFOV(fov, half_w / half_h, distance * 0.5, distance * 1.5)
+        near, far = distance * 0.5, distance * 1.5
+        if field is not None and self.layer_gap > 0.0:  # the layers above and below lie beyond the planes
+            near, far = distance - 0.5 * self.layer_gap, distance + 0.5 * self.layer_gap
+        proj = p.computeProjectionMatrixFOV(fov, half_w / half_h, near, far)
         _, _, rgba, _, _ = p.getCameraImage(width_px, height_px, view, proj, renderer=pybullet.ER_TINY_RENDERER)
         img = np.asarray(rgba, dtype=np.uint8).reshape(height_px, width_px, 4)
         return img[:, :, :3].copy()

@@ -237,7 +237,7 @@ def check_arguments(
             if missing:
                 raise ValueError(f"--policies residual:... needs {', '.join(missing)}: {INSTALL_HINT}")
         elif name == "rllib":
-            from baselines.rllib_policy import run_files
+            from ewf_env.training.rllib import run_files
 
             try:
                 run_files(arg or ".")

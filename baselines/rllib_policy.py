@@ -14,27 +14,13 @@ from pathlib import Path
 import numpy as np
 
 from ewf_env.core.wrappers import HoldSchedule
+from ewf_env.training.rllib import CONFIG_FILE, run_files
 
 from .base import ObservationPolicy
-from .learned import CONFIG_FILE, ResidualModelPolicy, _train_config
+from .learned import ResidualModelPolicy, _train_config
 
-MODULE_PATH = ("learner_group", "learner", "rl_module", "shared")  # the shared module inside a checkpoint
-
-
-def run_files(path: str | Path) -> tuple[Path, Path]:
-    """(run folder holding config.json, checkpoint folder) for ``PATH``; errors name what is missing."""
-    path = Path(path)
-    if not path.is_dir():
-        raise FileNotFoundError(f"no RLlib run or checkpoint at {path} (train one with train.py --backend rllib)")
-    ckpt = path / "checkpoint" if (path / "checkpoint" / "rllib_checkpoint.json").exists() else path
-    if not (ckpt / "rllib_checkpoint.json").exists():
-        raise FileNotFoundError(
-            f"{path}: neither an RLlib checkpoint (rllib_checkpoint.json) nor a run folder with checkpoint/"
-        )
-    for folder in (ckpt, *ckpt.parents):
-        if (folder / CONFIG_FILE).exists():
-            return folder, ckpt
-    raise FileNotFoundError(f"{ckpt}: no {CONFIG_FILE} of train.py --backend rllib beside it or above it")
+MODULES = ("learner_group", "learner", "rl_module")  # where a checkpoint keeps its modules
+MODULE_IDS = ("default_policy", "shared")  # the UAVs' one module: ewf-env 0.4's, then earlier runs'
 
 
 def rllib_observation(path: str | Path) -> dict:
@@ -78,7 +64,11 @@ class RLlibModelPolicy(ResidualModelPolicy):
                     f"RLlib run {folder} was trained with {key}={want!r}; this env has {key}={have!r}: "
                     "build the env with baselines.rllib_policy.rllib_env(scenario, path)"
                 )
-        self.module = RLModule.from_checkpoint(str(ckpt.joinpath(*MODULE_PATH).resolve()))
+        modules = ckpt.joinpath(*MODULES)
+        found = [m for m in MODULE_IDS if (modules / m).is_dir()]
+        if not found:
+            raise ValueError(f"{ckpt}: no module {' or '.join(MODULE_IDS)} under {modules}")
+        self.module = RLModule.from_checkpoint(str((modules / found[0]).resolve()))
         self.module.eval()
         self._torch = torch
         shape = tuple(self.module.observation_space.shape or ())

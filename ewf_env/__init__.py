@@ -36,7 +36,7 @@ _PUBLIC = {
     "EWFFormationEnv": "ewf_env.core.formation_env",
     "vector_env": "ewf_env.core.vector",
     "VectorFormationEnv": "ewf_env.core.vector",
-    "uav_slot_env": "ewf_env.core.vector",
+    "uav_slot_env": "ewf_env.suite.envs",
     "UAVSlotVectorEnv": "ewf_env.core.vector",
     "REWARD_TERMS": "ewf_env.core.rewards",
     "EWFExpert": "ewf_env.core.expert",
@@ -115,8 +115,8 @@ def _register() -> None:
         if "ewf/UAVSlots-v0" not in gymnasium.registry:
             gymnasium.register(
                 "ewf/UAVSlots-v0",
-                entry_point="ewf_env.core.single_agent:single_slot_env",
-                vector_entry_point="ewf_env.core.vector:uav_slot_env",
+                entry_point="ewf_env.suite.envs:single_slot_env",
+                vector_entry_point="ewf_env.suite.envs:uav_slot_env",
             )
     try:
         import pettingzoo

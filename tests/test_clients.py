@@ -70,3 +70,33 @@ def test_pettingzoo_converters():
     while par.agents:
         obs, *_ = par.step({a: np.zeros(2, np.float32) for a in par.agents})
     par.close()
+
+
+def test_torchrl_gym_wrapper_on_the_batched_core():
+    """TorchRL onto the batch: its GymWrapper over the UAV-slot vector env (auto-reset DISABLED, which
+    TorchRL prefers: it resets the sub-envs that are done itself; numeric infos: no nested dicts)."""
+    pytest.importorskip("torchrl", reason="torchrl not installed (pip install 'ewf-env[clients]')")
+    from gymnasium.vector import AutoresetMode
+    from torchrl.collectors import Collector
+    from torchrl.envs import GymWrapper
+    from torchrl.envs.utils import check_env_specs
+
+    from ewf_env import uav_slot_env
+
+    slots = uav_slot_env("open", num_envs=10, max_cycles=50, action_repeat=5, autoreset_mode=AutoresetMode.DISABLED,
+                         numeric_infos=True)  # fmt: skip
+    env = GymWrapper(slots)
+    assert tuple(env.batch_size) == (10,)
+    check_env_specs(env)
+    td = env.rollout(30, break_when_any_done=False)  # 10 decisions per episode: 3 episodes per slot
+    assert td["next", "done"].sum().item() == 30 and td["observation"].shape == (
+        10,
+        30,
+        slots.single_observation_space.shape[0],
+    )
+    frames = 0
+    collector = Collector(env, policy=None, frames_per_batch=100, total_frames=200)
+    for batch in collector:
+        frames += batch.numel()
+    collector.shutdown()
+    assert frames == 200

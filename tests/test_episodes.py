@@ -11,8 +11,9 @@ from gymnasium.wrappers import vector as vw
 
 import ewf_env
 from ewf_env import parallel_env, uav_slot_env, vector_env
-from ewf_env.core.vector import UAVSlotVectorEnv, slot_fields
+from ewf_env.core.vector import UAVSlotVectorEnv
 from ewf_env.suite import SuiteFieldSampler, suite_scenario
+from ewf_env.suite.envs import slot_fields
 
 KW = dict(action_repeat=3, max_cycles=90, observation_frame="body", reward_profile="safety", residual_gate="threat")
 

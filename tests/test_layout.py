@@ -102,12 +102,14 @@ PUBLIC = [
     "Scenario",
     "ScenarioError",
     "SingleUAVEnv",
+    "UAVSlotVectorEnv",
     "VectorFormationEnv",
     "env",
     "load_scenario",
     "parallel_env",
     "raw_env",
     "scenario_names",
+    "uav_slot_env",
     "vector_env",
 ]
 
@@ -232,6 +234,6 @@ def test_readme_vector_env_snippet_runs_as_written():
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     block = text.split("```python\n", 2)[2].split("```", 1)[0]
     snippet = "\n".join(line[2:] if line.startswith("  ") else line for line in block.splitlines())
-    snippet += "\nassert obs.shape[:2] == (64, 10) and rewards.shape == (64, 10)\nprint('ok')"
+    snippet += "\nassert obs.shape[:2] == (64, 10) and rewards.shape == (64,)\nprint('ok')"
     out = subprocess.run([sys.executable, "-c", snippet], capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert out.returncode == 0 and out.stdout.strip().endswith("ok"), out.stderr

@@ -8,9 +8,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..core.batch import Snapshot, StepResult
 from ..core.episodes import contact_names
 from ..core.formation_env import EWFFormationEnv
+from ..core.steps import Snapshot, StepResult
 
 Policy = Callable[[dict[str, np.ndarray]], dict[str, np.ndarray]]
 SNAPSHOT_FIELDS = tuple(f.name for f in dataclasses.fields(Snapshot))

@@ -44,6 +44,7 @@ from .observation import make_layout
 from .rewards import predicted_approach, reward_terms, safety_depths
 from .scenario import Scenario, ScenarioError
 from .sensing import exact_threats, nearest_neighbours, ray_threats
+from .steps import Snapshot, StepResult, flat_rows
 from .world import BulletWorld
 
 NEAR_MARGIN = 1.0  # m beyond touching within which a UAV's sphere is kept in the pybullet world
@@ -68,53 +69,6 @@ PER_FIELD = frozenset(
         "k_neighbours",
     }
 )
-
-
-@dataclasses.dataclass
-class StepResult:
-    """One step of every field of a batch: (E, N) per UAV unless said (``FieldBatch.step``).
-
-    Rows of padding UAVs, of UAVs that had left and of held fields are meaningless."""
-
-    obs: np.ndarray  # (E, N, obs_dim) float32, after the step
-    reward: np.ndarray  # the sum of ``terms``
-    terms: dict[str, np.ndarray]  # term -> (E, N), ``rewards.REWARD_TERMS``
-    terminated: np.ndarray  # bool: a contact in this step, or the goal reached
-    truncated: np.ndarray  # bool: max_cycles reached
-    collided: np.ndarray  # bool: a live UAV touched something in this step
-    touch_uu: np.ndarray  # (E, N, N) bool: UAV i touches UAV j
-    touch_uo: np.ndarray  # (E, N, M) bool: UAV i touches obstacle m
-    heading_cmd: np.ndarray  # what was flown
-    speed_cmd: np.ndarray
-    formation_error: np.ndarray  # m, after the step
-    expert_heading: np.ndarray  # the expert's command the step was flown on
-    expert_speed: np.ndarray
-    ewf: np.ndarray  # its E_uav
-    speed_case: np.ndarray
-    alive_before: np.ndarray  # bool: the UAVs live before the step
-
-
-@dataclasses.dataclass
-class Snapshot:
-    """What a trajectory keeps of every field at one instant, (E, N, ...) (``FieldBatch.snapshot``)."""
-
-    position: np.ndarray  # (E, N, 2)
-    heading: np.ndarray
-    speed: np.ndarray
-    ewf: np.ndarray  # the expert's E_uav on the current perception
-    speed_case: np.ndarray
-    formation_position: np.ndarray  # (E, N, 2)
-    alive: np.ndarray
-
-    def field(self, e: int, n: int) -> Snapshot:
-        """Field ``e``'s first ``n`` rows, copied."""
-        return Snapshot(*(getattr(self, f.name)[e, :n].copy() for f in dataclasses.fields(self)))
-
-
-def rows(a: np.ndarray) -> np.ndarray:
-    """An (E, N, ...) array as the (E N, ...) flat rows the guidance law works on (row e N + i is
-    UAV i of field e); a view where numpy can give one. The one place the two conventions meet."""
-    return a.reshape(-1, *a.shape[2:])
 
 
 def norm(v: np.ndarray) -> np.ndarray:
@@ -158,8 +112,9 @@ def check_batch(scenarios: list[Scenario]) -> None:
 
 class FieldBatch:
     """The state and the step of E fields (see the module docstring). Arrays: (E, N, ...) per
-    UAV, (E, ...) per field; ``perception``, ``expert``, ``ray_*`` are flat over the U = E N UAV
-    rows (row e N + i is UAV i of field e)."""
+    UAV, (E, ...) per field; what the guidance law reads and writes (``perception``, ``expert``,
+    ``ray_*``) is flat over the U = E N UAV rows, made by ``steps.flat_rows`` (row e N + i is UAV
+    i of field e)."""
 
     def __init__(self, scenarios: list[Scenario], n_slots: int = 0) -> None:
         """``n_slots``: UAV slots per field, at least the largest UAV count (more leave room for
@@ -303,8 +258,8 @@ class FieldBatch:
         """What every UAV knows now (``perception``) and the expert's command on it (``expert``)."""
         sc, E, N = self.sc, self.E, self.N
         pos, alive = self.position, self.alive
-        own_dir = heading_vectors(self.heading.reshape(-1))  # shared by velocities, the expert and encode
-        vel = (own_dir * self.speed.reshape(-1)[:, None]).reshape(E, N, 2)
+        own_dir = heading_vectors(flat_rows(self.heading))  # shared by velocities, the expert and encode
+        vel = (own_dir * flat_rows(self.speed)[:, None]).reshape(E, N, 2)
         # per component: a trailing axis of size 2 makes numpy's inner loops 2 long (10x slower)
         px, py = pos[..., 0].copy(), pos[..., 1].copy()
         dx = px[:, None, :] - px[:, :, None]  # [e, i, j] = x_j - x_i
@@ -347,10 +302,10 @@ class FieldBatch:
         self.true_uav_distances = true_uu
 
         rows = self.field_of_row
-        flat_pos, flat_alive = pos.reshape(-1, 2), alive.reshape(-1)
+        flat_pos, flat_alive = flat_rows(pos), flat_rows(alive)
         ray_len = self._row_ray_length
         ray_dist, ray_hit, ray_normal = self.world.cast_rays(
-            flat_pos, flat_alive, self.ray_angles, ray_len, surface.reshape(E * N, -1), rows
+            flat_pos, flat_alive, self.ray_angles, ray_len, flat_rows(surface), rows
         )
         self.ray_distances, self.ray_hits = ray_dist, ray_hit
         if sc.sensing == "rays":
@@ -364,14 +319,14 @@ class FieldBatch:
 
         self.perception = Perception(
             position=flat_pos,
-            heading=self.heading.reshape(-1),
-            speed=self.speed.reshape(-1),
-            to_formation=(anchor + self.offsets - pos).reshape(-1, 2),
+            heading=flat_rows(self.heading),
+            speed=flat_rows(self.speed),
+            to_formation=flat_rows(anchor + self.offsets - pos),
             direction=direction.reshape(-1, 2),
-            to_destination=(self.destinations - pos).reshape(-1, 2),
-            neighbour_rel=nb_rel.reshape(E * N, self.k, 2),
-            neighbour_vel=nb_vel.reshape(E * N, self.k, 2),
-            neighbour_mask=nb_mask.reshape(E * N, self.k),
+            to_destination=flat_rows(self.destinations - pos),
+            neighbour_rel=flat_rows(nb_rel),
+            neighbour_vel=flat_rows(nb_vel),
+            neighbour_mask=flat_rows(nb_mask),
             obstacle_rel=ob_rel,
             obstacle_mask=ob_mask,
         )
@@ -405,16 +360,7 @@ class FieldBatch:
 
     def snapshot(self) -> Snapshot:
         """The trajectory quantities of every field now (views of the state: copy to keep)."""
-        E, N = self.E, self.N
-        return Snapshot(
-            position=self.position,
-            heading=self.heading,
-            speed=self.speed,
-            ewf=self.expert.e_uav.reshape(E, N),
-            speed_case=self.expert.case.reshape(E, N),
-            formation_position=self.position + self.perception.to_formation.reshape(E, N, 2),
-            alive=self.alive,
-        )
+        return Snapshot.of(self)
 
     def step(self, action: np.ndarray, hold: np.ndarray | None = None) -> StepResult:
         """Step every field with validated actions (E, N, 2) (padding and departed rows ignored);
@@ -422,13 +368,13 @@ class FieldBatch:
         stopped for them, a field waiting for its reset) and their outputs are meaningless."""
         self.ensure_world()
         sc, E, N = self.sc, self.E, self.N
-        flat_action = action.reshape(E * N, 2)
+        flat_action = flat_rows(action)
         expert = self.expert
         heading_cmd, speed_cmd = self.commands(flat_action)
         alive = self.alive
         held = np.zeros(E, dtype=bool) if hold is None else np.asarray(hold, dtype=bool)
         moving = alive & ~held[:, None]
-        position, heading, speed = self.position.reshape(-1, 2), self.heading.reshape(-1), self.speed.reshape(-1)
+        position, heading, speed = flat_rows(self.position), flat_rows(self.heading), flat_rows(self.speed)
         new_pos, new_head, new_speed = step_kinematics(
             position,
             heading,
@@ -439,7 +385,7 @@ class FieldBatch:
             sc.tau_heading,
             sc.tau_speed,
         )
-        flat_alive = moving.reshape(-1)  # UAVs that left the episode stay where they were
+        flat_alive = flat_rows(moving)  # UAVs that left the episode stay where they were
         self.position = np.where(flat_alive[:, None], new_pos, position).reshape(E, N, 2)
         self.heading = np.where(flat_alive, new_head, heading).reshape(E, N)
         self.speed = np.where(flat_alive, new_speed, speed).reshape(E, N)
@@ -472,7 +418,7 @@ class FieldBatch:
         if sc.w_closest_approach != 0.0:
             approach = predicted_approach(
                 self.position,
-                (self.own_dir * self.speed.reshape(-1)[:, None]).reshape(E, N, 2),
+                (self.own_dir * flat_rows(self.speed)[:, None]).reshape(E, N, 2),
                 np.isfinite(d_uu),
                 self.world.obstacles,
                 alive,
@@ -485,14 +431,14 @@ class FieldBatch:
         )
         terms = reward_terms(
             sc,
-            form_err.reshape(-1),
-            uu_depth.reshape(-1),
-            uo_depth.reshape(-1),
-            inside.reshape(-1),
-            entered.reshape(-1),
+            flat_rows(form_err),
+            flat_rows(uu_depth),
+            flat_rows(uo_depth),
+            flat_rows(inside),
+            flat_rows(entered),
             approach,
-            collided.reshape(-1),
-            (self.dest_distance - dest).reshape(-1),
+            flat_rows(collided),
+            flat_rows(self.dest_distance - dest),
             action_deviation(flat_action, expert_action),
             np.repeat(goal_reached, N),
         )

@@ -21,6 +21,7 @@ this order within one ``step``:
    and what its vector wrappers and RLlib's env runners assume) resets a field that ended at the
    *next* call, which holds it and returns its first observation with zero reward and no flags;
    ``SAME_STEP`` (SB3's rule) resets it at once and returns its last observation apart;
+   ``DISABLED`` (TorchRL's preference) holds it until the caller resets it;
 7. the **field streams** (``FieldSource``): a new field every episode, by one seed rule.
 
 A field's flight does not depend on when the other fields of the batch reset, so the two reset
@@ -37,10 +38,11 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 
 from ..guidance.dynamics import wrap_angle
-from .batch import FieldBatch, StepResult, norm
+from .batch import FieldBatch, norm
 from .outcome import episode_success, uav_success
 from .rewards import REWARD_TERMS
 from .scenario import Scenario, ScenarioError, load_scenario
+from .steps import StepResult
 
 CUTS = ("first", "last")
 EPISODE_SEED_BOUND = 2**31 - 1  # episode seeds are drawn from [0, bound)
@@ -266,7 +268,8 @@ class EpisodeBatch:
         action_repeat: env steps each action is held for.
         probe_target: not None: the learnability probe's reward instead of the env's.
         cut: ``"last"`` or ``"first"`` (the module docstring, 4).
-        autoreset_mode: ``AutoresetMode.NEXT_STEP`` or ``SAME_STEP`` (6).
+        autoreset_mode: ``AutoresetMode.NEXT_STEP``, ``SAME_STEP`` or ``DISABLED`` (6; disabled: a
+            field that ended is held until ``reset(fields=...)`` starts it again).
         n_slots: UAV slots per field (at least the largest UAV count of the first fields).
         fixed_counts: a stream's field must keep its first field's UAV count (a vector of UAV
             sub-envs has a fixed size); a field of another count raises ``ValueError``.
@@ -290,8 +293,7 @@ class EpisodeBatch:
         if cut not in CUTS:
             raise ValueError(f"cut must be one of {CUTS}, got {cut!r}")
         mode = AutoresetMode(autoreset_mode)
-        if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
-            raise ValueError(f"autoreset_mode must be NEXT_STEP or SAME_STEP, got {mode}")
+
         self.overrides = dict(overrides or {})
         self.sources = [FieldSource(s, self.overrides) for s in sources]
         first = []
@@ -315,7 +317,7 @@ class EpisodeBatch:
         # padding rows: zeros, moved into the space's bounds (some features have a positive floor)
         self.padding_obs = np.clip(np.zeros(space.shape, dtype=space.dtype), space.low, space.high)
         self.active = np.zeros((self.E, self.N), dtype=bool)
-        self.pending = np.zeros(self.E, dtype=bool)  # NEXT_STEP: fields that reset at the next call
+        self.pending = np.zeros(self.E, dtype=bool)  # fields that ended and wait for their reset
         self.started = False
 
     @property
@@ -341,14 +343,16 @@ class EpisodeBatch:
         self.active[fields] = core.alive[fields]
         self.pending[fields] = False
 
-    def reset(self, seeds: Sequence[int | None] | None = None) -> np.ndarray:
-        """Start every field; ``seeds`` (E,) seed each field's source (streams) or its reset (fixed
-        fields). Returns the (E, N, obs_dim) observations."""
-        seeds = [None] * self.E if seeds is None else list(seeds)
-        for src, s in zip(self.sources, seeds):
-            if src.scenario_fn is not None:
-                src.seed(s)
-        self.start(range(self.E), seeds)
+    def reset(self, seeds: Sequence[int | None] | None = None, fields: Sequence[int] | None = None) -> np.ndarray:
+        """Start ``fields`` (default every field); ``seeds`` (one per field started) seed each
+        field's source (streams) or its reset (fixed fields). Returns every field's (E, N, obs_dim)
+        observations."""
+        fields = list(range(self.E)) if fields is None else [int(e) for e in fields]
+        seeds = [None] * len(fields) if seeds is None else list(seeds)
+        for e, s in zip(fields, seeds):
+            if self.sources[e].scenario_fn is not None:
+                self.sources[e].seed(s)
+        self.start(fields, seeds)
         self.started = True
         return self.observe()
 
@@ -362,7 +366,7 @@ class EpisodeBatch:
         """Step with validated (E, N, 2) float actions (rows not ``active`` are ignored)."""
         core, E = self.core, self.E
         acted = self.active.copy()
-        waiting = self.pending.copy()  # NEXT_STEP: held now, reset after the step
+        waiting = self.pending.copy()  # held now (NEXT_STEP: reset after the step)
         action = mask_zero_scale(np.where(acted[..., None], action, 0.0), self.keep)
         out, reward, terms = self._repeat(action, waiting)
 
@@ -389,9 +393,12 @@ class EpisodeBatch:
 
         if self.autoreset_mode == AutoresetMode.SAME_STEP:
             started = ended.copy()
-        else:
+        elif self.autoreset_mode == AutoresetMode.NEXT_STEP:
             started = waiting
             self.pending = ended.copy()
+        else:  # DISABLED: held until reset(fields=...)
+            started = np.zeros(E, dtype=bool)
+            self.pending = waiting | ended
         start_info = None
         if started.any():
             fields = np.nonzero(started)[0].tolist()

@@ -102,21 +102,3 @@ class SingleUAVEnv(gymnasium.Env):
 
     def close(self) -> None:
         self.par_env.close()
-
-
-def single_slot_env(
-    tier: str = "open",
-    n_uavs: int = 5,
-    split: str = "train",
-    start: int | None = None,
-    stop: int | None = None,
-    render_mode: str | None = None,
-    **overrides: Any,
-) -> SingleUAVEnv:
-    """The one-env entry point of ``ewf/UAVSlots-v0`` (``gymnasium.make_vec(..., vectorization_mode="sync")``):
-    UAV 0 of a stream of suite fields learns and the others fly the expert, the single env nearest
-    to one slot of ``core.vector.UAVSlotVectorEnv`` (whose every UAV is a sub-env)."""
-    from ..suite import SuiteFieldSampler
-
-    sampler = SuiteFieldSampler(tier, split, n_uavs=n_uavs, start=start, stop=stop)
-    return SingleUAVEnv(scenario_fn=sampler, learner=0, render_mode=render_mode, **overrides)

@@ -16,8 +16,9 @@ field that waits for its reset is held for that step (it costs one held row of t
 ``autoreset_mode=AutoresetMode.SAME_STEP`` resets at once (SB3's rule) and returns the last
 observation in ``infos["final_obs"]`` (an object array, ``infos["_final_obs"]`` the mask) and the
 last step's infos in ``infos["final_info"]``; the top-level infos of those sub-envs are then the
-new episode's reset infos, as Gymnasium's ``SyncVectorEnv`` does. Either way every field flies
-the same transitions (tests/test_episodes.py).
+new episode's reset infos, as Gymnasium's ``SyncVectorEnv`` does. ``DISABLED`` (TorchRL's
+``GymWrapper`` prefers it) holds a field that ended until ``reset(options={"reset_mask": m})``
+starts it again. Every mode gives every field the same transitions (tests/test_episodes.py).
 """
 
 from __future__ import annotations
@@ -38,13 +39,15 @@ from .scenario import Scenario, ScenarioError, load_scenario
 RENDER_FPS = 50  # one frame per 0.02 s step: videos play in real time
 
 
-def _info_arrays(info: AgentInfo, pick=None) -> dict[str, Any]:
-    """An ``AgentInfo`` as Gymnasium infos (a dict of arrays), rows taken by ``pick`` (default all)."""
+def _info_arrays(info: AgentInfo, pick=None, numeric: bool = False) -> dict[str, Any]:
+    """An ``AgentInfo`` as Gymnasium infos (a dict of arrays), rows taken by ``pick`` (default all);
+    ``numeric``: the reward terms as flat ``reward_<term>`` arrays instead of a nested dict."""
 
     def take(a):
         return a if pick is None else pick(a)
 
-    out: dict[str, Any] = {"reward_terms": {k: take(v) for k, v in info.reward_terms.items()}}
+    terms = {k: take(v) for k, v in info.reward_terms.items()}
+    out: dict[str, Any] = {f"reward_{k}": v for k, v in terms.items()} if numeric else {"reward_terms": terms}
     for key in ("expert_heading", "expert_speed", "ewf", "speed_case", "heading_cmd", "speed_cmd", "formation_error"):
         out[key] = take(getattr(info, key))
     out["collided"] = take(info.collided)
@@ -112,7 +115,8 @@ class _BatchVectorEnv(VectorEnv):
     episodes: EpisodeBatch
     _closed = True  # until _setup: a constructor that failed has nothing to close
 
-    def _setup(self, render_mode: str | None) -> None:
+    def _setup(self, render_mode: str | None, numeric_infos: bool) -> None:
+        self.numeric_infos = bool(numeric_infos)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.render_mode = render_mode
@@ -120,6 +124,11 @@ class _BatchVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._closed = False
         self.last_step: EpisodeStep | None = None  # the engine's typed result of the last step
+
+    @property
+    def autoreset_mode(self) -> AutoresetMode:
+        """As ``SyncVectorEnv.autoreset_mode`` (TorchRL's ``GymWrapper`` reads it)."""
+        return self.episodes.autoreset_mode
 
     @property
     def core(self):
@@ -135,6 +144,21 @@ class _BatchVectorEnv(VectorEnv):
             raise RuntimeError(f"{call}() after close(): create a new vector env")
         if call == "step" and not self.episodes.started:
             raise RuntimeError("step() before reset(): call reset() first")
+
+    def _reset(self, seed, options: dict | None, field_of: np.ndarray, firsts: list[int]) -> np.ndarray:
+        """Start every field, or with ``options["reset_mask"]`` (num_envs,) bool the fields of the
+        sub-envs it marks (Gymnasium's partial reset, for ``autoreset_mode=DISABLED``)."""
+        seeds = _seeds(seed, self.num_envs, firsts)
+        mask = None if not options else options.get("reset_mask")
+        if mask is None:
+            return self.episodes.reset(seeds)
+        mask = np.asarray(mask)
+        if mask.dtype != bool or mask.shape != (self.num_envs,):
+            raise ValueError(f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), got {mask!r}")
+        fields = np.unique(field_of[mask]).tolist()
+        if (mask != np.isin(field_of, fields)).any():
+            raise ValueError("options['reset_mask'] must mark every sub-env of a field or none (a field resets whole)")
+        return self.episodes.reset([seeds[e] for e in fields], fields)
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         """One (H, W, 3) frame per field (``render_mode="rgb_array"``), as ``EWFFormationEnv.render``."""
@@ -199,6 +223,7 @@ class VectorFormationEnv(_BatchVectorEnv):
         scenarios: Sequence[Scenario | str | dict],
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
+        numeric_infos: bool = False,
     ) -> None:
         self.episodes = EpisodeBatch(list(scenarios), cut="last", autoreset_mode=autoreset_mode)
         self.metadata = dict(self.metadata, autoreset_mode=self.episodes.autoreset_mode)
@@ -211,7 +236,7 @@ class VectorFormationEnv(_BatchVectorEnv):
             dtype=one.dtype,
         )
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(core.N, 2), dtype=np.float32)
-        self._setup(render_mode)
+        self._setup(render_mode, numeric_infos)
 
     @property
     def active(self) -> np.ndarray:
@@ -219,8 +244,8 @@ class VectorFormationEnv(_BatchVectorEnv):
 
     def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict | None = None):
         self._check_open("reset")
-        obs = self.episodes.reset(_seeds(seed, self.num_envs, list(range(self.num_envs))))
-        infos = _info_arrays(AgentInfo.at_reset(self.core))
+        obs = self._reset(seed, options, np.arange(self.num_envs), list(range(self.num_envs)))
+        infos = _info_arrays(AgentInfo.at_reset(self.core), numeric=self.numeric_infos)
         infos.update(active=self.active.copy(), n_uavs=self.core.n.copy())
         return obs, infos
 
@@ -231,7 +256,7 @@ class VectorFormationEnv(_BatchVectorEnv):
         s = self.last_step = self.episodes.step(action)
         truncations = s.ended & (s.truncated & s.acted).any(axis=1)
         terminations = s.ended & ~truncations
-        infos = _info_arrays(s.info)
+        infos = _info_arrays(s.info, numeric=self.numeric_infos)
         infos.update(
             uav_reward=s.reward,
             uav_terminated=s.terminated,
@@ -249,7 +274,7 @@ class VectorFormationEnv(_BatchVectorEnv):
                 final[e] = s.final_obs[e]
             step_infos = dict(infos)
             assert s.start_info is not None
-            fresh = _info_arrays(s.start_info)
+            fresh = _info_arrays(s.start_info, numeric=self.numeric_infos)
             for key, value in fresh.items():  # the new episodes' reset infos, as SyncVectorEnv
                 infos[key] = (
                     {k: np.where(s.ended[:, None], v, infos[key][k]) for k, v in value.items()}
@@ -273,6 +298,8 @@ class UAVSlotVectorEnv(_BatchVectorEnv):
         action_repeat: env steps (0.02 s) each action is held for; a step of this env is a decision.
         probe_target: the learnability probe's reward instead of the env's (``core.episodes``).
         autoreset_mode: see the module docstring.
+        numeric_infos: the reward terms as flat ``reward_<term>`` infos (no nested dict), as
+            the PettingZoo env's ``numeric_infos``: TorchRL's ``GymWrapper`` needs it.
         overrides: scenario fields every field gets.
 
     **What a slot does when its UAV leaves before its field ends**: it does not. A UAV that
@@ -311,6 +338,7 @@ class UAVSlotVectorEnv(_BatchVectorEnv):
         probe_target: float | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
+        numeric_infos: bool = False,
         **overrides: Any,
     ) -> None:
         self.episodes = EpisodeBatch(
@@ -331,7 +359,7 @@ class UAVSlotVectorEnv(_BatchVectorEnv):
         self.slot_uav = np.concatenate([np.arange(n) for n in self.slots])
         self.single_observation_space = core.layout.space()
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        self._setup(render_mode)
+        self._setup(render_mode, numeric_infos)
 
     def to_slots(self, per_uav: np.ndarray) -> np.ndarray:
         """An (E, N, ...) array of the batch as the (K, ...) array of the slots (padding dropped)."""
@@ -351,8 +379,8 @@ class UAVSlotVectorEnv(_BatchVectorEnv):
 
     def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict | None = None):
         self._check_open("reset")
-        obs = self.episodes.reset(_seeds(seed, self.num_envs, self.offsets[:-1]))
-        return self.to_slots(obs), _info_arrays(AgentInfo.at_reset(self.core), self.to_slots)
+        obs = self._reset(seed, options, self.slot_field, self.offsets[:-1])
+        return self.to_slots(obs), _info_arrays(AgentInfo.at_reset(self.core), self.to_slots, self.numeric_infos)
 
     def step(self, actions: Any):
         self._check_open("step")
@@ -360,7 +388,7 @@ class UAVSlotVectorEnv(_BatchVectorEnv):
         action = _check_actions(actions, (K, 2), np.ones(K, dtype=bool), lambda ix: f"slot {ix[0]}")
         s = self.last_step = self.episodes.step(self.from_slots(action))
         t = self.to_slots
-        infos = _info_arrays(s.info, t)
+        infos = _info_arrays(s.info, t, self.numeric_infos)
         done = t(s.ended[:, None] & s.acted)
         infos.update(
             episode_cut=t(s.cut),
@@ -376,7 +404,7 @@ class UAVSlotVectorEnv(_BatchVectorEnv):
                 final[j] = fobs[j]
             step_infos = dict(infos)
             assert s.start_info is not None
-            fresh = _info_arrays(s.start_info, t)
+            fresh = _info_arrays(s.start_info, t, self.numeric_infos)
             for key, value in fresh.items():
                 infos[key] = (
                     {k: np.where(done, v, infos[key][k]) for k, v in value.items()}
@@ -398,7 +426,7 @@ def _load_all(items: list, overrides: dict[str, Any]) -> list[Scenario]:
     return loaded
 
 
-def _count(num_envs: Any) -> int | None:
+def check_num_envs(num_envs: Any) -> int | None:
     if num_envs is None:
         return None
     if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
@@ -416,70 +444,10 @@ def vector_env(
     """E fields at once: ``scenario`` one scenario (flown in ``num_envs`` fields, each with its
     own generator) or a list of E; ``overrides`` apply to every field (``load_scenario``)."""
     many = isinstance(scenario, (list, tuple))
-    count = _count(num_envs)
+    count = check_num_envs(num_envs)
     items = list(scenario) if many else [scenario] * (1 if count is None else count)
     if many and count is not None and count != len(items):
         raise ValueError(f"num_envs={num_envs} but {len(items)} scenarios were given; pass one or the other")
     if not items:
         raise ValueError("vector_env needs at least one field (num_envs >= 1)")
     return VectorFormationEnv(_load_all(items, overrides), autoreset_mode=autoreset_mode, render_mode=render_mode)
-
-
-def slot_fields(total: int, counts: Sequence[int], lo: int, hi: int) -> list[int]:
-    """UAV counts of the fields that fill ``total`` slots: ``counts`` in turn while they fit; what is
-    left is one more field if it has ``lo``..``hi`` UAVs, else spread one UAV at a time over the
-    fields (each at most ``hi``). 64 slots of 5-UAV fields: 4 fields of 6 and 8 of 5."""
-    fields: list[int] = []
-    while total - sum(fields) >= counts[len(fields) % len(counts)]:
-        fields.append(counts[len(fields) % len(counts)])
-    rest = total - sum(fields)
-    if rest >= lo:
-        return fields + [rest]
-    room = [j for j, n in enumerate(fields) for _ in range(hi - n)]
-    if not fields or rest > len(room):
-        raise ValueError(f"{total} slots cannot be split into fields of {lo}..{hi} UAVs from n_uavs={list(counts)}")
-    j = 0
-    while rest:
-        if fields[j % len(fields)] < hi:
-            fields[j % len(fields)] += 1
-            rest -= 1
-        j += 1
-    return fields
-
-
-def uav_slot_env(
-    tier: str = "open",
-    num_envs: int = 64,
-    n_uavs: int | Sequence[int] = 5,
-    split: str = "train",
-    start: int | None = None,
-    stop: int | None = None,
-    seed: int | None = None,
-    action_repeat: int = 1,
-    autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
-    render_mode: str | None = None,
-    **overrides: Any,
-) -> UAVSlotVectorEnv:
-    """``num_envs`` UAV slots over streams of suite fields of ``tier`` (a new field every episode).
-
-    Fields take their UAV counts from ``n_uavs`` in turn (``slot_fields``). ``seed`` seeds the field
-    streams (as ``reset(seed=...)``). ``overrides`` are scenario fields (``observation_frame``,
-    ``reward_profile``, ``max_cycles``, ...). The id ``ewf/UAVSlots-v0`` makes this env with
-    ``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``."""
-    from ..suite import SuiteFieldSampler, tier_n_uavs
-
-    total = _count(num_envs)
-    counts = [int(n_uavs)] if isinstance(n_uavs, (int, np.integer)) else [int(n) for n in n_uavs]
-    if not counts:
-        raise ValueError("n_uavs must name at least one UAV count")
-    lo, hi = tier_n_uavs(tier)
-    if any(not lo <= n <= hi for n in counts):
-        raise ValueError(f"n_uavs={counts}: tier {tier!r} draws {lo}..{hi} UAVs per field")
-    fields = slot_fields(total, counts, lo, hi)
-    samplers = [SuiteFieldSampler(tier, split, n_uavs=n, start=start, stop=stop) for n in fields]
-    env = UAVSlotVectorEnv(
-        samplers, action_repeat=action_repeat, autoreset_mode=autoreset_mode, render_mode=render_mode, **overrides
-    )
-    if seed is not None:
-        env.reset(seed=seed)
-    return env

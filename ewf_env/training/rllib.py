@@ -1,22 +1,28 @@
 """``train.py --backend rllib``: PPO on Ray RLlib, one policy shared by every UAV, on one machine or a cluster.
 
 The same ``TrainConfig`` as the SB3 path, so the same fields, seeds, reward profiles and
-observation options: every env is ``ParallelPettingZooEnv(FieldStream(factory, sampler))``, i.e.
-RLlib's PettingZoo wrapper around the env that flies a new suite field every episode
-(``ewf_env.core.wrappers.FieldStream``, AgentVecEnv's seed rule), built by the SB3 path's own
-factory (``ewf_env.training.envs``). Env ``k`` (runner ``r`` = 1.., vector index ``v``,
-``k = (r - 1) * envs + v``) draws fields with ``n_uavs[k % len(n_uavs)]`` UAVs, as SB3's env
-``k``; its stream is seeded with ``seed + k``. Every agent id maps to the module ``"shared"``.
+observation options. Every env runner steps the batched core: its env is a
+``core.vector.UAVSlotVectorEnv`` (every UAV of its ``--envs`` fields one sub-env, a new suite
+field every episode, the episode cut of SB3's path), which RLlib's single-agent
+``SingleAgentEnvRunner`` takes as it is (``gym_env_vectorize_mode="VECTOR_ENTRY_POINT"``: the
+env creator returns a ``gymnasium.vector.VectorEnv``, next-step auto-reset). Why single-agent and
+not RLlib's multi-agent runner: one module is shared by every UAV, so a UAV is an env of the
+shared policy, exactly SB3's view; the multi-agent runner builds a ``VectorMultiAgentEnv`` of
+one multi-agent env per copy (``SyncVectorMultiAgentEnv``) and keeps per-agent episode objects
+for every UAV in Python, which is the per-step cost that made it 0.75x of SB3's loop path.
+Field ``v`` of every runner draws fields with ``n_uavs[v % len(n_uavs)]`` UAVs (every runner has
+the same slots, as RLlib needs one ``num_envs_per_env_runner``); RLlib resets runner ``w`` with
+``seed + w``, and its fields' streams are seeded from ``SeedSequence([seed, w, v])``.
 
 Options and what they become (RLlib's new API stack):
 
 ==========================  ==================================================================
 ``--env-runners R``         remote EnvRunner actors (1 CPU each; they spread over the nodes)
-``--envs E``                envs per runner (``num_envs_per_env_runner``)
+``--envs E``                fields per runner; ``num_envs_per_env_runner`` is their UAV count
 ``--address``               ``ray.init(address=...)``: None starts a local Ray, ``auto`` or
                             ``HOST:PORT`` joins a running cluster
-``--n-steps``               ``rollout_fragment_length`` (env steps per env per sample)
-train batch                 ``n_steps`` x the UAV slots of all envs, counted in agent steps
+``--n-steps``               ``rollout_fragment_length`` (decisions per UAV slot per sample)
+train batch                 ``n_steps`` x the UAV slots of all runners
 ``--batch-size``            ``minibatch_size``; ``--n-epochs`` -> ``num_epochs``
 ``--learning-rate``, ...    ``lr``, ``gamma``, ``lambda_`` (gae_lambda), ``clip_param``,
                             ``entropy_coeff``, ``vf_loss_coeff``, ``grad_clip`` (global norm)
@@ -29,9 +35,8 @@ Differences from the SB3 path, said plainly: RLlib has no ``VecNormalize``, so o
 and rewards are not normalised (use ``--observation-frame body``, whose features are O(1));
 ``vf_clip_param`` is off and ``use_kl_loss`` is off, as in SB3's PPO; ``--critic-warmup``,
 ``--eval-freq`` and ``--norm-reward`` do not apply (validate with the harness:
-``python -m baselines.evaluate --policies rllib:RUN``); an agent that collides leaves the
-episode while the others fly on (RLlib's multi-agent episodes; the SB3 adapter ends the env's
-episode).
+``python -m baselines.evaluate --policies rllib:RUN``). RLlib's episode return is one UAV's
+(a slot's), as VecMonitor's on the SB3 path.
 
 Outputs in ``--out``: ``checkpoint/`` (the final RLlib checkpoint; ``--resume`` takes it or any
 of ``checkpoints/``), config.json (options, ``"observation"``, ``"resolved"`` with
@@ -52,10 +57,13 @@ from typing import Any
 
 import numpy as np
 
+from ewf_env.core.vector import UAVSlotVectorEnv
+
 RLLIB_HINT = "install the rllib extra: pip install 'ewf-env[rllib]' (or: bash scripts/setup.sh test,train,rllib)"
-MODULE_ID = "shared"
-ENV_NAME = "ewf_formation_stream"
+MODULE_ID = "default_policy"  # RLlib's single-agent module (runs before 0.4 named theirs "shared")
+ENV_NAME = "ewf_uav_slots"
 CHECKPOINT = "checkpoint"  # the final checkpoint's folder in a run folder
+CONFIG_FILE = "config.json"
 
 
 def require_rllib(what: str):
@@ -68,39 +76,76 @@ def require_rllib(what: str):
     return ray
 
 
+def run_files(path: str | Path) -> tuple[Path, Path]:
+    """(run folder holding config.json, checkpoint folder) for ``PATH`` (a run folder or any RLlib
+    checkpoint inside it); errors name what is missing. Used by ``--resume`` and the harness."""
+    path = Path(path)
+    if not path.is_dir():
+        raise FileNotFoundError(f"no RLlib run or checkpoint at {path} (train one with train.py --backend rllib)")
+    ckpt = path / CHECKPOINT if (path / CHECKPOINT / "rllib_checkpoint.json").exists() else path
+    if not (ckpt / "rllib_checkpoint.json").exists():
+        raise FileNotFoundError(
+            f"{path}: neither an RLlib checkpoint (rllib_checkpoint.json) nor a run folder with checkpoint/"
+        )
+    for folder in (ckpt, *ckpt.parents):
+        if (folder / CONFIG_FILE).exists():
+            return folder, ckpt
+    raise FileNotFoundError(f"{ckpt}: no {CONFIG_FILE} of train.py --backend rllib beside it or above it")
+
+
 # -- the env ---------------------------------------------------------------------------------------
-def env_index(worker_index: int, vector_index: int, envs: int) -> int:
-    """The SB3-path index of an RLlib env (runner 0 is the driver: it holds no env here)."""
-    return max(worker_index - 1, 0) * envs + vector_index
-
-
-def make_env(cfg, k: int):
-    """RLlib's multi-agent env for env index ``k``: the SB3 path's field stream and factory."""
-    from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
-
-    from ewf_env.core.wrappers import FieldStream
-    from ewf_env.suite import SuiteFieldSampler
-
-    from .envs import _factory
-
-    n = cfg.n_uavs[k % len(cfg.n_uavs)]
-    sampler = SuiteFieldSampler(cfg.tier, "train", n_uavs=n, stop=cfg.val_start)
-    return ParallelPettingZooEnv(FieldStream(_factory(cfg), sampler, seed=cfg.seed + k))
-
-
-def _env_creator(options: dict[str, Any]):
-    from .config import TrainConfig
-
-    def create(ctx):
-        cfg = TrainConfig.from_dict(options)
-        return make_env(cfg, env_index(ctx.worker_index, ctx.vector_index, cfg.envs))
-
-    return create
+def runner_counts(cfg) -> list[int]:
+    """The UAV count of each field of one env runner (the same for every runner)."""
+    return [cfg.n_uavs[v % len(cfg.n_uavs)] for v in range(cfg.envs)]
 
 
 def uav_slots(cfg) -> int:
-    """UAV slots over every env of every runner (the train batch is ``n_steps`` of each)."""
-    return sum(cfg.n_uavs[k % len(cfg.n_uavs)] for k in range(cfg.env_runners * cfg.envs))
+    """UAV slots over every field of every runner (the train batch is ``n_steps`` of each)."""
+    return cfg.env_runners * sum(runner_counts(cfg))
+
+
+class RunnerSlots:
+    """Builds one runner's ``UAVSlotVectorEnv`` (``make(num_envs)``) and gives its field streams
+    seeds distinct across runners: RLlib resets runner w with ``seed + w``."""
+
+    def __init__(self, options: dict[str, Any]) -> None:
+        self.options = options
+
+    def __call__(self, ctx) -> Any:
+        from ewf_env.suite import SuiteFieldSampler
+
+        from .config import TrainConfig
+        from .envs import env_overrides, probe_target
+
+        ctx = dict(ctx)
+        num_envs = ctx.pop("num_envs", None)
+        cfg = TrainConfig.from_dict(self.options)
+        counts = runner_counts(cfg)
+        if num_envs is not None and num_envs != sum(counts):
+            raise ValueError(
+                f"an env runner needs {sum(counts)} sub-envs (the UAVs of {counts}), RLlib asked {num_envs}"
+            )
+        fields = [SuiteFieldSampler(cfg.tier, "train", n_uavs=n, stop=cfg.val_start) for n in counts]
+        return _RunnerSlotEnv(
+            cfg.seed, fields, action_repeat=cfg.action_repeat, probe_target=probe_target(cfg), **env_overrides(cfg)
+        )
+
+
+class _RunnerSlotEnv(UAVSlotVectorEnv):
+    """A runner's slot env: an int reset seed (RLlib's ``seed + w`` for runner w) seeds field v's
+    stream from ``SeedSequence([seed, w, v])``, so that no two runners fly the same stream."""
+
+    def __init__(self, base_seed: int, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.base_seed = int(base_seed)
+
+    def reset(self, *, seed=None, options=None):
+        if isinstance(seed, (int, np.integer)):
+            w = int(seed) - self.base_seed
+            firsts = {o: int(np.random.SeedSequence([self.base_seed, w, v]).generate_state(1)[0])
+                      for v, o in enumerate(self.offsets[:-1])}  # fmt: skip
+            seed = [firsts.get(j) for j in range(self.num_envs)]
+        return super().reset(seed=seed, options=options)
 
 
 # -- the cluster -----------------------------------------------------------------------------------
@@ -169,15 +214,11 @@ def ppo_config(cfg):
         .environment(ENV_NAME, env_config=cfg.to_dict(), normalize_actions=False, clip_actions=True)
         .env_runners(
             num_env_runners=cfg.env_runners,
-            num_envs_per_env_runner=cfg.envs,
+            num_envs_per_env_runner=sum(runner_counts(cfg)),
             num_cpus_per_env_runner=1,
             rollout_fragment_length=cfg.n_steps,
             create_env_on_local_worker=False,
-        )
-        .multi_agent(
-            policies={MODULE_ID},
-            policy_mapping_fn=lambda agent_id, *args, **kwargs: MODULE_ID,
-            count_steps_by="agent_steps",
+            gym_env_vectorize_mode="vector_entry_point",
         )
         .rl_module(
             model_config=DefaultModelConfig(
@@ -276,7 +317,7 @@ def train(cfg) -> dict[str, Any]:
         check_resume(cfg)
     out.mkdir(parents=True, exist_ok=True)
     with ray_session(ray, cfg.address, cfg.env_runners):
-        register_env(ENV_NAME, _env_creator(cfg.to_dict()))
+        register_env(ENV_NAME, RunnerSlots(cfg.to_dict()))
         algo = ppo_config(cfg).build_algo()
         try:
             if cfg.resume is not None:
@@ -304,7 +345,7 @@ def train(cfg) -> dict[str, Any]:
 
 
 def plot_progress(out: Path) -> Path | None:
-    """``learning_curve.png``: the mean episode return (per field, summed over its UAVs) against agent-steps."""
+    """``learning_curve.png``: the mean episode return (one UAV's) against agent-steps."""
     from .diagnostics import read_progress
 
     log = read_progress(out / "log" / "progress.csv")
@@ -320,7 +361,7 @@ def plot_progress(out: Path) -> Path | None:
     fig, ax = plt.subplots(figsize=(6, 3.5))
     ax.plot(steps[ok], ret[ok])
     ax.set_xlabel("agent-steps (decisions)")
-    ax.set_ylabel("episode return (sum over UAVs)")
+    ax.set_ylabel("episode return (one UAV)")
     ax.set_title(f"RLlib PPO: {out.name}")
     fig.tight_layout()
     path = out / "learning_curve.png"
@@ -332,8 +373,6 @@ def plot_progress(out: Path) -> Path | None:
 def check_resume(cfg) -> None:
     """``--resume`` must name an RLlib checkpoint of a run with this run's observation layout
     (config.json's ``"observation"``), else ``ValueError`` naming the field."""
-    from baselines.rllib_policy import run_files
-
     from .config import read_json
     from .envs import observation_config
 

@@ -23,11 +23,10 @@ from __future__ import annotations
 
 import importlib
 import importlib.abc
-import importlib.util
 import sys
 from typing import Any
 
-__version__ = "0.3.0"
+__version__ = "0.4.0"
 
 _PUBLIC = {
     "parallel_env": "ewf_env.core.make",
@@ -60,10 +59,9 @@ def __dir__() -> list[str]:
     return sorted(list(globals()) + list(_PUBLIC))
 
 
-# The module paths of ewf-env 0.1 (one flat package), kept importable: each old name is the new
-# module itself (``ewf_env.scenario is ewf_env.core.scenario``). ``paper``, ``readings`` (for
-# ``python -m``) and ``sb3`` (split in three) are small files instead.
-MOVED_MODULES = {
+# The module paths of ewf-env 0.1 (one flat package), removed in 0.4: importing one raises an
+# ImportError that names the new path (PettingZoo's deprecated modules do the same).
+REMOVED_MODULES = {
     f"ewf_env.{old}": f"ewf_env.{new}"
     for old, new in {
         "scenario": "core.scenario",
@@ -82,46 +80,43 @@ MOVED_MODULES = {
         "runlog": "training.runlog",
     }.items()
 }
+REMOVED_MODULES["ewf_env.sb3"] = (
+    "ewf_env.training (AgentVecEnv, SubprocAgentVecEnv, BatchAgentVecEnv), ewf_env.core.wrappers "
+    "(FormationEnvFactory, ActionRepeat, ZeroScaleResidual) and ewf_env.suite (SuiteFieldSampler)"
+)
 
 
-class _MovedFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
-    """Imports an old module path as the module it moved to."""
+class _RemovedFinder(importlib.abc.MetaPathFinder):
+    """Last on ``sys.meta_path``: reached only by a module no other finder has, and for a removed
+    path it says where the module went."""
 
     def find_spec(self, name, path=None, target=None):
-        return importlib.util.spec_from_loader(name, self) if name in MOVED_MODULES else None
-
-    def create_module(self, spec):
-        module = importlib.import_module(MOVED_MODULES[spec.name])
-        self._own_spec = module.__spec__  # importlib sets __spec__ to the alias's; put it back below
-        return module
-
-    def exec_module(self, module) -> None:
-        module.__spec__ = self._own_spec
-
-
-if not any(isinstance(f, _MovedFinder) for f in sys.meta_path):
-    sys.meta_path.append(_MovedFinder())
-
-
-def _register() -> None:
-    """The PettingZoo and Gymnasium ids; skipped where those packages are not installed."""
-    try:
-        import gymnasium
-    except ImportError:
-        pass
-    else:
-        if "ewf/SingleUAV-v0" not in gymnasium.registry:
-            gymnasium.register("ewf/SingleUAV-v0", entry_point="ewf_env.core.single_agent:SingleUAVEnv")
-        if "ewf/UAVSlots-v0" not in gymnasium.registry:
-            gymnasium.register(
-                "ewf/UAVSlots-v0",
-                entry_point="ewf_env.suite.envs:single_slot_env",
-                vector_entry_point="ewf_env.suite.envs:uav_slot_env",
+        if name in REMOVED_MODULES:
+            raise ImportError(
+                f"{name} was removed in ewf-env 0.4 (it moved in 0.2): import {REMOVED_MODULES[name]} instead",
+                name=name,
             )
-    try:
-        import pettingzoo
-        from pettingzoo import register
-    except ImportError:  # not installed, or PettingZoo < 1.27 (no registry)
+        return None
+
+
+if not any(isinstance(f, _RemovedFinder) for f in sys.meta_path):
+    sys.meta_path.append(_RemovedFinder())
+
+
+def _register_gymnasium(gymnasium) -> None:
+    if "ewf/SingleUAV-v0" not in gymnasium.registry:
+        gymnasium.register("ewf/SingleUAV-v0", entry_point="ewf_env.core.single_agent:SingleUAVEnv")
+    if "ewf/UAVSlots-v0" not in gymnasium.registry:
+        gymnasium.register(
+            "ewf/UAVSlots-v0",
+            entry_point="ewf_env.suite.envs:single_slot_env",
+            vector_entry_point="ewf_env.suite.envs:uav_slot_env",
+        )
+
+
+def _register_pettingzoo(pettingzoo) -> None:
+    register = getattr(pettingzoo, "register", None)
+    if register is None:  # PettingZoo < 1.27 has no registry
         return
     try:
         pettingzoo.spec("parallel", "ewf/Formation-v1")
@@ -132,6 +127,36 @@ def _register() -> None:
         register("aec", "ewf/Formation-v0", entry_point="ewf_env.core.make:env_v0")
 
 
-_register()
+_REGISTER = {"gymnasium": _register_gymnasium, "pettingzoo": _register_pettingzoo}
+
+
+class _RegisterOnImport(importlib.abc.MetaPathFinder):
+    """Registers the ids once Gymnasium or PettingZoo is imported, by whom and whenever, so that
+    ``import ewf_env`` (and ``import ewf_env.guidance``, the numpy-only law) loads neither."""
+
+    def find_spec(self, name, path=None, target=None):
+        if name not in _REGISTER:
+            return None
+        for finder in sys.meta_path:
+            if finder is self or not hasattr(finder, "find_spec"):
+                continue
+            spec = finder.find_spec(name, path, target)
+            if spec is not None and spec.loader is not None and hasattr(spec.loader, "exec_module"):
+                run = spec.loader.exec_module
+
+                def exec_module(module, run=run, name=name):
+                    run(module)
+                    _REGISTER[name](module)
+
+                spec.loader.exec_module = exec_module
+                return spec
+        return None
+
+
+for _name, _fn in _REGISTER.items():
+    if _name in sys.modules:  # imported before ewf_env: register now
+        _fn(sys.modules[_name])
+if not any(isinstance(f, _RegisterOnImport) for f in sys.meta_path):
+    sys.meta_path.insert(0, _RegisterOnImport())
 
 __all__ = sorted(_PUBLIC)

@@ -5,7 +5,7 @@ flight prints the same lines before and after.
     python scripts/fingerprints.py > before.txt    # on the old commit
     python scripts/fingerprints.py | diff before.txt -
 
-ewf-env 0.3.0 on this project's machine (Python 3.11, numpy 2.4): see docs/results/fingerprints.txt.
+ewf-env 0.3.0 and 0.4.0 on this project's machine (Python 3.11, numpy 2.4): see docs/results/fingerprints.txt.
 """
 
 from __future__ import annotations

@@ -156,3 +156,19 @@ def test_vector_render_draws_each_field_as_the_single_env_does():
         env.close()
     venv.close()
     assert ewf_env.VectorFormationEnv.metadata["render_fps"] == 50
+
+
+def test_clip_actions_clips_finite_actions_and_still_refuses_nan():
+    fields = [SuiteFieldSampler("open", "train", n_uavs=5, stop=95_000)]
+    a, b = UAVSlotVectorEnv(fields, clip_actions=True), UAVSlotVectorEnv(fields)
+    a.reset(seed=0)
+    b.reset(seed=0)
+    big = np.full((5, 2), 3.0)
+    assert np.array_equal(a.step(big)[0], b.step(np.ones((5, 2)))[0])  # 3 flies as 1
+    big[2, 1] = np.nan
+    with pytest.raises(ValueError, match="slot 2 must be finite"):
+        a.step(big)
+    with pytest.raises(ValueError, match=r"slot 0 must be in \[-1, 1\]"):
+        b.step(np.full((5, 2), 3.0))
+    a.close()
+    b.close()

@@ -15,9 +15,9 @@ PKG = ROOT / "ewf_env"
 LAYERS = ("guidance", "core", "suite", "analysis", "training")  # each may import only those before it
 
 
-def _imports(path: Path) -> set[str]:
+def _imports(path: Path, source: str | None = None) -> set[str]:
     """Absolute names of every module ``path`` imports (relative imports resolved), lazy ones too."""
-    tree = ast.parse(path.read_text(encoding="utf-8"))
+    tree = ast.parse(path.read_text(encoding="utf-8") if source is None else source)
     package = ".".join(path.relative_to(ROOT).with_suffix("").parts[:-1])
     out: set[str] = set()
     for node in ast.walk(tree):
@@ -38,20 +38,86 @@ def _modules(sub: str) -> list[Path]:
     return sorted((PKG / sub).rglob("*.py"))
 
 
-def _layer_of(module: str) -> str | None:
-    parts = module.split(".")
-    return parts[1] if len(parts) > 1 and parts[0] == "ewf_env" and parts[1] in LAYERS else None
+# The whole tree, lowest first: each part may import only the parts at or below it. ewf_env's root
+# (__init__, paper.py, readings.py) sits on its layers; baselines on ewf_env; the scripts on top.
+RANKS = (*(f"ewf_env.{layer}" for layer in LAYERS), "ewf_env", "baselines", "scripts")
+SCRIPT_DIRS = ("benchmarks", "scripts", "examples")
+
+
+def _rank_of_module(name: str) -> int | None:
+    """The rank of an imported module of this project; None for the standard library, third parties
+    and package data (``ewf_env.assets``)."""
+    parts = name.split(".")
+    if parts[0] == "ewf_env":
+        if len(parts) > 1 and parts[1] == "assets":
+            return None
+        return LAYERS.index(parts[1]) if len(parts) > 1 and parts[1] in LAYERS else RANKS.index("ewf_env")
+    if parts[0] == "baselines":
+        return RANKS.index("baselines")
+    if parts[0] in ("train", *SCRIPT_DIRS):
+        return RANKS.index("scripts")
+    return None
+
+
+def _rank_of_file(path: Path) -> int:
+    parts = path.relative_to(ROOT).parts
+    if parts[0] == "ewf_env":
+        return LAYERS.index(parts[1]) if parts[1] in LAYERS else RANKS.index("ewf_env")
+    return RANKS.index("baselines") if parts[0] == "baselines" else RANKS.index("scripts")
+
+
+def _upward(path: Path, source: str | None = None) -> list[str]:
+    """The imports of ``path`` (or of ``source`` read as that file) that reach above its rank."""
+    rank = _rank_of_file(path)
+    return sorted(m for m in _imports(path, source) if (r := _rank_of_module(m)) is not None and r > rank)
+
+
+def _tree() -> list[Path]:
+    files = sorted(PKG.rglob("*.py")) + sorted((ROOT / "baselines").glob("*.py")) + [ROOT / "train.py"]
+    return files + [p for d in SCRIPT_DIRS for p in sorted((ROOT / d).glob("*.py"))]
+
+
+def test_every_file_imports_only_what_lies_below_it():
+    bad = {str(p.relative_to(ROOT)): up for p in _tree() if (up := _upward(p))}
+    assert not bad, f"imports of a higher part: {bad}"
+    covered = {p.relative_to(ROOT).parts[0] for p in _tree()}
+    assert covered >= {"ewf_env", "baselines", "train.py", "benchmarks", "scripts", "examples"}
+
+
+@pytest.mark.parametrize(
+    "injected",
+    ["import baselines", "from ewf_env import parallel_env", "import ewf_env", "from .. import core",
+     "from ewf_env.core.batch import FieldBatch", "import train"],
+)  # fmt: skip
+def test_the_layer_check_fails_on_an_injected_upward_import(injected):
+    path = PKG / "guidance" / "ewf.py"
+    source = path.read_text(encoding="utf-8") + f"\n\ndef _late():\n    {injected}\n"
+    assert _upward(path) == [] and _upward(path, source) != []
+
+
+def test_the_package_never_imports_baselines():
+    bad = [str(p.relative_to(ROOT)) for p in sorted(PKG.rglob("*.py")) if any(m.split(".")[0] == "baselines"
+                                                                           for m in _imports(p))]  # fmt: skip
+    assert not bad
 
 
 @pytest.mark.parametrize("layer", LAYERS)
 def test_layers_import_only_earlier_layers(layer):
-    allowed = set(LAYERS[: LAYERS.index(layer) + 1])
-    bad = {}
-    for path in _modules(layer):
-        above = {m for m in _imports(path) if _layer_of(m) not in (None, *allowed)}
-        if above:
-            bad[str(path.relative_to(ROOT))] = sorted(above)
+    bad = {str(p.relative_to(ROOT)): up for p in _modules(layer) if (up := _upward(p))}
     assert not bad, f"{layer} imports layers above it: {bad}"
+
+
+def test_the_guidance_law_loads_no_env_library_even_when_installed():
+    code = (
+        "import sys, ewf_env.guidance\n"
+        "loaded = sorted(m for m in ('gymnasium', 'pettingzoo', 'pybullet') if m in sys.modules)\n"
+        "assert not loaded, loaded\n"
+        "import gymnasium, ewf_env\n"  # the ids are still registered once Gymnasium is imported
+        "assert 'ewf/SingleUAV-v0' in gymnasium.registry and 'ewf/UAVSlots-v0' in gymnasium.registry\n"
+        "print('ok')"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
 
 
 def test_only_the_world_imports_pybullet():
@@ -126,27 +192,24 @@ def test_public_surface():
         ewf_env.nope  # noqa: B018
 
 
-@pytest.mark.parametrize(
-    "old, name",
-    [("ewf_env.sb3", n) for n in ("AgentVecEnv", "FormationEnvFactory", "SuiteFieldSampler", "ActionRepeat")]
-    + [("ewf_env.paper", "run_paper"), ("ewf_env.readings", "main"), ("ewf_env.suite", "suite_scenario")],
-)
-def test_old_module_paths_still_import(old, name):
+@pytest.mark.parametrize("old, name", [("ewf_env.paper", "run_paper"), ("ewf_env.readings", "main")])
+def test_python_m_entry_points_import(old, name):
     import importlib
 
     assert getattr(importlib.import_module(old), name) is not None
 
 
-def test_moved_modules_are_the_new_modules():
+@pytest.mark.parametrize("old", ["ewf_env.scenario", "ewf_env.formation_env", "ewf_env.rollout", "ewf_env.sb3"])
+def test_removed_module_paths_name_the_new_ones(old):
     import importlib
 
-    from ewf_env import MOVED_MODULES
+    from ewf_env import REMOVED_MODULES
 
-    assert {"ewf_env.scenario", "ewf_env.outcome", "ewf_env.observation", "ewf_env.rewards"} <= set(MOVED_MODULES)
-    for old, new in MOVED_MODULES.items():
-        module = importlib.import_module(old)
-        assert module is importlib.import_module(new) and module.__spec__.name == new
-    from ewf_env.formation_env import EWFFormationEnv  # noqa: F401  (a from-import of an old path)
+    with pytest.raises(ImportError, match=rf"{old} was removed in ewf-env 0.4 .*import ewf_env\.") as err:
+        importlib.import_module(old)
+    assert REMOVED_MODULES[old] in str(err.value)
+    with pytest.raises(ImportError, match="removed in ewf-env 0.4"):
+        exec(f"from {old.rsplit('.', 1)[0]} import {old.rsplit('.', 1)[1]}")
 
 
 def test_registered_ids():

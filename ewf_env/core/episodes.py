@@ -54,6 +54,10 @@ def contact_names(touch_uu: np.ndarray, touch_uo: np.ndarray) -> list[str]:
 
 
 # -- per-agent infos, as arrays ----------------------------------------------------------------------
+# the per-agent infos that are one number per UAV (besides ``reward_terms`` and the contacts)
+NUMBER_INFOS = ("expert_heading", "expert_speed", "ewf", "speed_case", "heading_cmd", "speed_cmd", "formation_error")
+
+
 @dataclasses.dataclass
 class AgentInfo:
     """The per-agent infos of a step (the PettingZoo env's **Infos**) for every UAV, (E, N) arrays.
@@ -137,18 +141,7 @@ class AgentInfo:
 
         names = tuple(self.reward_terms)
         terms = list(zip(*(column(v) for v in self.reward_terms.values())))
-        cols = {
-            k: column(getattr(self, k))
-            for k in (
-                "expert_heading",
-                "expert_speed",
-                "ewf",
-                "speed_case",
-                "heading_cmd",
-                "speed_cmd",
-                "formation_error",
-            )
-        }
+        cols = {k: column(getattr(self, k)) for k in NUMBER_INFOS}
         collided = column(self.collided)
         out = []
         for j, (e, i) in enumerate(cells):

@@ -92,26 +92,8 @@ class EWFFormationEnv(ParallelEnv):
     succeeds when the goal is reached and it never touched anything, never entered a safety range
     and is within 0.5 m of its formation position at the goal step; an episode when all do.
 
-    **Version history** (``metadata["name"]``, ``pettingzoo.make("parallel", "ewf/Formation-v1")``):
-
-    - v0 (ewf-env 0.1): the spaces above. Later additions left the default spaces unchanged and so
-      kept v0: the ``body`` observation frame, ``k_neighbours`` beyond N - 1 as masked padding, the
-      reward terms ``intrusion``, ``entry`` and ``closest_approach`` (weight 0 in the default
-      profile, so the default reward is unchanged), the ``safety`` profile, ``residual_gate``.
-      Shipped models record the fields they need (config.json ``"observation"``) and
-      ``baselines.learned.model_env`` builds an env with them; a mismatch raises an error naming
-      the field.
-    - v1 (ewf-env 0.2): the same observations, with finite ``Box`` bounds (``observation_bounds``:
-      one Box per layout, so checkers stop warning); reset infos carry the step infos' keys;
-      ``numeric_infos``; actions for agents that already left are ignored. ``ewf/Formation-v0``
-      still makes this env, with a ``FutureWarning``. Models trained on v0 fly v1 unchanged
-      (``baselines.learned`` compares shapes); SB3's ``PPO.load(path, env=...)`` compares bounds
-      too, so pass ``custom_objects={"observation_space": env.observation_space(agent)}`` there.
-      ewf-env 0.3 kept v1's spaces: the env became the E = 1 view of the batched core
-      (``core.batch``; ``ewf_env.vector_env`` is the batched view, each field flying as this env
-      does alone). One behaviour changed: neighbours at exactly equal distances fill their slots in
-      index order for every N (0.2's partition path for N >= 8 ordered such ties its own way), so
-      flights of 8+ UAVs with exact ties (symmetric starts) differ from 0.2's.
+    **Version** ``metadata["name"]`` ``ewf_formation_v1`` (``pettingzoo.make("parallel",
+    "ewf/Formation-v1")``); what changed between versions: CHANGELOG.md.
 
     **Infos** (after each step): ``reward_terms``, ``expert_heading``, ``expert_speed``,
     ``ewf`` (E_uav), ``speed_case`` (1, 21, 22), ``heading_cmd``, ``speed_cmd`` (what was flown),

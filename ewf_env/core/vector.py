@@ -33,7 +33,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .actions import _REAL_KINDS
-from .episodes import AgentInfo, EpisodeBatch, EpisodeStep
+from .episodes import NUMBER_INFOS, AgentInfo, EpisodeBatch, EpisodeStep
 from .scenario import Scenario, ScenarioError, load_scenario
 
 RENDER_FPS = 50  # one frame per 0.02 s step: videos play in real time
@@ -48,15 +48,16 @@ def _info_arrays(info: AgentInfo, pick=None, numeric: bool = False) -> dict[str,
 
     terms = {k: take(v) for k, v in info.reward_terms.items()}
     out: dict[str, Any] = {f"reward_{k}": v for k, v in terms.items()} if numeric else {"reward_terms": terms}
-    for key in ("expert_heading", "expert_speed", "ewf", "speed_case", "heading_cmd", "speed_cmd", "formation_error"):
+    for key in NUMBER_INFOS:
         out[key] = take(getattr(info, key))
     out["collided"] = take(info.collided)
     return out
 
 
-def _check_actions(actions: Any, shape: tuple[int, ...], active: np.ndarray, where) -> np.ndarray:
+def _check_actions(actions: Any, shape: tuple[int, ...], active: np.ndarray, where, clip: bool = False) -> np.ndarray:
     """``actions`` as float64 of ``shape`` with rows not ``active`` zeroed, or the ValueError naming
-    the first bad row (``where(index) -> str``); nothing is changed before this returns."""
+    the first bad row (``where(index) -> str``); nothing is changed before this returns. ``clip``:
+    finite actions outside [-1, 1] are clipped instead of refused."""
     try:
         arr = np.asarray(actions)
     except (TypeError, ValueError):
@@ -67,7 +68,8 @@ def _check_actions(actions: Any, shape: tuple[int, ...], active: np.ndarray, whe
     if arr.shape != shape:
         raise ValueError(f"actions must have shape {shape} (heading, speed per UAV), got {arr.shape}")
     arr = np.where(active[..., None], arr.astype(float), 0.0)
-    bad = ~(np.abs(arr) <= 1.0 + 1e-6).all(axis=-1)  # NaN fails every comparison, inf the bound
+    bound = np.inf if clip else 1.0 + 1e-6
+    bad = ~(np.abs(arr) < bound).all(axis=-1) if clip else ~(np.abs(arr) <= bound).all(axis=-1)  # NaN fails both
     if bad.any():
         index = tuple(int(v) for v in np.argwhere(bad)[0])
         what = "finite" if not np.isfinite(arr[index]).all() else "in [-1, 1] (the action space)"
@@ -300,6 +302,8 @@ class UAVSlotVectorEnv(_BatchVectorEnv):
         autoreset_mode: see the module docstring.
         numeric_infos: the reward terms as flat ``reward_<term>`` infos (no nested dict), as
             the PettingZoo env's ``numeric_infos``: TorchRL's ``GymWrapper`` needs it.
+        clip_actions: finite actions outside [-1, 1] are clipped instead of refused (a
+            Gaussian policy's samples; RLlib's runners use it in place of their own clipping).
         overrides: scenario fields every field gets.
 
     **What a slot does when its UAV leaves before its field ends**: it does not. A UAV that
@@ -339,8 +343,10 @@ class UAVSlotVectorEnv(_BatchVectorEnv):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
         numeric_infos: bool = False,
+        clip_actions: bool = False,
         **overrides: Any,
     ) -> None:
+        self.clip_actions = bool(clip_actions)
         self.episodes = EpisodeBatch(
             list(fields),
             overrides=overrides,
@@ -385,7 +391,7 @@ class UAVSlotVectorEnv(_BatchVectorEnv):
     def step(self, actions: Any):
         self._check_open("step")
         K = self.num_envs
-        action = _check_actions(actions, (K, 2), np.ones(K, dtype=bool), lambda ix: f"slot {ix[0]}")
+        action = _check_actions(actions, (K, 2), np.ones(K, dtype=bool), lambda ix: f"slot {ix[0]}", self.clip_actions)
         s = self.last_step = self.episodes.step(self.from_slots(action))
         t = self.to_slots
         infos = _info_arrays(s.info, t, self.numeric_infos)

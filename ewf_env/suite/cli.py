@@ -23,7 +23,7 @@ def summary(sc: dict[str, Any]) -> str:
 # -- the expert check (imports the env lazily: generation needs no pybullet) -----------------------
 def fly_expert(scenario: Any, seed: int = 0) -> dict[str, Any]:
     """Fly the built-in expert (zero residual) to the episode end; what happened."""
-    from .. import parallel_env
+    from ..core.make import parallel_env
 
     env = parallel_env(scenario)
     env.reset(seed=seed)

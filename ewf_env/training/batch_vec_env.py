@@ -31,11 +31,12 @@ from ..core.vector import UAVSlotVectorEnv
 from .optional import train_extra
 
 with train_extra("ewf_env.training.batch_vec_env (BatchAgentVecEnv)"):
-    from stable_baselines3.common.vec_env import VecEnv
     from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
+    from .vec_env import SlotVecEnv
 
-class BatchAgentVecEnv(VecEnv):
+
+class BatchAgentVecEnv(SlotVecEnv):
     """K fields of one ``FieldBatch`` as an SB3 VecEnv with one slot per UAV (module docstring).
 
     Args:
@@ -62,7 +63,6 @@ class BatchAgentVecEnv(VecEnv):
         super().__init__(
             self.slot_env.num_envs, self.slot_env.single_observation_space, self.slot_env.single_action_space
         )
-        self._actions: np.ndarray | None = None
 
     @property
     def core(self):
@@ -82,17 +82,9 @@ class BatchAgentVecEnv(VecEnv):
         seeds = None if all(s is None for s in self._seeds) else list(self._seeds)
         obs, _ = self.slot_env.reset(seed=seeds)
         self.reset_infos = AgentInfo.at_reset(self.core).dicts(self._cells)
-        self._reset_seeds()
-        self._reset_options()
-        return obs
+        return self._reset_done(obs)
 
-    def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions)
-
-    def step_wait(self) -> VecEnvStepReturn:
-        actions, self._actions = self._actions, None
-        if actions is None:
-            raise RuntimeError("step_wait() without step_async()")
+    def _step(self, actions: np.ndarray) -> VecEnvStepReturn:
         obs, reward, _, _, _ = self.slot_env.step(np.clip(np.asarray(actions, dtype=np.float32), -1.0, 1.0))
         s = self.slot_env.last_step
         assert s is not None

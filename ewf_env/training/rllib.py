@@ -126,8 +126,13 @@ class RunnerSlots:
                 f"an env runner needs {sum(counts)} sub-envs (the UAVs of {counts}), RLlib asked {num_envs}"
             )
         fields = [SuiteFieldSampler(cfg.tier, "train", n_uavs=n, stop=cfg.val_start) for n in counts]
-        return _RunnerSlotEnv(
-            cfg.seed, fields, action_repeat=cfg.action_repeat, probe_target=probe_target(cfg), **env_overrides(cfg)
+        return _RunnerSlotEnv(  # the env clips the Gaussian's samples (cheaper than RLlib's per-item connector)
+            cfg.seed,
+            fields,
+            action_repeat=cfg.action_repeat,
+            probe_target=probe_target(cfg),
+            clip_actions=True,
+            **env_overrides(cfg),
         )
 
 
@@ -211,7 +216,7 @@ def ppo_config(cfg):
 
     return (
         PPOConfig()
-        .environment(ENV_NAME, env_config=cfg.to_dict(), normalize_actions=False, clip_actions=True)
+        .environment(ENV_NAME, env_config=cfg.to_dict(), normalize_actions=False, clip_actions=False)
         .env_runners(
             num_env_runners=cfg.env_runners,
             num_envs_per_env_runner=sum(runner_counts(cfg)),

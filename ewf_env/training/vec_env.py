@@ -124,7 +124,31 @@ def _owner(env, name: str):
     return chain[-1]
 
 
-class AgentVecEnv(VecEnv):
+class SlotVecEnv(VecEnv):
+    """SB3's VecEnv calls that both adapters answer alike: the step_async / step_wait split
+    around ``_step(actions)``, and the end of ``reset`` (SB3's seeds and options are used once)."""
+
+    _actions: np.ndarray | None = None
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        actions, self._actions = self._actions, None
+        if actions is None:
+            raise RuntimeError("step_wait() without step_async()")
+        return self._step(actions)
+
+    def _step(self, actions: np.ndarray) -> VecEnvStepReturn:
+        raise NotImplementedError
+
+    def _reset_done(self, obs: np.ndarray) -> np.ndarray:
+        self._reset_seeds()
+        self._reset_options()
+        return obs
+
+
+class AgentVecEnv(SlotVecEnv):
     """K ParallelEnvs as one SB3 VecEnv with one slot per agent (see the module docstring).
 
     Args:
@@ -172,7 +196,6 @@ class AgentVecEnv(VecEnv):
             self._check_spaces(i, env, obs_space, act_space, None)
         self.offsets = np.cumsum([0] + [len(a) for a in self.agents_of]).tolist()
         self._slot_env = np.repeat(np.arange(k), [len(a) for a in self.agents_of])
-        self._actions: np.ndarray | None = None
         self._obs = np.zeros((self.offsets[-1],) + obs_space.shape, dtype=obs_space.dtype)
         super().__init__(self.offsets[-1], obs_space, act_space)
 
@@ -225,17 +248,9 @@ class AgentVecEnv(VecEnv):
                 self._rngs[i] = np.random.default_rng(seed)
             infos = self._start_episode(i, seed, self._options[lo])
             self.reset_infos[lo : lo + len(infos)] = infos
-        self._reset_seeds()
-        self._reset_options()
-        return self._obs.copy()
+        return self._reset_done(self._obs.copy())
 
-    def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions)
-
-    def step_wait(self) -> VecEnvStepReturn:
-        actions, self._actions = self._actions, None
-        if actions is None:
-            raise RuntimeError("step_wait() without step_async()")
+    def _step(self, actions: np.ndarray) -> VecEnvStepReturn:
         n = self.num_envs
         rewards = np.zeros(n, dtype=np.float32)
         dones = np.zeros(n, dtype=bool)

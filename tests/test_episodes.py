@@ -131,14 +131,14 @@ def test_slot_counts_and_their_errors():
 def test_slot_actions_are_checked_and_change_nothing():
     env = uav_slot_env("open", num_envs=5)
     env.reset(seed=0)
-    before = env.core.position.copy()
+    before = env.core.kin.position.copy()
     bad = np.zeros((5, 2))
     bad[3, 1] = np.nan
     with pytest.raises(ValueError, match=r"slot 3 must be finite"):
         env.step(bad)
     with pytest.raises(ValueError, match=r"shape \(5, 2\)"):
         env.step(np.zeros((4, 2)))
-    assert np.array_equal(env.core.position, before)
+    assert np.array_equal(env.core.kin.position, before)
     env.step(np.zeros((5, 2)))
     env.close()
 

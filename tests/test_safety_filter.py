@@ -119,7 +119,7 @@ def test_teacher_residual_flies_the_filter_turn_on_the_env_expert(gate):
         turn = filter_heading(core.perception, core.expert.heading, core.expert.speed, fp)
         heading, speed = core.commands(a.astype(float))
         flown = np.angle(np.exp(1j * (heading - core.expert.heading)))
-        live = core.alive.reshape(-1)
+        live = core.kin.alive.reshape(-1)
         if gate == "none":
             assert np.allclose(flown[live], turn[live], atol=1e-6)
         else:  # the gate scales the rotation down where the threat is weak
@@ -127,7 +127,7 @@ def test_teacher_residual_flies_the_filter_turn_on_the_env_expert(gate):
         assert np.allclose(speed, core.expert.speed)
         turned += int(np.count_nonzero(turn[live]))
         core.step(zero)
-        if not core.alive.any():
+        if not core.kin.alive.any():
             break
     assert turned > 0  # the field has encounters where the filter turns
 
@@ -195,6 +195,6 @@ def test_dagger_collection_flies_the_actor_and_labels_its_states_with_the_teache
     assert np.all(np.abs(labels) <= 1.0) and not np.all(labels[:, 0] == 1.0)  # the teacher's, not the actor's
     np.testing.assert_array_equal(labels[:, 1], 0.0)  # the filter leaves the speed alone
     core = venv.unwrapped.core  # the actor's turn was flown: every UAV heads left of its expert
-    turned = wrap_angle(core.heading.ravel() - core.expert.heading)[core.alive.ravel()]
+    turned = wrap_angle(core.kin.heading.ravel() - core.expert.heading)[core.kin.alive.ravel()]
     assert np.median(turned) > 0.5 * core.sc.residual_heading_scale
     venv.close()

@@ -159,10 +159,10 @@ def test_shapes_spaces_and_padding():
 def test_bad_actions_name_the_field_and_change_nothing(bad, match):
     venv = vector_env(OPEN[:2])
     venv.reset(seed=0)
-    before = (venv.core.position.copy(), venv.core.t.copy())
+    before = (venv.core.kin.position.copy(), venv.core.clock.t.copy())
     with pytest.raises(ValueError, match=match):
         venv.step(bad(np.zeros((2, 7, 2), np.float32)))
-    assert np.array_equal(venv.core.position, before[0]) and np.array_equal(venv.core.t, before[1])
+    assert np.array_equal(venv.core.kin.position, before[0]) and np.array_equal(venv.core.clock.t, before[1])
     venv.step(np.zeros((2, 7, 2), np.float32))  # still usable
     venv.close()
 

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..core.episodes import contact_names
 from ..core.formation_env import EWFFormationEnv
-from ..core.steps import Snapshot, StepResult
+from ..core.state import Snapshot, StepResult
 
 Policy = Callable[[dict[str, np.ndarray]], dict[str, np.ndarray]]
 SNAPSHOT_FIELDS = tuple(f.name for f in dataclasses.fields(Snapshot))
@@ -166,7 +166,7 @@ def run_episodes(scenarios: list, policy, seeds: list[int | None], batch: int | 
     schedules = [HoldSchedule(repeat) for _ in range(E)]
     held = np.zeros((E * N, 2), dtype=np.float32)
     running = np.ones(E, dtype=bool)
-    agents = core.alive.copy()  # the live agents of each field (its episode ends when none is left)
+    agents = core.kin.alive.copy()  # the live agents of each field (its episode ends when none is left)
     done: dict[int, Trajectory] = {}
     for e in range(E):
         record.start(core, e)
@@ -174,7 +174,9 @@ def run_episodes(scenarios: list, policy, seeds: list[int | None], batch: int | 
     while running.any():
         live = (agents & running[:, None]).reshape(-1)
         decide = [
-            e for e in np.nonzero(running)[0] if schedules[e].due(int(core.t[e]), np.nonzero(agents[e])[0].tolist())
+            e
+            for e in np.nonzero(running)[0]
+            if schedules[e].due(int(core.clock.t[e]), np.nonzero(agents[e])[0].tolist())
         ]
         if decide:
             if together:
@@ -202,7 +204,7 @@ def run_episodes(scenarios: list, policy, seeds: list[int | None], batch: int | 
         if refill:
             core.reset_fields(refill, [seeds[job[e]] for e in refill])
             for e in refill:
-                agents[e] = core.alive[e]
+                agents[e] = core.kin.alive[e]
                 record.start(core, e)
             obs = core.observe()
     core.close()
@@ -232,7 +234,7 @@ class _BatchRecord:
         self.goal_step: list[int | None] = [None] * E
 
     def start(self, core, e: int) -> None:
-        n = int(core.n[e])
+        n = int(core.geometry.n[e])
         self.reset_snap[e] = core.snapshot().field(e, n)
         self.first[e] = self.count
         self.collisions[e], self.goal_step[e] = [], None
@@ -253,14 +255,14 @@ class _BatchRecord:
         self.count += 1
         for e, i in zip(*np.nonzero(was & out.collided)):
             self.collisions[e].append(
-                (int(core.t[e]), f"uav_{i}", contact_names(out.touch_uu[e, i], out.touch_uo[e, i]))
+                (int(core.clock.t[e]), f"uav_{i}", contact_names(out.touch_uu[e, i], out.touch_uo[e, i]))
             )
-        for e in np.nonzero(core.goal_reached & was.any(axis=1))[0]:
+        for e in np.nonzero(core.outcome.goal_reached & was.any(axis=1))[0]:
             if self.goal_step[e] is None:
-                self.goal_step[e] = int(core.t[e])
+                self.goal_step[e] = int(core.clock.t[e])
 
     def trajectory(self, core, e: int) -> Trajectory:
-        n, first = int(core.n[e]), self.first[e]
+        n, first = int(core.geometry.n[e]), self.first[e]
         if self.count - first > self.capacity:
             raise RuntimeError(f"field {e} flew {self.count - first} steps, more than the record holds")
         rows = np.arange(first, self.count) % self.capacity
@@ -273,7 +275,7 @@ class _BatchRecord:
         rewards = {name: buf[rows, e, :n] for name, buf in self.terms.items()}
         agents = [f"uav_{i}" for i in range(n)]
         return _from_columns(
-            core.scenarios[e], agents, cols, rewards, self.collisions[e], self.goal_step[e], int(core.t[e])
+            core.scenarios[e], agents, cols, rewards, self.collisions[e], self.goal_step[e], int(core.clock.t[e])
         )
 
 

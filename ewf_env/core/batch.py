@@ -44,7 +44,7 @@ from .observation import make_layout
 from .rewards import predicted_approach, reward_terms, safety_depths
 from .scenario import Scenario, ScenarioError
 from .sensing import exact_threats, nearest_neighbours, ray_threats
-from .steps import Snapshot, StepResult, flat_rows
+from .state import Clock, Geometry, Kinematics, Outcome, Sensed, Snapshot, StepResult, Structure, flat_rows
 from .world import BulletWorld
 
 NEAR_MARGIN = 1.0  # m beyond touching within which a UAV's sphere is kept in the pybullet world
@@ -111,10 +111,14 @@ def check_batch(scenarios: list[Scenario]) -> None:
 
 
 class FieldBatch:
-    """The state and the step of E fields (see the module docstring). Arrays: (E, N, ...) per
-    UAV, (E, ...) per field; what the guidance law reads and writes (``perception``, ``expert``,
-    ``ray_*``) is flat over the U = E N UAV rows, made by ``steps.flat_rows`` (row e N + i is UAV
-    i of field e)."""
+    """The state and the step of E fields (see the module docstring).
+
+    The state, typed in groups (``core.state``), arrays (E, N, ...) per UAV and (E, ...) per field:
+    ``geometry`` (what the scenario and the start fix), ``kin`` (positions, headings, speeds, who
+    flies), ``structure`` (the virtual structure's reference and anchor), ``clock``, ``outcome``
+    (what success is decided on), ``sensed`` (true distances, rays). What the guidance law reads
+    and writes (``perception``, ``expert``, ``sensed``'s rays) is flat over the U = E N UAV rows,
+    made by ``state.flat_rows`` (row e N + i is UAV i of field e)."""
 
     def __init__(self, scenarios: list[Scenario], n_slots: int = 0) -> None:
         """``n_slots``: UAV slots per field, at least the largest UAV count (more leave room for
@@ -148,49 +152,30 @@ class FieldBatch:
         self.push_all = False  # True: every sphere placed every step (the check of _near)
         self.rngs = [np.random.default_rng() for _ in range(self.E)]
         E, N = self.E, self.N
-        self.n = np.zeros(E, dtype=np.int64)
-        self.valid = np.zeros((E, N), dtype=bool)
-        self.offsets_local = np.zeros((E, N, 2))
-        self.spacing = np.zeros(E)
-        self.ray_length = np.zeros(E)
-        self.max_cycles = np.zeros(E, dtype=np.int64)
-        self.goal = np.zeros((E, 2))
+        self.geometry = Geometry.zeros(E, N)
+        self.kin = Kinematics.zeros(E, N)
+        self.structure = Structure.zeros(E)
+        self.clock = Clock.zeros(E)
+        self.outcome = Outcome.zeros(E, N)
+        self.sensed: Sensed | None = None  # set by perceive
         for e, s in enumerate(scenarios):
             self._set_geometry(e, s)
-        self.position = np.zeros((E, N, 2))
-        self.heading = np.zeros((E, N))
-        self.speed = np.zeros((E, N))
-        self.alive = np.zeros((E, N), dtype=bool)
-        self.offsets = np.zeros((E, N, 2))
-        self.destinations = np.zeros((E, N, 2))
-        self.structure_heading = np.zeros(E)
-        self.reference = np.zeros((E, 2))
-        self.reference_direction = np.zeros((E, 2))
-        self.t = np.zeros(E, dtype=np.int64)
-        self.goal_reached = np.zeros(E, dtype=bool)
-        self.goal_error = np.full((E, N), np.nan)
-        self.goal_error_set = np.zeros(E, dtype=bool)
-        self.contact = np.zeros((E, N), dtype=bool)
-        self.inside = np.zeros((E, N), dtype=bool)
-        self.intrusion = np.zeros((E, N), dtype=bool)
-        self.dest_distance = np.zeros((E, N))
-        self.anchor = np.zeros((E, 2))
 
     def _set_geometry(self, e: int, s: Scenario) -> None:
         n = s.n_uavs
         self.scenarios[e] = s
-        self.n[e] = n
-        self.valid[e] = np.arange(self.N) < n
-        self.offsets_local[e] = 0.0
-        self.offsets_local[e, :n] = structure_offsets(
+        self.geometry.n[e] = n
+        self.geometry.valid[e] = np.arange(self.N) < n
+        self.geometry.offsets_local[e] = 0.0
+        self.geometry.offsets_local[e, :n] = structure_offsets(
             s.formation_offsets, s.formation_shape, n, s.formation_spacing, s.v_half_angle
         )
-        self.spacing[e] = s.formation_spacing
-        self.ray_length[e] = s.rays_reach
-        self._row_ray_length = self.ray_length[self.field_of_row]  # per UAV row
-        self._row_spacing = self.spacing[self.field_of_row]
-        self.max_cycles[e] = s.max_cycles
-        self.goal[e] = s.goal
+        self.geometry.spacing[e] = s.formation_spacing
+        self.geometry.ray_length[e] = s.rays_reach
+        self._row_ray_length = self.geometry.ray_length[self.field_of_row]  # per UAV row
+        self._row_spacing = self.geometry.spacing[self.field_of_row]
+        self.clock.max_cycles[e] = s.max_cycles
+        self.geometry.goal[e] = s.goal
 
     def set_scenario(self, e: int, s: Scenario) -> None:
         """Fly scenario ``s`` in field ``e`` from its next reset (it must fit the batch: same shared
@@ -214,52 +199,57 @@ class FieldBatch:
             self._reset_field(e)
             if not rebuild:
                 self.world.set_field(e, *self._bodies(e))
-        self.world.push(self.position, self.alive)
+        self.world.push(self.kin.position, self.kin.alive)
         self.perceive()
         for e in fields:
-            self.dest_distance[e] = norm(self.destinations[e] - self.position[e])
+            self.outcome.dest_distance[e] = norm(self.geometry.destinations[e] - self.kin.position[e])
             uu, uo = safety_depths(
-                self.true_uav_distances[e], self.true_obstacle_distances[e], self.sc.d_safe_uav, self.sc.d_safe_obstacle
+                self.sensed.true_uav_distances[e],
+                self.sensed.true_obstacle_distances[e],
+                self.sc.d_safe_uav,
+                self.sc.d_safe_obstacle,
             )
-            self.inside[e] = (uu > 0.0) | (uo > 0.0)
-        self.intrusion[fields] = self.inside[fields]
+            self.outcome.inside[e] = (uu > 0.0) | (uo > 0.0)
+        self.outcome.intrusion[fields] = self.outcome.inside[fields]
 
     def _bodies(self, e: int) -> tuple:
         s = self.scenarios[e]
         return (s.n_uavs, s.uav_radius, s.altitude, s.obstacles)
 
     def _reset_field(self, e: int) -> None:
-        s, n, rng = self.scenarios[e], int(self.n[e]), self.rngs[e]
+        s, n, rng = self.scenarios[e], int(self.geometry.n[e]), self.rngs[e]
         jitter = rng.uniform(-1.0, 1.0, size=(n, 2)) * s.start_jitter
         heading_jitter = rng.uniform(-1.0, 1.0, size=n) * s.heading_jitter
-        self.position[e] = 0.0
-        self.heading[e] = 0.0
-        self.speed[e] = 0.0
-        self.position[e, :n] = s.start_positions + jitter
-        self.heading[e, :n] = wrap_angle(s.start_headings + heading_jitter)
-        self.speed[e, :n] = s.start_speeds
-        self.alive[e] = self.valid[e]
-        self.t[e] = 0
-        self.goal_reached[e] = False
-        start_center = self.position[e, :n].mean(axis=0)
-        self.structure_heading[e], offsets = structure_frame(start_center, s.goal, self.offsets_local[e, :n])
-        self.offsets[e] = 0.0
-        self.offsets[e, :n] = offsets
-        self.destinations[e] = 0.0
-        self.destinations[e, :n] = s.goal + offsets
-        self.reference[e] = start_center
-        self.reference_direction[e] = structure_direction(start_center, s.goal, 0.0)
-        self.contact[e] = False
-        self.goal_error[e] = np.nan
-        self.goal_error_set[e] = False
+        self.kin.position[e] = 0.0
+        self.kin.heading[e] = 0.0
+        self.kin.speed[e] = 0.0
+        self.kin.position[e, :n] = s.start_positions + jitter
+        self.kin.heading[e, :n] = wrap_angle(s.start_headings + heading_jitter)
+        self.kin.speed[e, :n] = s.start_speeds
+        self.kin.alive[e] = self.geometry.valid[e]
+        self.clock.t[e] = 0
+        self.outcome.goal_reached[e] = False
+        start_center = self.kin.position[e, :n].mean(axis=0)
+        self.geometry.structure_heading[e], offsets = structure_frame(
+            start_center, s.goal, self.geometry.offsets_local[e, :n]
+        )
+        self.geometry.offsets[e] = 0.0
+        self.geometry.offsets[e, :n] = offsets
+        self.geometry.destinations[e] = 0.0
+        self.geometry.destinations[e, :n] = s.goal + offsets
+        self.structure.reference[e] = start_center
+        self.structure.reference_direction[e] = structure_direction(start_center, s.goal, 0.0)
+        self.outcome.contact[e] = False
+        self.outcome.goal_error[e] = np.nan
+        self.outcome.goal_error_set[e] = False
 
     # -- perception -----------------------------------------------------------------------------
     def perceive(self) -> None:
         """What every UAV knows now (``perception``) and the expert's command on it (``expert``)."""
         sc, E, N = self.sc, self.E, self.N
-        pos, alive = self.position, self.alive
-        own_dir = heading_vectors(flat_rows(self.heading))  # shared by velocities, the expert and encode
-        vel = (own_dir * flat_rows(self.speed)[:, None]).reshape(E, N, 2)
+        pos, alive = self.kin.position, self.kin.alive
+        own_dir = heading_vectors(flat_rows(self.kin.heading))  # shared by velocities, the expert and encode
+        vel = (own_dir * flat_rows(self.kin.speed)[:, None]).reshape(E, N, 2)
         # per component: a trailing axis of size 2 makes numpy's inner loops 2 long (10x slower)
         px, py = pos[..., 0].copy(), pos[..., 1].copy()
         dx = px[:, None, :] - px[:, :, None]  # [e, i, j] = x_j - x_i
@@ -270,15 +260,15 @@ class FieldBatch:
         others = heard & self.not_self
 
         if sc.anchor == "reference":
-            anchor = self.reference[:, None, :]
-            direction = np.repeat(self.reference_direction, N, axis=0)
-            self.anchor = self.reference.copy()
+            anchor = self.structure.reference[:, None, :]
+            direction = np.repeat(self.structure.reference_direction, N, axis=0)
+            self.structure.anchor = self.structure.reference.copy()
         else:
-            anchor = centroid_anchor(pos, self.offsets, heard | ~self.not_self)
-            direction = structure_direction(anchor, self.goal[:, None, :], sc.v_ref * sc.dt)
+            anchor = centroid_anchor(pos, self.geometry.offsets, heard | ~self.not_self)
+            direction = structure_direction(anchor, self.geometry.goal[:, None, :], sc.v_ref * sc.dt)
             for e in range(E):  # the live UAVs' mean estimate (kept once none is left)
                 if alive[e].any():
-                    self.anchor[e] = anchor[e][alive[e]].mean(axis=0)
+                    self.structure.anchor[e] = anchor[e][alive[e]].mean(axis=0)
 
         # the candidates are the true distances when every live UAV hears every other
         true_uu = np.where(pair_alive & self.not_self, d_uu, np.inf)
@@ -298,8 +288,7 @@ class FieldBatch:
         ox = obst[:, None, :, 0] - pos[:, :, None, 0]
         oy = obst[:, None, :, 1] - pos[:, :, None, 1]
         surface = np.where(ovalid[:, None, :], np.hypot(ox, oy) - obst[:, None, :, 2], np.inf)
-        self.true_obstacle_distances = np.where(alive[..., None], surface, np.inf)
-        self.true_uav_distances = true_uu
+        true_uo = np.where(alive[..., None], surface, np.inf)
 
         rows = self.field_of_row
         flat_pos, flat_alive = flat_rows(pos), flat_rows(alive)
@@ -307,7 +296,6 @@ class FieldBatch:
         ray_dist, ray_hit, ray_normal = self.world.cast_rays(
             flat_pos, flat_alive, self.ray_angles, ray_len, flat_rows(surface), rows
         )
-        self.ray_distances, self.ray_hits = ray_dist, ray_hit
         if sc.sensing == "rays":
             ob_rel, ob_mask = ray_threats(
                 flat_pos, self.ray_angles, ray_dist, ray_hit, ray_normal, sc.k_obstacles, sc.threat_estimate
@@ -319,11 +307,11 @@ class FieldBatch:
 
         self.perception = Perception(
             position=flat_pos,
-            heading=flat_rows(self.heading),
-            speed=flat_rows(self.speed),
-            to_formation=flat_rows(anchor + self.offsets - pos),
+            heading=flat_rows(self.kin.heading),
+            speed=flat_rows(self.kin.speed),
+            to_formation=flat_rows(anchor + self.geometry.offsets - pos),
             direction=direction.reshape(-1, 2),
-            to_destination=flat_rows(self.destinations - pos),
+            to_destination=flat_rows(self.geometry.destinations - pos),
             neighbour_rel=flat_rows(nb_rel),
             neighbour_vel=flat_rows(nb_vel),
             neighbour_mask=flat_rows(nb_mask),
@@ -331,13 +319,15 @@ class FieldBatch:
             obstacle_mask=ob_mask,
         )
         self.expert: ExpertCommand = expert_command(self.perception, self.guidance, own_dir)
-        self.own_dir = own_dir
+        self.sensed = Sensed(true_uu, true_uo, ray_dist, ray_hit, own_dir)
 
     def observe(self) -> np.ndarray:
         """(U, obs_dim) float32 observations of every UAV row."""
         e = self.expert
-        rays = self.ray_distances / self._row_ray_length[:, None]
-        return self.layout.encode(self.perception, rays, e.heading, e.speed, e.e_uav, self.own_dir, self._row_spacing)
+        rays = self.sensed.ray_distances / self._row_ray_length[:, None]
+        return self.layout.encode(
+            self.perception, rays, e.heading, e.speed, e.e_uav, self.sensed.own_dir, self._row_spacing
+        )
 
     # -- step -----------------------------------------------------------------------------------
     def commands(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -371,10 +361,10 @@ class FieldBatch:
         flat_action = flat_rows(action)
         expert = self.expert
         heading_cmd, speed_cmd = self.commands(flat_action)
-        alive = self.alive
+        alive = self.kin.alive
         held = np.zeros(E, dtype=bool) if hold is None else np.asarray(hold, dtype=bool)
         moving = alive & ~held[:, None]
-        position, heading, speed = flat_rows(self.position), flat_rows(self.heading), flat_rows(self.speed)
+        position, heading, speed = flat_rows(self.kin.position), flat_rows(self.kin.heading), flat_rows(self.kin.speed)
         new_pos, new_head, new_speed = step_kinematics(
             position,
             heading,
@@ -386,39 +376,39 @@ class FieldBatch:
             sc.tau_speed,
         )
         flat_alive = flat_rows(moving)  # UAVs that left the episode stay where they were
-        self.position = np.where(flat_alive[:, None], new_pos, position).reshape(E, N, 2)
-        self.heading = np.where(flat_alive, new_head, heading).reshape(E, N)
-        self.speed = np.where(flat_alive, new_speed, speed).reshape(E, N)
-        reference, direction = advance_reference(self.reference, self.goal, sc.v_ref, sc.dt)
-        self.reference = np.where(held[:, None], self.reference, reference)
-        self.reference_direction = np.where(held[:, None], self.reference_direction, direction)
-        self.t += ~held
+        self.kin.position = np.where(flat_alive[:, None], new_pos, position).reshape(E, N, 2)
+        self.kin.heading = np.where(flat_alive, new_head, heading).reshape(E, N)
+        self.kin.speed = np.where(flat_alive, new_speed, speed).reshape(E, N)
+        reference, direction = advance_reference(self.structure.reference, self.geometry.goal, sc.v_ref, sc.dt)
+        self.structure.reference = np.where(held[:, None], self.structure.reference, reference)
+        self.structure.reference_direction = np.where(held[:, None], self.structure.reference_direction, direction)
+        self.clock.t += ~held
 
-        self.world.push(self.position, alive, None if self.push_all else self._near(speed.reshape(E, N)))
+        self.world.push(self.kin.position, alive, None if self.push_all else self._near(speed.reshape(E, N)))
         touch_uu, touch_uo = self.world.contacts_batch(N)
         self.perceive()
         obs = self.observe().reshape(E, N, -1)
 
         # rewards, from the true geometry
-        d_uu, d_uo = self.true_uav_distances, self.true_obstacle_distances
+        d_uu, d_uo = self.sensed.true_uav_distances, self.sensed.true_obstacle_distances
         form_err = norm(self.perception.to_formation).reshape(E, N)
-        dest = norm(self.destinations - self.position)
+        dest = norm(self.geometry.destinations - self.kin.position)
         collided = moving & (touch_uu.any(axis=2) | touch_uo.any(axis=2))
-        goal_reached = np.where(held, self.goal_reached, self._goal_check())
+        goal_reached = np.where(held, self.outcome.goal_reached, self._goal_check())
         uu_depth, uo_depth = safety_depths(d_uu, d_uo, sc.d_safe_uav, sc.d_safe_obstacle)
         inside = (uu_depth > 0.0) | (uo_depth > 0.0)
-        entered = inside & ~self.inside
-        self.inside = np.where(held[:, None], self.inside, inside)
-        self.intrusion |= inside & ~held[:, None]
-        self.contact |= collided
+        entered = inside & ~self.outcome.inside
+        self.outcome.inside = np.where(held[:, None], self.outcome.inside, inside)
+        self.outcome.intrusion |= inside & ~held[:, None]
+        self.outcome.contact |= collided
         for e in np.nonzero(goal_reached & ~held)[0]:
-            self.goal_error[e] = np.where(alive[e] & ~collided[e], form_err[e], np.nan)
-            self.goal_error_set[e] = True
+            self.outcome.goal_error[e] = np.where(alive[e] & ~collided[e], form_err[e], np.nan)
+            self.outcome.goal_error_set[e] = True
         approach = None
         if sc.w_closest_approach != 0.0:
             approach = predicted_approach(
-                self.position,
-                (self.own_dir * flat_rows(self.speed)[:, None]).reshape(E, N, 2),
+                self.kin.position,
+                (self.sensed.own_dir * flat_rows(self.kin.speed)[:, None]).reshape(E, N, 2),
                 np.isfinite(d_uu),
                 self.world.obstacles,
                 alive,
@@ -438,17 +428,17 @@ class FieldBatch:
             flat_rows(entered),
             approach,
             flat_rows(collided),
-            flat_rows(self.dest_distance - dest),
+            flat_rows(self.outcome.dest_distance - dest),
             action_deviation(flat_action, expert_action),
             np.repeat(goal_reached, N),
         )
         terms = {k: v.reshape(E, N) for k, v in terms.items()}
-        self.dest_distance = np.where(held[:, None], self.dest_distance, dest)
-        self.goal_reached = goal_reached
+        self.outcome.dest_distance = np.where(held[:, None], self.outcome.dest_distance, dest)
+        self.outcome.goal_reached = goal_reached
         reward = sum(terms.values())
-        truncated = np.repeat((self.t >= self.max_cycles)[:, None], N, axis=1)
+        truncated = np.repeat((self.clock.t >= self.clock.max_cycles)[:, None], N, axis=1)
         terminated = collided | goal_reached[:, None]
-        self.alive = alive & ~collided
+        self.kin.alive = alive & ~collided
         return StepResult(
             obs=obs,
             reward=reward,
@@ -472,8 +462,8 @@ class FieldBatch:
         """(E, N) UAVs that may touch something after this step (from the distances of the last
         perception, less the distance flown): only their spheres need to be in the world."""
         sc, move = self.sc, speed * self.sc.dt
-        gap_o = self.true_obstacle_distances.min(axis=2, initial=np.inf) - move
-        gap_u = (self.true_uav_distances - move[:, :, None] - move[:, None, :]).min(axis=2, initial=np.inf)
+        gap_o = self.sensed.true_obstacle_distances.min(axis=2, initial=np.inf) - move
+        gap_u = (self.sensed.true_uav_distances - move[:, :, None] - move[:, None, :]).min(axis=2, initial=np.inf)
         return (gap_o <= sc.uav_radius + NEAR_MARGIN) | (gap_u <= 2.0 * sc.uav_radius + NEAR_MARGIN)
 
     def _goal_check(self) -> np.ndarray:
@@ -482,30 +472,38 @@ class FieldBatch:
         have left. Sums run in order over the UAV axis (padding and departed UAVs add exact
         zeros), distances are ``math.dist``'s: a field decides as it does alone."""
         if self.E == 1:  # one field: the scalar form (the single env's hot path), the same operations
-            n, alive = int(self.n[0]), self.alive[0, : self.n[0]]
+            n, alive = int(self.geometry.n[0]), self.kin.alive[0, : self.geometry.n[0]]
             if not alive.any():
                 return np.zeros(1, dtype=bool)
-            pos = self.position[0, :n]
-            centre = pos.sum(axis=0) / n if alive.all() else (pos[alive] - self.offsets[0, :n][alive]).mean(axis=0)
-            return np.array([math.dist(centre.tolist(), self.goal[0].tolist()) <= self.sc.goal_radius])
-        alive, valid = self.alive, self.valid
+            pos = self.kin.position[0, :n]
+            centre = (
+                pos.sum(axis=0) / n if alive.all() else (pos[alive] - self.geometry.offsets[0, :n][alive]).mean(axis=0)
+            )
+            return np.array([math.dist(centre.tolist(), self.geometry.goal[0].tolist()) <= self.sc.goal_radius])
+        alive, valid = self.kin.alive, self.geometry.valid
         every = (alive == valid).all(axis=1)
-        p_gc = np.add.accumulate(np.where(valid[..., None], self.position, 0.0), axis=1)[:, -1] / self.n[:, None]
-        live = np.where(alive[..., None], self.position - self.offsets, 0.0)
+        p_gc = (
+            np.add.accumulate(np.where(valid[..., None], self.kin.position, 0.0), axis=1)[:, -1]
+            / self.geometry.n[:, None]
+        )
+        live = np.where(alive[..., None], self.kin.position - self.geometry.offsets, 0.0)
         count = np.maximum(alive.sum(axis=1), 1)
         centre = np.where(every[:, None], p_gc, np.add.accumulate(live, axis=1)[:, -1] / count[:, None])
-        return alive.any(axis=1) & (distance_to(centre, self.goal) <= self.sc.goal_radius)
+        return alive.any(axis=1) & (distance_to(centre, self.geometry.goal) <= self.sc.goal_radius)
 
     # -- life cycle ----------------------------------------------------------------------------
     def ensure_world(self) -> None:
         """A copied or unpickled batch has no pybullet client: rebuild the world from the state."""
         if self.world._client is None:
             self.world.build_fields([self._bodies(e) for e in range(self.E)])
-            self.world.push(self.position, self.alive)
+            self.world.push(self.kin.position, self.kin.alive)
 
     def __getstate__(self) -> dict:
         # arrays are updated in place, so a copy gets its own; never share a world (or its client)
-        state = {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in self.__dict__.items()}
+        state = {
+            k: v.copy() if isinstance(v, np.ndarray) else copy.deepcopy(v) if dataclasses.is_dataclass(v) else v
+            for k, v in self.__dict__.items()
+        }
         state["world"] = copy.copy(self.world)
         state["rngs"] = list(self.rngs)
         return state

@@ -42,7 +42,7 @@ from .batch import FieldBatch, norm
 from .outcome import episode_success, uav_success
 from .rewards import REWARD_TERMS
 from .scenario import Scenario, ScenarioError, load_scenario
-from .steps import StepResult
+from .state import StepResult
 
 CUTS = ("first", "last")
 EPISODE_SEED_BOUND = 2**31 - 1  # episode seeds are drawn from [0, bound)
@@ -189,9 +189,11 @@ def field_success(core: FieldBatch, fields: Sequence[int]) -> np.ndarray:
     """(E, N) per-UAV success (``core.outcome``) of ``fields``' episodes so far, False elsewhere."""
     success = np.zeros((core.E, core.N), dtype=bool)
     for e in fields:
-        n = int(core.n[e])
-        err = core.goal_error[e, :n] if core.goal_error_set[e] else None
-        success[e, :n] = uav_success(bool(core.goal_reached[e]), core.contact[e, :n], core.intrusion[e, :n], err)
+        n = int(core.geometry.n[e])
+        err = core.outcome.goal_error[e, :n] if core.outcome.goal_error_set[e] else None
+        success[e, :n] = uav_success(
+            bool(core.outcome.goal_reached[e]), core.outcome.contact[e, :n], core.outcome.intrusion[e, :n], err
+        )
     return success
 
 
@@ -305,7 +307,7 @@ class EpisodeBatch:
         self.keep = zero_scale_keep(sc)
         self.cut = cut
         self.autoreset_mode = mode
-        self.counts = self.core.n.copy() if fixed_counts else None
+        self.counts = self.core.geometry.n.copy() if fixed_counts else None
         space = self.core.layout.space()
         # padding rows: zeros, moved into the space's bounds (some features have a positive floor)
         self.padding_obs = np.clip(np.zeros(space.shape, dtype=space.dtype), space.low, space.high)
@@ -333,7 +335,7 @@ class EpisodeBatch:
                 core.set_scenario(e, sc)
             reset_seeds.append(seed)
         core.reset_fields(list(fields), reset_seeds)
-        self.active[fields] = core.alive[fields]
+        self.active[fields] = core.kin.alive[fields]
         self.pending[fields] = False
 
     def reset(self, seeds: Sequence[int | None] | None = None, fields: Sequence[int] | None = None) -> np.ndarray:
@@ -351,7 +353,7 @@ class EpisodeBatch:
 
     def observe(self) -> np.ndarray:
         obs = self.core.observe().reshape(self.E, self.N, -1)
-        obs[~self.core.valid] = self.padding_obs
+        obs[~self.core.geometry.valid] = self.padding_obs
         return obs
 
     # -- the step ----------------------------------------------------------------------------------
@@ -376,11 +378,11 @@ class EpisodeBatch:
             ended = ~still.any(axis=1) & ~waiting
         done = np.nonzero(ended)[0].tolist()
         obs = out.obs
-        obs[~core.valid] = self.padding_obs
+        obs[~core.geometry.valid] = self.padding_obs
         final_obs = np.zeros_like(obs)
         final_obs[done] = obs[done]
         success = field_success(core, done)
-        ep_success = np.array([bool(ended[e]) and episode_success(success[e, : core.n[e]]) for e in range(E)])
+        ep_success = np.array([bool(ended[e]) and episode_success(success[e, : core.geometry.n[e]]) for e in range(E)])
         info = AgentInfo.of_step(out, terms)
         self.active = still
 
@@ -426,7 +428,7 @@ class EpisodeBatch:
         last: StepResult | None = None
         total = terms = None
         for _ in range(self.repeat):
-            live = core.alive.copy()
+            live = core.kin.alive.copy()
             out = core.step(action, hold)
             reward = out.reward
             if self.probe_target is not None:

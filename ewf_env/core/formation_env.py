@@ -174,7 +174,7 @@ class EWFFormationEnv(ParallelEnv):
         action = validate_actions(actions, self.agents, self._index, self.n)
         out = self.core.step(action[None])
         obs = out.obs[0]
-        goal_reached, truncated = bool(self.core.goal_reached[0]), bool(out.truncated[0, 0])
+        goal_reached, truncated = bool(self.core.outcome.goal_reached[0]), bool(out.truncated[0, 0])
 
         observations, rewards, terminations, truncations = {}, {}, {}, {}
         reward_l, collided_l = out.reward[0].tolist(), out.collided[0].tolist()
@@ -217,7 +217,10 @@ class EWFFormationEnv(ParallelEnv):
         until the goal is reached."""
         c = self.core
         return uav_success(
-            self.goal_reached, c.contact[0], c.intrusion[0], c.goal_error[0] if c.goal_error_set[0] else None
+            self.goal_reached,
+            c.outcome.contact[0],
+            c.outcome.intrusion[0],
+            c.outcome.goal_error[0] if c.outcome.goal_error_set[0] else None,
         )
 
     # -- the state of field 0 of the core, as attributes of ewf-env 0.1 -------------------------
@@ -225,29 +228,29 @@ class EWFFormationEnv(ParallelEnv):
     layout = property(lambda self: self.core.layout)
     guidance = property(lambda self: self.core.guidance)
     ray_angles = property(lambda self: self.core.ray_angles)
-    ray_length = property(lambda self: float(self.core.ray_length[0]))
-    t = property(lambda self: int(self.core.t[0]))
-    goal_reached = property(lambda self: bool(self.core.goal_reached[0]))
+    ray_length = property(lambda self: float(self.core.geometry.ray_length[0]))
+    t = property(lambda self: int(self.core.clock.t[0]))
+    goal_reached = property(lambda self: bool(self.core.outcome.goal_reached[0]))
     perception = property(lambda self: self.core.perception)
     expert = property(lambda self: self.core.expert)
-    offsets = property(lambda self: self.core.offsets[0])
-    destinations = property(lambda self: self.core.destinations[0])
-    structure_heading = property(lambda self: float(self.core.structure_heading[0]))
-    reference = property(lambda self: self.core.reference[0])
-    true_uav_distances = property(lambda self: self.core.true_uav_distances[0])
-    true_obstacle_distances = property(lambda self: self.core.true_obstacle_distances[0])
-    ray_distances = property(lambda self: self.core.ray_distances)
-    ray_hits = property(lambda self: self.core.ray_hits)
+    offsets = property(lambda self: self.core.geometry.offsets[0])
+    destinations = property(lambda self: self.core.geometry.destinations[0])
+    structure_heading = property(lambda self: float(self.core.geometry.structure_heading[0]))
+    reference = property(lambda self: self.core.structure.reference[0])
+    true_uav_distances = property(lambda self: self.core.sensed.true_uav_distances[0])
+    true_obstacle_distances = property(lambda self: self.core.sensed.true_obstacle_distances[0])
+    ray_distances = property(lambda self: self.core.sensed.ray_distances)
+    ray_hits = property(lambda self: self.core.sensed.ray_hits)
     _world = property(lambda self: self.core.world)
 
     def _field_array(name: str):
         def get(self):
             if not self._started:
                 raise AttributeError(f"{name} before reset(): call reset() first")
-            return getattr(self.core, name)[0]
+            return getattr(self.core.kin, name)[0]
 
         def set_(self, value):
-            getattr(self.core, name)[0] = value
+            getattr(self.core.kin, name)[0] = value
 
         return property(get, set_)
 
@@ -260,11 +263,11 @@ class EWFFormationEnv(ParallelEnv):
     @property
     def max_cycles(self) -> int:
         """Steps after which every UAV is truncated (settable, e.g. by a VecEnv's ``set_attr``)."""
-        return int(self.core.max_cycles[0])
+        return int(self.core.clock.max_cycles[0])
 
     @max_cycles.setter
     def max_cycles(self, value: int) -> None:
-        self.core.max_cycles[0] = value
+        self.core.clock.max_cycles[0] = value
 
     @property
     def _rng(self) -> np.random.Generator:
@@ -277,7 +280,7 @@ class EWFFormationEnv(ParallelEnv):
     @property
     def anchor(self) -> np.ndarray:
         """The structure anchor: the reference point, or the mean of the live UAVs' estimates."""
-        return self.core.anchor[0]
+        return self.core.structure.anchor[0]
 
     @property
     def world(self):

@@ -95,18 +95,18 @@ def _seeds(seed: int | Sequence[int | None] | None, count: int, firsts: Sequence
 def _field_view(core, e: int) -> SimpleNamespace:
     """What ``render.render_frame`` reads of one field of a batch, under the single env's names;
     its camera sees the field's own altitude layer."""
-    n, N = int(core.n[e]), core.N
+    n, N = int(core.geometry.n[e]), core.N
     rows = slice(e * N, e * N + n)
     world = core.world
     return SimpleNamespace(
         scenario=core.scenarios[e],
-        position=core.position[e, :n],
-        alive=core.alive[e, :n],
+        position=core.kin.position[e, :n],
+        alive=core.kin.alive[e, :n],
         perception=SimpleNamespace(to_formation=core.perception.to_formation[rows]),
-        ray_hits=core.ray_hits[rows],
-        ray_distances=core.ray_distances[rows],
+        ray_hits=core.sensed.ray_hits[rows],
+        ray_distances=core.sensed.ray_distances[rows],
         ray_angles=core.ray_angles,
-        t=int(core.t[e]),
+        t=int(core.clock.t[e]),
         world=SimpleNamespace(camera_image=lambda *args: world.camera_image(*args, field=e)),
     )
 
@@ -248,7 +248,7 @@ class VectorFormationEnv(_BatchVectorEnv):
         self._check_open("reset")
         obs = self._reset(seed, options, np.arange(self.num_envs), list(range(self.num_envs)))
         infos = _info_arrays(AgentInfo.at_reset(self.core), numeric=self.numeric_infos)
-        infos.update(active=self.active.copy(), n_uavs=self.core.n.copy())
+        infos.update(active=self.active.copy(), n_uavs=self.core.geometry.n.copy())
         return obs, infos
 
     def step(self, actions: Any):
@@ -264,7 +264,7 @@ class VectorFormationEnv(_BatchVectorEnv):
             uav_terminated=s.terminated,
             uav_truncated=s.truncated,
             active=s.active,
-            n_uavs=self.core.n.copy(),
+            n_uavs=self.core.geometry.n.copy(),
             uav_success=s.uav_success,
             _uav_success=s.ended.copy(),
             episode_success=s.episode_success,
@@ -358,7 +358,7 @@ class UAVSlotVectorEnv(_BatchVectorEnv):
         )
         self.metadata = dict(self.metadata, autoreset_mode=self.episodes.autoreset_mode)
         core = self.episodes.core
-        self.slots = core.n.tolist()  # UAVs per field, fixed for the life of the env
+        self.slots = core.geometry.n.tolist()  # UAVs per field, fixed for the life of the env
         self.num_envs = int(sum(self.slots))
         self.offsets = np.cumsum([0] + self.slots).tolist()
         self.slot_field = np.repeat(np.arange(core.E), self.slots)

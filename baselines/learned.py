@@ -218,7 +218,7 @@ class ResidualModelPolicy(ObservationPolicy):
     def act(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """As trained: with ``action_repeat`` k (config.json) a decision held for k env steps, by
         ``ewf_env.core.wrappers.HoldSchedule``, the rule ``ActionRepeat`` follows in training."""
-        if self._schedule.due(self.env.t, observations) or not set(observations) <= set(self._held):
+        if self._schedule.due(self.env.field.t, observations) or not set(observations) <= set(self._held):
             self._held = super().act(observations)
         return {a: self._held[a] for a in observations}
 

@@ -66,7 +66,7 @@ def mpe_simple_spread():
 
 def bench(n: int, m: int, rays: int, steps: int, cull: bool, repeats: int) -> dict:
     env = parallel_env(bench_field(n, m, seed=0), n_rays=rays)
-    env.world.cull_rays = cull
+    env.core.world.cull_rays = cull
     zero = {a: np.zeros(2, np.float32) for a in env.possible_agents}
     rates = []
     for _ in range(repeats):
@@ -117,10 +117,10 @@ def bench_episode(scenario: str) -> dict:
     out = {
         "scenario": scenario,
         "n": env.n,
-        "steps": env.t,
+        "steps": env.field.t,
         "wall_s": wall,
-        "sim_s": env.t * env.scenario.dt,
-        "goal": env.goal_reached,
+        "sim_s": env.field.t * env.scenario.dt,
+        "goal": env.field.goal_reached,
     }
     env.close()
     return out

@@ -34,8 +34,8 @@ def fly(scenario, seed: int, policy, steps: int, overrides: dict) -> tuple[str, 
             h.update(np.float64(rew[a]).tobytes())
             h.update(bytes([term[a], trunc[a]]))
             h.update(json.dumps(infos[a], sort_keys=True, default=float).encode())
-        h.update(env.position.tobytes())
-        h.update(env.heading.tobytes())
+        h.update(env.field.position.tobytes())
+        h.update(env.field.heading.tobytes())
         t += 1
     out = (h.hexdigest()[:16], t, len(env.agents))
     env.close()

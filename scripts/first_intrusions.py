@@ -24,15 +24,15 @@ def first_intrusion(tier: str, seed: int) -> dict | None:
     zero = np.zeros(2, np.float32)
     try:
         while env.agents:
-            gate = 1.0 - env.expert.e_uav  # the gate of the step about to be flown
+            gate = 1.0 - env.field.expert.e_uav  # the gate of the step about to be flown
             env.step({a: zero for a in env.agents})
-            d = env.true_uav_distances
+            d = env.field.true_uav_distances
             if np.isfinite(d).any() and d.min() < env.scenario.d_safe_uav:
                 i, j = np.unravel_index(np.argmin(d), d.shape)
-                surface = env.true_obstacle_distances
+                surface = env.field.true_obstacle_distances
                 return {
                     "seed": seed,
-                    "t": env.t * env.scenario.dt,
+                    "t": env.field.t * env.scenario.dt,
                     "pair": [int(i), int(j)],
                     "d": float(d[i, j]),
                     "gate_i": float(gate[i]),

@@ -89,13 +89,13 @@ BAD_ACTIONS = [
 def test_bad_action_rejected_and_env_unchanged(build, exc, match):
     env, twin = fresh(), fresh()
     before = env.state().copy()
-    t, agents, pos = env.t, list(env.agents), env.position.copy()
+    t, agents, pos = env.field.t, list(env.agents), env.field.position.copy()
     with pytest.raises(exc, match=match):
         env.step(build(env))
     # nothing moved
     assert np.array_equal(env.state(), before)
-    assert env.t == t and env.agents == agents
-    assert np.array_equal(env.position, pos)
+    assert env.field.t == t and env.agents == agents
+    assert np.array_equal(env.field.position, pos)
     # and the env still works exactly like its twin that never saw the bad call
     for _ in range(3):
         acts = valid(env)
@@ -500,7 +500,7 @@ def test_render_after_close_does_not_reopen_pybullet(render_mode):
     env.close()
     with pytest.raises(RuntimeError, match=r"render\(\) after close\(\).*new env"):
         env.render()
-    assert env.world._client is None  # no pybullet client was opened again
+    assert env.core.world._client is None  # no pybullet client was opened again
     env.close()
 
 
@@ -550,9 +550,9 @@ def _fly_finite(env, steps: int = 6, seed: int = 0):
     while env.agents and n_steps < steps:
         obs, rew, te, tr, infos = env.step(zeros(env))
         for name, d in (("obs", obs), ("rewards", rew), ("infos", infos)):
-            assert _all_finite(d), (name, env.t, d)
+            assert _all_finite(d), (name, env.field.t, d)
         for a, o in obs.items():
-            assert env.observation_space(a).contains(o), (a, env.t, o)
+            assert env.observation_space(a).contains(o), (a, env.field.t, o)
         assert _all_finite(env.state())
         n_steps += 1
     return n_steps, infos
@@ -638,5 +638,5 @@ def test_uav_just_outside_obstacle_surface(sensing):
 def test_goal_at_start_centre():
     env = parallel_env(dict(start_positions=[[0.0, 0.0], [0.0, 12.0]], obstacles=[], goal=[0.0, 6.0]))
     n, infos = _fly_finite(env)
-    assert n == 1 and env.goal_reached
+    assert n == 1 and env.field.goal_reached
     env.close()

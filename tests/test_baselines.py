@@ -170,9 +170,9 @@ def test_ewf_absolute_flies_the_zero_residual_expert(abs_env, res_env):
     for _ in range(400):
         obs_a, *_ = abs_env.step(policy.act(obs_a))
         res_env.step(zero_residual({a: None for a in res_env.agents}))
-        e_min = min(e_min, float(res_env.expert.e_uav.min()))
-    assert abs_env.t == res_env.t == 400
-    assert np.abs(abs_env.position - res_env.position).max() < 1e-3
+        e_min = min(e_min, float(res_env.field.expert.e_uav.min()))
+    assert abs_env.field.t == res_env.field.t == 400
+    assert np.abs(abs_env.field.position - res_env.field.position).max() < 1e-3
     assert e_min < 0.5  # the first obstacle was being avoided
 
 
@@ -209,7 +209,7 @@ def test_constant_weight_mean_and_sum(abs_env):
     r_form = np.array([1.0, 0.0])
     from baselines.base import sense_threats
 
-    t = sense_threats(p, abs_env.guidance)
+    t = sense_threats(p, abs_env.core.guidance)
     r_sum = t.r_ca[0, 4] + t.r_ca[0, 5]
     for aggregate, r_avoid in (("mean", r_sum / 2), ("sum", r_sum)):
         r = 0.5 * r_form + 0.5 * r_avoid
@@ -235,7 +235,7 @@ def test_constant_weight_one_equals_formation_only(abs_env):
 
 def test_mode_switch(abs_env):
     switch, formation = ModeSwitchPolicy(abs_env), FormationOnlyPolicy(abs_env)
-    g = abs_env.guidance
+    g = abs_env.core.guidance
     out = perception(
         to_formation=(3.0, 4.0), obstacles=[(g.d_sense_obstacle + 1.0, 0.0)], neighbours=[(0.0, g.d_sense_uav + 0.5)]
     )
@@ -266,12 +266,12 @@ def test_formation_only_ignores_threats(abs_env):
     )
     for a, b in zip(formation.command(clear), formation.command(crowded)):
         assert np.array_equal(a, b)
-    assert same_angle(heading_of(formation, clear), math.atan2(5.0, 10.0 + abs_env.guidance.look_ahead))
+    assert same_angle(heading_of(formation, clear), math.atan2(5.0, 10.0 + abs_env.core.guidance.look_ahead))
 
 
 def test_ewf_policy_is_the_expert_and_its_limits(abs_env):
     ewf, switch, formation = EWFExpert(abs_env), ModeSwitchPolicy(abs_env), FormationOnlyPolicy(abs_env)
-    g = abs_env.guidance
+    g = abs_env.core.guidance
     p = perception(obstacles=[(55.0, 3.0)], neighbours=[(-4.0, 9.0)], to_formation=(2.0, 1.0))
     cmd = expert_command(p, g)
     assert np.array_equal(ewf.command(p)[0], cmd.heading) and np.array_equal(ewf.command(p)[1], cmd.speed)
@@ -282,7 +282,7 @@ def test_ewf_policy_is_the_expert_and_its_limits(abs_env):
 
 
 def test_potential_field(abs_env):
-    g = abs_env.guidance
+    g = abs_env.core.guidance
     apf = PotentialFieldPolicy(abs_env)
     close = perception(obstacles=[(10.0, 0.0)], to_formation=(100.0, 0.0))  # goal straight behind it
     assert same_angle(heading_of(apf, close), math.pi)
@@ -303,7 +303,7 @@ def test_potential_field(abs_env):
 
 
 def test_degenerate_geometry_is_finite(abs_env):
-    g = abs_env.guidance
+    g = abs_env.core.guidance
     cases = {
         "on a UAV": perception(neighbours=[(0.0, 0.0)], neighbour_vel=[(1.0, 0.0)]),
         "on a UAV, same velocity": perception(neighbours=[(0.0, 0.0)]),

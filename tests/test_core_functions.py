@@ -141,9 +141,12 @@ def test_hold_schedule_decides_when_action_repeat_does():
     bare.reset(seed=0)
     k, held = 0, {}
     while bare.agents:
-        if schedule.due(bare.t, bare.agents):
+        if schedule.due(bare.field.t, bare.agents):
             held, k = decide(k, bare.agents), k + 1
         bare.step({a: held[a] for a in bare.agents})
-    assert np.array_equal(bare.position, wrapped.unwrapped.position) and bare.t == wrapped.unwrapped.t
+    assert (
+        np.array_equal(bare.field.position, wrapped.unwrapped.field.position)
+        and bare.field.t == wrapped.unwrapped.field.t
+    )
     with pytest.raises(ValueError, match="integer >= 1"):
         HoldSchedule(0)

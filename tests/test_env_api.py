@@ -189,7 +189,7 @@ def _check_obs_in_space(env, obs):
         assert o.dtype == np.float32, (a, o.dtype)
         assert o.shape == space.shape
         bad = np.nonzero((o < space.low) | (o > space.high) | ~np.isfinite(o))[0]
-        assert space.contains(o), f"{a} at t={env.t}: out of bounds at {bad.tolist()}: {o[bad].tolist()}"
+        assert space.contains(o), f"{a} at t={env.field.t}: out of bounds at {bad.tolist()}: {o[bad].tolist()}"
     s = env.state()
     assert s.dtype == np.float32
     assert env.state_space.contains(s)
@@ -220,7 +220,7 @@ def test_observations_in_space_whole_episode(kwargs, policy):
         assert all(isinstance(r, float) and math.isfinite(r) for r in rew.values())
         steps += 1
     if policy == "zero":
-        assert env.goal_reached
+        assert env.field.goal_reached
     assert steps > 10
     env.close()
 
@@ -246,7 +246,7 @@ def zero_residual_infos():
     seen = []
     while env.agents:
         seen.append(env.step(zeros(env))[4])
-    assert env.goal_reached
+    assert env.field.goal_reached
     env.close()
     return seen
 
@@ -275,7 +275,7 @@ def test_expert_policy_is_zero_residual():
     expert = EWFExpert(env)
     obs, _ = env.reset(seed=2)
     worst = 0.0
-    while env.agents and env.t < 1500:
+    while env.agents and env.field.t < 1500:
         act = expert.act(obs)
         assert set(act) == set(env.agents)
         for a, v in act.items():
@@ -298,16 +298,16 @@ def test_expert_policy_absolute_mode_matches_zero_residual_trajectory():
         obs, _, _, _, infos = e_abs.step(expert.act(obs))
         _, _, _, _, infos_res = e_res.step(zeros(e_res))
         assert e_abs.agents == e_res.agents == e_abs.possible_agents
-        assert np.abs(e_abs.position - e_res.position).max() < 1e-3
-        assert np.abs(e_abs.speed - e_res.speed).max() < 1e-3
-        max_turn = max(max_turn, float(np.abs(e_res.heading).max()))
+        assert np.abs(e_abs.field.position - e_res.field.position).max() < 1e-3
+        assert np.abs(e_abs.field.speed - e_res.field.speed).max() < 1e-3
+        max_turn = max(max_turn, float(np.abs(e_res.field.heading).max()))
     # it must actually have been steering round the first obstacle (met within 400 steps)
     assert max_turn > 0.1, max_turn
     # and a zero action in absolute mode is *not* the expert (the modes really differ)
     e_abs.reset(seed=0)
     for _ in range(50):
         e_abs.step(zeros(e_abs))
-    assert np.abs(e_abs.position - e_res.position).max() > 1.0
+    assert np.abs(e_abs.field.position - e_res.field.position).max() > 1.0
     e_abs.close()
     e_res.close()
 
@@ -388,7 +388,7 @@ def test_head_on_collision_terminates_both(third):
     assert infos["uav_1"]["collided_with"] == ["uav_0"]
     assert infos["uav_0"]["reward_terms"]["collision"] == -env.scenario.w_collision
     assert "uav_0" not in env.agents and "uav_1" not in env.agents
-    assert not env.alive[0] and not env.alive[1]
+    assert not env.field.alive[0] and not env.field.alive[1]
     s = env.state()
     assert s[5] == 0.0 and s[11] == 0.0  # alive flags in state()
     if not third:
@@ -396,15 +396,15 @@ def test_head_on_collision_terminates_both(third):
         return
     assert not te["uav_2"] and infos["uav_2"]["collided_with"] == []
     assert env.agents == ["uav_2"]
-    x_dead = env.position[:2].copy()
+    x_dead = env.field.position[:2].copy()
     for _ in range(20):
         obs, rew, te, tr, infos = env.step({"uav_2": fly["uav_2"]})
         assert set(obs) == {"uav_2"}
         assert not te["uav_2"]
     assert env.agents == ["uav_2"]
-    assert np.array_equal(env.position[:2], x_dead)  # dead UAVs stay put
+    assert np.array_equal(env.field.position[:2], x_dead)  # dead UAVs stay put
     obs, *_ = env.step({"uav_0": fly["uav_0"], "uav_2": fly["uav_2"]})  # a finished agent's action: ignored
-    assert set(obs) == {"uav_2"} and np.array_equal(env.position[:2], x_dead)
+    assert set(obs) == {"uav_2"} and np.array_equal(env.field.position[:2], x_dead)
     env.close()
 
 
@@ -413,19 +413,19 @@ def test_goal_reached_terminates_everyone():
         dict(start_positions=[[0.0, 0.0], [0.0, 12.0], [0.0, -12.0]], obstacles=[], goal=[40.0, 0.0], max_cycles=1000)
     )
     env.reset(seed=0)
-    assert env.goal_reached is False
+    assert env.field.goal_reached is False
     while env.agents:
         _, rew, te, tr, infos = env.step(zeros(env))
-        if not env.goal_reached:
+        if not env.field.goal_reached:
             assert not any(te.values())
-    assert env.goal_reached is True
-    assert env.t < 1000
+    assert env.field.goal_reached is True
+    assert env.field.t < 1000
     assert all(te.values()) and not any(tr.values())
     assert set(te) == set(env.possible_agents)
     for info in infos.values():
         assert info["reward_terms"]["goal"] == env.scenario.w_goal
         assert info["collided_with"] == []
-    centre = env.position.mean(axis=0)
+    centre = env.field.position.mean(axis=0)
     assert np.hypot(*(centre - env.scenario.goal)) <= env.scenario.goal_radius
     env.close()
 
@@ -500,9 +500,9 @@ def test_copy_after_reset_steps_like_original(how):
     env.reset(seed=21)
     for _ in range(150):  # well into the episode: the rays already see the first obstacle
         env.step(zeros(env))
-    assert (env.ray_hits >= 0).any()
+    assert (env.field.ray_hits >= 0).any()
     twin = pickle.loads(pickle.dumps(env)) if how == "pickle" else copy.deepcopy(env)
-    assert twin._world._client is not env._world._client
+    assert twin.core.world._client is not env.core.world._client
     assert np.array_equal(twin.state(), env.state())
     rng = np.random.default_rng(1)
     for _ in range(150):
@@ -595,7 +595,7 @@ def test_shallow_copy_does_not_share_the_pybullet_world():
     env = parallel_env("paper")
     env.reset(seed=0)
     twin = copy.copy(env)
-    assert twin.world is not env.world
+    assert twin.core.world is not env.core.world
     twin.close()
     env.step({a: np.zeros(2, np.float32) for a in env.agents})  # the original still works
     deep = copy.deepcopy(env)
@@ -642,3 +642,24 @@ def test_one_box_for_every_field_of_a_tier():
             for s in range(6)
         ]
         assert all(sp == spaces[0] for sp in spaces)
+
+
+def test_the_field_state_is_env_field_and_old_names_say_so():
+    env = parallel_env("paper")
+    with pytest.raises(RuntimeError, match="field before reset"):
+        env.field  # noqa: B018
+    env.reset(seed=0)
+    f = env.field
+    assert f.position.shape == (5, 2) and f.t == 0 and f.alive.all() and f.perception.position.shape == (5, 2)
+    before = f.position.copy()
+    env.step({a: np.zeros(2, np.float32) for a in env.agents})
+    assert f.t == 1 and not np.array_equal(f.position, before)  # each attribute is read when asked for
+    for old in ("position", "t", "goal_reached", "perception", "expert", "ray_hits"):
+        with pytest.raises(AttributeError, match=rf"env.field.{old}"):
+            getattr(env, old)
+    with pytest.raises(AttributeError, match=r"env.core.world"):
+        env.world  # noqa: B018
+    with pytest.raises(AttributeError, match="has no attribute 'nope'"):
+        env.nope  # noqa: B018
+    assert not hasattr(env, "position") and hasattr(env, "field")
+    env.close()

@@ -197,11 +197,11 @@ def _finite(obj) -> bool:
 
 def _check(env, obs, *others) -> None:
     for a, o in obs.items():
-        assert o.dtype == np.float32 and np.all(np.isfinite(o)), (a, env.t, o)
-        assert env.observation_space(a).contains(o), (a, env.t, o)
+        assert o.dtype == np.float32 and np.all(np.isfinite(o)), (a, env.field.t, o)
+        assert env.observation_space(a).contains(o), (a, env.field.t, o)
     for d in others:
-        assert _finite(d), (env.t, d)
-    assert np.all(np.isfinite(env.state())), (env.t, env.state())
+        assert _finite(d), (env.field.t, d)
+    assert np.all(np.isfinite(env.state())), (env.field.t, env.state())
 
 
 @settings(max_examples=500, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])

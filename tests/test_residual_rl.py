@@ -152,16 +152,16 @@ def test_threat_gate_silences_the_residual_in_open_air():
     ref.reset(seed=0)
     push = np.array([1.0, 1.0], dtype=np.float32)
     for _ in range(50):
-        assert np.all(env.expert.e_uav > 1.0 - 1e-5)  # slot neighbours sit right at the 12 m range
+        assert np.all(env.field.expert.e_uav > 1.0 - 1e-5)  # slot neighbours sit right at the 12 m range
         env.step({a: push for a in env.agents})
         ref.step({a: ZERO for a in ref.agents})
-    assert np.allclose(env.position, ref.position, atol=1e-4)
+    assert np.allclose(env.field.position, ref.field.position, atol=1e-4)
     # ungated, the same residual moves the UAVs
     free = parallel_env("paper")
     free.reset(seed=0)
     for _ in range(50):
         free.step({a: push for a in free.agents})
-    assert not np.allclose(free.position, ref.position)
+    assert not np.allclose(free.field.position, ref.field.position)
     for e in (env, ref, free):
         e.close()
 
@@ -177,7 +177,7 @@ def test_neighbour_slots_beyond_the_uav_count_are_masked_padding():
     for _ in range(300):
         env.step({a: ZERO for a in env.agents})
         exact.step({a: ZERO for a in exact.agents})
-    assert np.array_equal(env.position, exact.position)
+    assert np.array_equal(env.field.position, exact.field.position)
     with pytest.raises(ScenarioError, match="k_neighbours"):
         load_scenario("paper", k_neighbours=65)
     env.close()

@@ -284,7 +284,7 @@ def test_residual_scale_zero_flies_the_expert_exactly():
     for _ in range(299):  # step 300 would end the episode and reset
         venv.step(rng.uniform(-1, 1, size=(venv.num_envs, 2)).astype(np.float32))
         ref.step({a: ZERO for a in ref.agents})
-        assert np.array_equal(venv.envs[0].unwrapped.position, ref.position)
+        assert np.array_equal(venv.envs[0].unwrapped.field.position, ref.field.position)
 
 
 # -- the single-agent view --------------------------------------------------------------------------
@@ -315,13 +315,13 @@ def test_single_agent_view_passes_check_env_and_is_registered():
     for _ in range(50):
         single.step(ZERO)
         ref.step({a: ZERO for a in ref.agents})
-    assert np.array_equal(single.unwrapped_parallel.position, ref.position)
+    assert np.array_equal(single.unwrapped_parallel.field.position, ref.field.position)
     # and with residual_scale=0 any action does
     zero = SingleUAVEnv("paper", max_cycles=50, residual_scale=0.0)
     zero.reset(seed=1)
     for _ in range(50):
         zero.step(zero.action_space.sample())
-    assert np.array_equal(zero.unwrapped_parallel.position, ref.position)
+    assert np.array_equal(zero.unwrapped_parallel.field.position, ref.field.position)
 
 
 # -- train.py --------------------------------------------------------------------------------------
@@ -488,7 +488,7 @@ def test_shipped_model_flies_a_hard_field(shipped):
         actions = policy.act({a: obs[a] for a in env.agents})
         assert all(np.all(np.isfinite(a)) and np.all(np.abs(a) <= 1.0) for a in actions.values())
         obs, *_ = env.step(actions)
-    assert env.t > 0
+    assert env.field.t > 0
     env.close()
 
 
@@ -539,7 +539,7 @@ def test_action_repeat_is_k_env_steps_with_summed_rewards():
                 total[a] += r_rew[a]
                 t = r_infos[a]["reward_terms"]
                 term_sum[a] = dict(t) if term_sum[a] is None else {k: term_sum[a][k] + v for k, v in t.items()}
-        assert held.unwrapped.t == ref.t
+        assert held.unwrapped.field.t == ref.field.t
         for a in act:
             np.testing.assert_array_equal(obs[a], r_obs[a])
             assert rew[a] == pytest.approx(total[a], rel=1e-12, abs=1e-12)
@@ -554,7 +554,7 @@ def test_action_repeat_stops_in_the_step_an_agent_leaves():
     env = FormationEnvFactory(action_repeat=50)(collision_scenario())
     env.reset(seed=0)
     obs, rew, terms, truncs, infos = env.step({a: ZERO for a in env.agents})
-    t = env.unwrapped.t
+    t = env.unwrapped.field.t
     assert 1 <= t < 50 and terms["uav_1"] and infos["uav_1"]["collided_with"]  # stopped at the touch
     assert set(obs) == set(rew) == {"uav_0", "uav_1", "uav_2"} and "uav_1" not in env.agents
     # the same touch, step by step

@@ -147,10 +147,11 @@ def test_numpy_distances_agree_with_get_closest_points(world):
     rng = np.random.default_rng(3)
     pos = random_outside(rng, 5, PAPER.obstacles, margin=2.0)
     world.push_uavs(pos, np.ones(5, bool))
-    env.position = pos
-    env._perceive()
+    env.core.kin.position[0] = pos
+    env.core.perceive()
+
     pb = world.closest_points(pos) + PAPER.uav_radius  # pybullet measures sphere surface to surface
-    assert np.abs(pb - env.true_obstacle_distances).max() < 1e-4
+    assert np.abs(pb - env.field.true_obstacle_distances).max() < 1e-4
     env.close()
 
 
@@ -158,9 +159,9 @@ def test_one_client_per_env_closed_by_close():
     a, b = parallel_env("paper"), parallel_env("paper")
     a.reset(seed=0)
     b.reset(seed=0)
-    assert a._world.client._client != b._world.client._client
+    assert a.core.world.client._client != b.core.world.client._client
     a.close()
-    assert a._world._client is None
+    assert a.core.world._client is None
     b.step({ag: np.zeros(2, np.float32) for ag in b.agents})  # b is unaffected
     b.close()
 
@@ -168,9 +169,9 @@ def test_one_client_per_env_closed_by_close():
 def test_reset_reuses_bodies_when_geometry_is_unchanged():
     env = parallel_env("paper")
     env.reset(seed=0)
-    ids = list(env._world.obstacle_ids)
+    ids = list(env.core.world.obstacle_ids)
     env.reset(seed=1)
-    assert env._world.obstacle_ids == ids
+    assert env.core.world.obstacle_ids == ids
     env.close()
 
 
@@ -194,7 +195,7 @@ def test_visual_shapes_come_with_the_first_camera_image_and_change_no_flight():
     zero = np.zeros(2, np.float32)
     for env in (seen, blind):
         env.reset(seed=3)
-    assert not seen.world.visuals
+    assert not seen.core.world.visuals
     frame = None
     for t in range(1200):
         if t % 300 == 150:
@@ -206,8 +207,8 @@ def test_visual_shapes_come_with_the_first_camera_image_and_change_no_flight():
         assert r1 == r2, t
         if not seen.agents:
             break
-    assert seen.world.visuals and not blind.world.visuals
-    assert np.array_equal(seen.ray_distances, blind.ray_distances)
+    assert seen.core.world.visuals and not blind.core.world.visuals
+    assert np.array_equal(seen.field.ray_distances, blind.field.ray_distances)
     grey = np.all(np.abs(frame.astype(int) - 115) < 20, axis=2)  # the obstacles' rgba 0.45 grey, shaded
     assert grey.any()
     seen.close()

@@ -96,12 +96,12 @@ def run_episode(
             rewards.setdefault(name, []).append(row)
         for a, info in infos.items():
             if info["collided_with"]:
-                collisions.append((env.t, a, info["collided_with"]))
-        if goal_step is None and env.goal_reached:
-            goal_step = env.t
+                collisions.append((env.field.t, a, info["collided_with"]))
+        if goal_step is None and env.field.goal_reached:
+            goal_step = env.field.t
         if on_step is not None:
             on_step(env)
-    return _trajectory(env.scenario, list(env.possible_agents), snaps, rewards, collisions, goal_step, env.t)
+    return _trajectory(env.scenario, list(env.possible_agents), snaps, rewards, collisions, goal_step, env.field.t)
 
 
 def _trajectory(sc, agents: list[str], snaps: list[Snapshot], rewards, collisions, goal_step, steps: int) -> Trajectory:

@@ -15,8 +15,16 @@ from .batch import FieldBatch
 from .episodes import AgentInfo, contact_names
 from .outcome import uav_success
 from .scenario import Scenario, load_scenario
+from .state import FieldView
 
 __all__ = ["EWFFormationEnv", "contact_names"]
+
+# ewf-env 0.3's attributes of the env: the field's state is env.field's now, the rest env.core's
+FIELD_NAMES = frozenset(
+    "t goal_reached position heading speed alive offsets destinations structure_heading reference "
+    "anchor perception expert true_uav_distances true_obstacle_distances ray_angles ray_distances ray_hits".split()
+)
+CORE_NAMES = {"world": "world", "_world": "world", "guidance": "guidance", "ray_length": "geometry.ray_length[0]"}
 
 
 class EWFFormationEnv(ParallelEnv):
@@ -198,18 +206,12 @@ class EWFFormationEnv(ParallelEnv):
     def state(self) -> np.ndarray:
         if not self._started:
             raise RuntimeError("state() before reset(): call reset() first")
+        f = self.field
         per_uav = np.stack(
-            [
-                self.position[:, 0],
-                self.position[:, 1],
-                self.speed,
-                np.cos(self.heading),
-                np.sin(self.heading),
-                self.alive.astype(float),
-            ],
+            [f.position[:, 0], f.position[:, 1], f.speed, np.cos(f.heading), np.sin(f.heading), f.alive.astype(float)],
             axis=1,
         )
-        return np.concatenate([per_uav.ravel(), self.anchor, [self.t / self.max_cycles]]).astype(np.float32)
+        return np.concatenate([per_uav.ravel(), f.anchor, [f.t / f.max_cycles]]).astype(np.float32)
 
     def uav_success(self) -> np.ndarray:
         """(N,) bool: which UAVs have succeeded so far in this episode (``ewf_env.core.outcome``: goal
@@ -217,75 +219,44 @@ class EWFFormationEnv(ParallelEnv):
         until the goal is reached."""
         c = self.core
         return uav_success(
-            self.goal_reached,
+            bool(c.outcome.goal_reached[0]),
             c.outcome.contact[0],
             c.outcome.intrusion[0],
             c.outcome.goal_error[0] if c.outcome.goal_error_set[0] else None,
         )
 
-    # -- the state of field 0 of the core, as attributes of ewf-env 0.1 -------------------------
-    scenario = property(lambda self: self.core.scenarios[0])
-    layout = property(lambda self: self.core.layout)
-    guidance = property(lambda self: self.core.guidance)
-    ray_angles = property(lambda self: self.core.ray_angles)
-    ray_length = property(lambda self: float(self.core.geometry.ray_length[0]))
-    t = property(lambda self: int(self.core.clock.t[0]))
-    goal_reached = property(lambda self: bool(self.core.outcome.goal_reached[0]))
-    perception = property(lambda self: self.core.perception)
-    expert = property(lambda self: self.core.expert)
-    offsets = property(lambda self: self.core.geometry.offsets[0])
-    destinations = property(lambda self: self.core.geometry.destinations[0])
-    structure_heading = property(lambda self: float(self.core.geometry.structure_heading[0]))
-    reference = property(lambda self: self.core.structure.reference[0])
-    true_uav_distances = property(lambda self: self.core.sensed.true_uav_distances[0])
-    true_obstacle_distances = property(lambda self: self.core.sensed.true_obstacle_distances[0])
-    ray_distances = property(lambda self: self.core.sensed.ray_distances)
-    ray_hits = property(lambda self: self.core.sensed.ray_hits)
-    _world = property(lambda self: self.core.world)
+    # -- the configuration and the field's state ------------------------------------------------
+    scenario = property(lambda self: self.core.scenarios[0], doc="the Scenario this env flies")
+    layout = property(lambda self: self.core.layout, doc="the observation layout (core.observation)")
 
-    def _field_array(name: str):
-        def get(self):
-            if not self._started:
-                raise AttributeError(f"{name} before reset(): call reset() first")
-            return getattr(self.core.kin, name)[0]
-
-        def set_(self, value):
-            getattr(self.core.kin, name)[0] = value
-
-        return property(get, set_)
-
-    position = _field_array("position")
-    heading = _field_array("heading")
-    speed = _field_array("speed")
-    alive = _field_array("alive")
-    del _field_array
+    @property
+    def field(self) -> FieldView:
+        """The field's state, typed (``core.state.FieldView``): ``env.field.position``, ``.t``,
+        ``.alive``, ``.goal_reached``, ``.perception``, ...; read again after a step. The batch
+        underneath is ``env.core`` (``core.batch.FieldBatch``, its pybullet world ``env.core.world``)."""
+        if not self._started:
+            raise RuntimeError("field before reset(): call reset() first")
+        return FieldView(self.core, 0)
 
     @property
     def max_cycles(self) -> int:
-        """Steps after which every UAV is truncated (settable, e.g. by a VecEnv's ``set_attr``)."""
+        """Steps after which every UAV is truncated: a setting (SB3's ``set_attr`` changes it)."""
         return int(self.core.clock.max_cycles[0])
 
     @max_cycles.setter
     def max_cycles(self, value: int) -> None:
         self.core.clock.max_cycles[0] = value
 
-    @property
-    def _rng(self) -> np.random.Generator:
-        return self.core.rngs[0]
-
-    @_rng.setter
-    def _rng(self, value: np.random.Generator) -> None:
-        self.core.rngs[0] = value
-
-    @property
-    def anchor(self) -> np.ndarray:
-        """The structure anchor: the reference point, or the mean of the live UAVs' estimates."""
-        return self.core.structure.anchor[0]
-
-    @property
-    def world(self):
-        """The pybullet world (``ewf_env.core.world.BulletWorld``) of this env."""
-        return self.core.world
+    def __getattr__(self, name: str):
+        # reached only for a name the env does not have: say where ewf-env 0.3's went
+        if name in FIELD_NAMES:
+            raise AttributeError(
+                f"EWFFormationEnv.{name} was removed in ewf-env 0.4: read env.field.{name} (the field's "
+                "state, typed: core.state.FieldView)"
+            )
+        if name in CORE_NAMES:
+            raise AttributeError(f"EWFFormationEnv.{name} was removed in ewf-env 0.4: use env.core.{CORE_NAMES[name]}")
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     # -- the two action modes (ewf_env.core.actions) --------------------------------------------
     def absolute_commands(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -301,12 +272,12 @@ class EWFFormationEnv(ParallelEnv):
             raise RuntimeError("render() after close(): create a new env")
         if self.render_mode is None:
             return None
-        if not hasattr(self, "position"):
+        if not self._started:
             raise RuntimeError("render() before reset(): call reset() first")
         from .render import render_frame, show_frame
 
-        self._ensure_world()
-        frame = render_frame(self)
+        self.core.ensure_world()
+        frame = render_frame(self.core, 0)
         if self.render_mode == "rgb_array":
             return frame
         self._frame_figure = show_frame(frame, self._frame_figure)
@@ -322,14 +293,8 @@ class EWFFormationEnv(ParallelEnv):
             self._frame_figure = None
 
     # -- internals ------------------------------------------------------------------------------
-    def _ensure_world(self) -> None:
-        self.core.ensure_world()
-
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["core"] = copy.copy(self.core)  # never share a world (or its client) with a copy
         state["_frame_figure"] = None
         return state
-
-    def _perceive(self) -> None:
-        self.core.perceive()

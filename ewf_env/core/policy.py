@@ -37,7 +37,7 @@ class ObservationPolicy:
         base = env.unwrapped if hasattr(env, "unwrapped") else env
         self.env = base
         self.layout: ObservationLayout = base.layout
-        self.params: GuidanceParams = base.guidance
+        self.params: GuidanceParams = base.core.guidance
         sc = base.scenario
         self.mode: str = sc.action_mode
         self.v_min, self.v_max = sc.v_min, sc.v_max

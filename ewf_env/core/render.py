@@ -11,12 +11,10 @@ from __future__ import annotations
 import os
 import sys
 import warnings
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from .formation_env import EWFFormationEnv
+from .state import FieldView
 
 FRAME_SIZE = (640, 360)  # width, height in pixels
 UAV_COLOURS = np.array(
@@ -126,33 +124,35 @@ def draw_labels(img: np.ndarray, time_s: float, metres_per_px: float) -> np.ndar
     return img
 
 
-def render_frame(env: EWFFormationEnv, size: tuple[int, int] = FRAME_SIZE) -> np.ndarray:
-    """An (H, W, 3) uint8 frame centred on the live UAVs, at least 2.5 obstacle sensing ranges wide
-    and wide enough that every live UAV's sensing circle is in view, with the time and a scale bar."""
-    sc = env.scenario
-    alive = env.alive
-    live = env.position[alive] if alive.any() else env.position
+def render_frame(core, e: int = 0, size: tuple[int, int] = FRAME_SIZE) -> np.ndarray:
+    """Field ``e`` of a ``core.batch.FieldBatch`` as an (H, W, 3) uint8 frame centred on the live
+    UAVs, at least 2.5 obstacle sensing ranges wide and wide enough that every live UAV's sensing
+    circle is in view, with the time and a scale bar (the single env's and the vector envs' frames)."""
+    view = FieldView(core, e)
+    sc = view.scenario
+    alive = view.alive
+    live = view.position[alive] if alive.any() else view.position
     centre = live.mean(axis=0)
     width = max(
         2.5 * (sc.d_sense_obstacle + float(sc.obstacles[:, 2].max(initial=0.0))),
-        4.0 * float(np.ptp(env.position[:, 0])) + 4 * sc.d_sense_uav,
+        4.0 * float(np.ptp(view.position[:, 0])) + 4 * sc.d_sense_uav,
         2.2 * (float(np.abs(live[:, 1] - centre[1]).max()) + sc.d_sense_uav) * size[0] / size[1],
     )
     extent = (width, width * size[1] / size[0])
-    img = env.world.camera_image(centre, extent, size)
+    img = core.world.camera_image(centre, extent, size, field=None if core.E == 1 else e)
     cv = _Canvas(img, centre, extent)
     for x, y, r in sc.obstacles:
         c = np.array([x, y])
         cv.circle(c, r + sc.d_safe_obstacle, (220, 40, 40))
         cv.circle(c, r + sc.d_sense_obstacle, (255, 170, 60))
-    form = env.position + env.perception.to_formation
+    form = view.position + view.perception.to_formation
     for i in np.nonzero(alive)[0]:
         colour = UAV_COLOURS[i % len(UAV_COLOURS)]
-        p = env.position[i]
-        hits = env.ray_hits[i] >= 0
+        p = view.position[i]
+        hits = view.ray_hits[i] >= 0
         for r in np.nonzero(hits)[0]:
-            ang = env.ray_angles[r]
-            end = p + env.ray_distances[i, r] * np.array([np.cos(ang), np.sin(ang)])
+            ang = view.ray_angles[r]
+            end = p + view.ray_distances[i, r] * np.array([np.cos(ang), np.sin(ang)])
             cv.segment(p, end, (150, 150, 230))
         cv.circle(p, sc.d_safe_uav, (230, 90, 90))
         cv.circle(p, sc.d_sense_uav, (120, 200, 120))
@@ -162,7 +162,7 @@ def render_frame(env: EWFFormationEnv, size: tuple[int, int] = FRAME_SIZE) -> np
         cv.segment(f - [arm, -arm], f + [arm, -arm], colour)
         cv.dots(p, colour, radius_px=3)
     cv.dots(sc.goal, (0, 0, 0), radius_px=4)
-    return draw_labels(cv.img, env.t * sc.dt, 1.0 / cv.sx)
+    return draw_labels(cv.img, view.t * sc.dt, 1.0 / cv.sx)
 
 
 def no_display_reason() -> str | None:

@@ -24,7 +24,6 @@ starts it again. Every mode gives every field the same transitions (tests/test_e
 from __future__ import annotations
 
 from collections.abc import Sequence
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -92,25 +91,6 @@ def _seeds(seed: int | Sequence[int | None] | None, count: int, firsts: Sequence
     return [seeds[f] for f in firsts]
 
 
-def _field_view(core, e: int) -> SimpleNamespace:
-    """What ``render.render_frame`` reads of one field of a batch, under the single env's names;
-    its camera sees the field's own altitude layer."""
-    n, N = int(core.geometry.n[e]), core.N
-    rows = slice(e * N, e * N + n)
-    world = core.world
-    return SimpleNamespace(
-        scenario=core.scenarios[e],
-        position=core.kin.position[e, :n],
-        alive=core.kin.alive[e, :n],
-        perception=SimpleNamespace(to_formation=core.perception.to_formation[rows]),
-        ray_hits=core.sensed.ray_hits[rows],
-        ray_distances=core.sensed.ray_distances[rows],
-        ray_angles=core.ray_angles,
-        t=int(core.clock.t[e]),
-        world=SimpleNamespace(camera_image=lambda *args: world.camera_image(*args, field=e)),
-    )
-
-
 class _BatchVectorEnv(VectorEnv):
     """What both vector views share: the episode batch, reset, render, close."""
 
@@ -173,7 +153,7 @@ class _BatchVectorEnv(VectorEnv):
 
         core = self.episodes.core
         core.ensure_world()
-        return tuple(render_frame(_field_view(core, e)) for e in range(core.E))
+        return tuple(render_frame(core, e) for e in range(core.E))
 
     def close(self, **kwargs: Any) -> None:
         if not self._closed:

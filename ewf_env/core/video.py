@@ -8,7 +8,7 @@
     frames = [env.render()]
     while env.agents:
         env.step({a: np.zeros(2, np.float32) for a in env.agents})
-        if env.t % 20 == 0:
+        if env.field.t % 20 == 0:
             frames.append(env.render())
     save_video(frames, "paper.mp4", fps=10)
 
@@ -174,19 +174,19 @@ class FrameRecorder:
         self.env = env
         self.every = int(every)
         self.frames: list[np.ndarray] = []
-        self.steps: list[int] = []  # env.t of each frame
+        self.steps: list[int] = []  # env.field.t of each frame
 
     def record(self) -> None:
-        if self.steps and self.steps[-1] == self.env.t:
+        if self.steps and self.steps[-1] == self.env.field.t:
             return
         self.frames.append(self.env.render())
-        self.steps.append(self.env.t)
+        self.steps.append(self.env.field.t)
 
     def policy(self, act: Callable[[dict], dict]) -> Callable[[dict], dict]:
         """``act`` that first records the frame at reset (the first call after ``reset``)."""
 
         def wrapped(obs: dict) -> dict:
-            if self.env.t == 0:
+            if self.env.field.t == 0:
                 self.record()
             return act(obs)
 
@@ -194,5 +194,5 @@ class FrameRecorder:
 
     def on_step(self, env: EWFFormationEnv) -> None:
         """For ``run_episode(..., on_step=...)``: record every ``every`` steps and at the end."""
-        if env.t % self.every == 0 or not env.agents:
+        if env.field.t % self.every == 0 or not env.agents:
             self.record()

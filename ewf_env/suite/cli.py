@@ -33,18 +33,18 @@ def fly_expert(scenario: Any, seed: int = 0) -> dict[str, Any]:
     while env.agents:
         _, _, _, _, infos = env.step({a: zero for a in env.agents})
         contacts += sum(bool(i["collided_with"]) for i in infos.values())
-        min_obst = min(min_obst, float(env.true_obstacle_distances.min(initial=math.inf)))
-        min_uav = min(min_uav, float(env.true_uav_distances.min(initial=math.inf)))
+        min_obst = min(min_obst, float(env.field.true_obstacle_distances.min(initial=math.inf)))
+        min_uav = min(min_uav, float(env.field.true_uav_distances.min(initial=math.inf)))
     out = {
-        "goal": bool(env.goal_reached),
+        "goal": bool(env.field.goal_reached),
         "contacts": contacts,
-        "steps": env.t,
-        "max_cycles": env.max_cycles,
+        "steps": env.field.t,
+        "max_cycles": env.field.max_cycles,
         "n_uavs": env.n,
         "n_obstacles": env.scenario.n_obstacles,
         "min_obstacle_surface": min_obst,
         "min_uav_distance": min_uav,
-        "success": bool(env.goal_reached) and contacts == 0,
+        "success": bool(env.field.goal_reached) and contacts == 0,
     }
     env.close()
     return out

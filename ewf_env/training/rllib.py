@@ -246,6 +246,10 @@ def ppo_config(cfg):
             vf_clip_param=float("inf"),
         )
         .learners(num_learners=0)
+        # torch's intra-op threads in the env runners, as the SB3 path's (--torch-threads): a
+        # runner's forward pass on ~20 rows is 5-10x slower with a thread per core fighting the
+        # other runners for the cores (cProfile of a runner's sample)
+        .python_environment(extra_python_environs_for_worker={"OMP_NUM_THREADS": str(cfg.torch_threads)})
         .debugging(seed=cfg.seed)
     )
 
@@ -321,6 +325,9 @@ def train(cfg) -> dict[str, Any]:
     if cfg.resume is not None:
         check_resume(cfg)
     out.mkdir(parents=True, exist_ok=True)
+    import torch
+
+    torch.set_num_threads(cfg.torch_threads)  # the learner, in this process: as the SB3 path's
     with ray_session(ray, cfg.address, cfg.env_runners):
         register_env(ENV_NAME, RunnerSlots(cfg.to_dict()))
         algo = ppo_config(cfg).build_algo()

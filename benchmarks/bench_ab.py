@@ -10,6 +10,7 @@ fresh process, the arms alternate; prints env-steps/s per repeat, the medians an
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import statistics
 import subprocess
 import sys
@@ -46,6 +47,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("old", type=Path, help="the other checkout (its ewf_env/ is imported)")
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args(argv)
+    if not (args.old / "ewf_env" / "__init__.py").is_file():
+        parser.error(f"{args.old} is not a checkout of ewf-env (no ewf_env/__init__.py there): give the old worktree")
+    if importlib.util.find_spec("mpe2") is None:
+        parser.error("the MPE2 arm needs mpe2: pip install 'ewf-env[peers]' (or pip install 'mpe2>=1.2,<2')")
     arms = {"old": EWF.format(root=str(args.old.resolve())), "this": EWF.format(root=str(ROOT)), "mpe": MPE}
     rates: dict[str, list[float]] = {k: [] for k in arms}
     for _ in range(args.repeats):

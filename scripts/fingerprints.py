@@ -42,7 +42,11 @@ def fly(scenario, seed: int, policy, steps: int, overrides: dict) -> tuple[str, 
     return out
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args(argv)
+
     def zero(rng):
         return np.zeros(2, np.float32)
 

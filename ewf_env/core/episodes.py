@@ -178,11 +178,15 @@ def check_probe(sc: Scenario, target: float) -> None:
         raise ValueError("the heading-offset probe needs action_mode='residual' and residual_heading_scale > 0")
 
 
-def probe_reward(out: StepResult, target: float, heading_scale: float) -> np.ndarray:
+def heading_offset_reward(heading_cmd, expert_heading, target: float, heading_scale: float) -> np.ndarray:
     """The learnability probe's reward: -|heading residual flown - target|, its optimum known and
     independent of the state (``ewf_env.training.probe``)."""
-    delta = wrap_angle(out.heading_cmd - out.expert_heading) / heading_scale
+    delta = wrap_angle(heading_cmd - expert_heading) / heading_scale
     return -np.abs(delta - target)
+
+
+def probe_reward(out: StepResult, target: float, heading_scale: float) -> np.ndarray:
+    return heading_offset_reward(out.heading_cmd, out.expert_heading, target, heading_scale)
 
 
 def field_success(core: FieldBatch, fields: Sequence[int]) -> np.ndarray:

@@ -12,8 +12,7 @@ from pettingzoo import ParallelEnv
 
 from .actions import absolute_actions, absolute_commands, validate_actions
 from .batch import FieldBatch
-from .episodes import AgentInfo, contact_names
-from .outcome import uav_success
+from .episodes import AgentInfo, contact_names, field_success
 from .scenario import Scenario, load_scenario
 from .state import FieldView
 
@@ -118,7 +117,7 @@ class EWFFormationEnv(ParallelEnv):
     metadata = {
         "render_modes": ["rgb_array", "human"],
         "name": "ewf_formation_v1",
-        "render_fps": 25,
+        "render_fps": 50,  # one frame per 0.02 s step: recorded videos play in real time
         "is_parallelizable": True,
     }
 
@@ -217,13 +216,7 @@ class EWFFormationEnv(ParallelEnv):
         """(N,) bool: which UAVs have succeeded so far in this episode (``ewf_env.core.outcome``: goal
         reached, no contact, never inside a safety range, recovered at the goal step); all False
         until the goal is reached."""
-        c = self.core
-        return uav_success(
-            bool(c.outcome.goal_reached[0]),
-            c.outcome.contact[0],
-            c.outcome.intrusion[0],
-            c.outcome.goal_error[0] if c.outcome.goal_error_set[0] else None,
-        )
+        return field_success(self.core, [0])[0, : self.n]
 
     # -- the configuration and the field's state ------------------------------------------------
     scenario = property(lambda self: self.core.scenarios[0], doc="the Scenario this env flies")

@@ -24,6 +24,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
+from .episodes import EPISODE_SEED_BOUND, mask_zero_scale, zero_scale_keep
 from .formation_env import EWFFormationEnv
 from .scenario import residual_scales
 
@@ -34,7 +35,7 @@ class SingleUAVEnv(gymnasium.Env):
     """``SingleUAVEnv(scenario="paper", learner=0, scenario_fn=None, render_mode=None,
     residual_scale=None, **overrides)``; ``overrides`` are scenario fields or ``max_cycles``."""
 
-    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 25}
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
 
     def __init__(
         self,
@@ -60,9 +61,7 @@ class SingleUAVEnv(gymnasium.Env):
     def _build(self, scenario: Any) -> EWFFormationEnv:
         env = EWFFormationEnv(scenario, **self.overrides)
         sc = env.scenario
-        # a component with scale 0 is zeroed: the env then takes its exact zero-residual path
-        # (wrap_angle(theta + 0 * a) is not theta bit for bit); see ewf_env.core.wrappers.ZeroScaleResidual
-        self._keep = np.array([sc.residual_heading_scale != 0.0, sc.residual_speed_scale != 0.0])
+        self._keep = zero_scale_keep(sc)  # the batched views' mask (core.episodes)
         if not 0 <= self.learner_index < len(env.possible_agents):
             raise ValueError(
                 f"learner {self.learner_index} does not exist: the scenario has {len(env.possible_agents)} UAVs"
@@ -79,7 +78,7 @@ class SingleUAVEnv(gymnasium.Env):
         super().reset(seed=seed)
         env_seed = seed
         if self.scenario_fn is not None:
-            env_seed = int(self.np_random.integers(2**31 - 1))
+            env_seed = int(self.np_random.integers(EPISODE_SEED_BOUND))
             self.par_env.close()
             self.par_env = self._build(self.scenario_fn(env_seed))
             if self.par_env.observation_space(self.learner) != self.observation_space:
@@ -90,7 +89,7 @@ class SingleUAVEnv(gymnasium.Env):
     def step(self, action):
         env = self.par_env
         actions = {a: self._zero for a in env.agents}
-        actions[self.learner] = np.where(self._keep, np.asarray(action, dtype=np.float32), 0.0).astype(np.float32)
+        actions[self.learner] = mask_zero_scale(np.asarray(action, dtype=np.float32), self._keep)
         obs, rewards, terms, truncs, infos = env.step(actions)
         a = self.learner
         info = dict(infos[a])

@@ -9,7 +9,7 @@ import numpy as np
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
-from ..guidance.dynamics import wrap_angle
+from .episodes import EPISODE_SEED_BOUND, check_probe, heading_offset_reward, mask_zero_scale, zero_scale_keep
 from .scenario import residual_scales
 
 PROBE_TARGET = 0.5  # the heading residual (action units) the learnability probe pays for
@@ -18,18 +18,15 @@ PROBE_TARGET = 0.5  # the heading residual (action units) the learnability probe
 class ZeroScaleResidual(BaseParallelWrapper):
     """Zeroes the action components whose residual scale is 0, so the env flies the expert bit for bit.
 
-    With ``residual_heading_scale=0`` the env computes ``wrap_angle(theta_expert + 0 * a)`` for a
-    non-zero action, which differs from ``theta_expert`` in the last bit (``wrap_angle`` is not
-    idempotent in floating point) and the trajectories drift apart; a zero action takes the env's
-    exact path. The reward's ``action`` term then sees the zeroed action too."""
+    The mask is ``core.episodes.mask_zero_scale``, the batched views' own (``zero_scale_keep``
+    says why it is needed). The reward's ``action`` term then sees the zeroed action too."""
 
     def __init__(self, env) -> None:
         super().__init__(env)
-        sc = env.unwrapped.scenario
-        self._keep = np.array([sc.residual_heading_scale != 0.0, sc.residual_speed_scale != 0.0])
+        self._keep = zero_scale_keep(env.unwrapped.scenario)
 
     def step(self, actions):
-        return self.env.step({a: np.where(self._keep, act, 0.0).astype(np.float32) for a, act in actions.items()})
+        return self.env.step({a: mask_zero_scale(np.asarray(act), self._keep) for a, act in actions.items()})
 
 
 class HoldSchedule:
@@ -97,21 +94,18 @@ class HeadingOffsetReward(BaseParallelWrapper):
 
     def __init__(self, env, target: float = PROBE_TARGET) -> None:
         super().__init__(env)
-        if not -1.0 <= target <= 1.0:
-            raise ValueError(f"probe target must lie in [-1, 1] (the action range), got {target}")
         sc = env.unwrapped.scenario
-        if sc.action_mode != "residual" or sc.residual_heading_scale == 0.0:
-            raise ValueError("the heading-offset probe needs action_mode='residual' and residual_heading_scale > 0")
+        check_probe(sc, target)
         self.target = float(target)
         self._scale = sc.residual_heading_scale
 
     def step(self, actions):
         obs, _, terms, truncs, infos = self.env.step(actions)
-        rewards = {}
-        for a, info in infos.items():
-            delta = float(wrap_angle(np.float64(info["heading_cmd"] - info["expert_heading"]))) / self._scale
-            rewards[a] = -abs(delta - self.target)
-        return obs, rewards, terms, truncs, infos
+        agents = list(infos)
+        flown = np.array([infos[a]["heading_cmd"] for a in agents])
+        expert = np.array([infos[a]["expert_heading"] for a in agents])
+        reward = heading_offset_reward(flown, expert, self.target, self._scale).tolist()
+        return obs, dict(zip(agents, reward)), terms, truncs, infos
 
 
 class FormationEnvFactory:
@@ -191,7 +185,7 @@ class FieldStream(ParallelEnv):
     def reset(self, seed: int | None = None, options: dict | None = None):
         if seed is not None:
             self._rng = np.random.default_rng(seed)
-        self.episode_seed = int(self._rng.integers(2**31 - 1))
+        self.episode_seed = int(self._rng.integers(EPISODE_SEED_BOUND))
         env = self.factory(self.scenario_fn(self.episode_seed))
         agents = list(env.possible_agents)
         if agents != self.possible_agents or any(

@@ -78,6 +78,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from ..core.episodes import EPISODE_SEED_BOUND
 from ..core.outcome import episode_success
 from .optional import train_extra
 
@@ -219,7 +220,7 @@ class AgentVecEnv(SlotVecEnv):
     def _start_episode(self, i: int, seed: int | None, options: dict | None) -> list[dict]:
         """Reset env ``i`` (on a new field if it has a scenario_fn); store its slots' obs."""
         if self.scenario_fns[i] is not None:
-            episode_seed = int(self._rngs[i].integers(2**31 - 1))
+            episode_seed = int(self._rngs[i].integers(EPISODE_SEED_BOUND))
             self.episode_seeds[i] = episode_seed
             scenario = self.scenario_fns[i](episode_seed)
             self.envs[i].close()

@@ -134,20 +134,29 @@ class AgentInfo:
         ``collided`` 0/1 for ``collided_with``), for clients that turn infos into tensors."""
         if not cells:
             return []
-        e_idx, i_idx = (np.array(c) for c in zip(*cells))
+        n_slots = self.collided.shape[1]
+        rows = [e * n_slots + i for e, i in cells]
+        every = rows == list(range(self.collided.size))  # every row, in order (the single env's usual case)
+
+        single = every and self.collided.shape[0] == 1
 
         def column(a: np.ndarray) -> list:
-            return a[e_idx, i_idx].tolist()
+            # one tolist per array, then Python indexing: per-key fancy indexing was a tenth of a
+            # single env's step
+            if single:
+                return a.tolist()[0]
+            flat = a.reshape(-1).tolist()
+            return flat if every else [flat[r] for r in rows]
 
         names = tuple(self.reward_terms)
         terms = list(zip(*(column(v) for v in self.reward_terms.values())))
-        cols = {k: column(getattr(self, k)) for k in NUMBER_INFOS}
+        numbers = list(zip(*(column(getattr(self, k)) for k in NUMBER_INFOS)))
         collided = column(self.collided)
         out = []
         for j, (e, i) in enumerate(cells):
             info: dict[str, Any] = {"reward_terms": dict(zip(names, terms[j]))}
-            info.update({k: v[j] for k, v in cols.items()})
-            hit = bool(collided[j]) and self.touch_uu is not None
+            info.update(zip(NUMBER_INFOS, numbers[j]))
+            hit = collided[j] and self.touch_uu is not None
             info["collided_with"] = contact_names(self.touch_uu[e, i], self.touch_uo[e, i]) if hit else []
             if numeric:
                 info.update({f"reward_{k}": v for k, v in info.pop("reward_terms").items()})

@@ -4,9 +4,11 @@
     env = parallel_env(scenario="paper")           # a PettingZoo ParallelEnv
     obs, infos = env.reset(seed=0)
 
-``env()`` gives the AEC view (order-enforced), ``raw_env()`` the unwrapped AEC view. After
-``import ewf_env``: ``pettingzoo.make("parallel", "ewf/Formation-v1")`` (and ``"aec"``) and
-``gymnasium.make("ewf/SingleUAV-v0")`` (one UAV learns, the others fly the expert).
+``env()`` gives the AEC view (order-enforced), ``raw_env()`` the unwrapped AEC view;
+``vector_env`` and ``uav_slot_env`` the Gymnasium vector envs on the batched core. After
+``import ewf_env``: ``pettingzoo.make("parallel", "ewf/Formation-v1")`` (and ``"aec"``),
+``gymnasium.make("ewf/SingleUAV-v0")`` (one UAV learns, the others fly the expert) and
+``gymnasium.make_vec("ewf/UAVSlots-v0", num_envs=K, vectorization_mode="vector_entry_point")``.
 
 Layers (each imports only the ones above it; ``tests/test_layout.py`` checks):
 
@@ -14,9 +16,10 @@ Layers (each imports only the ones above it; ``tests/test_layout.py`` checks):
 - ``ewf_env.core``: scenario, pybullet world, sensing, observation, rewards, the env and its views;
 - ``ewf_env.suite``: seeded tiers of obstacle fields, train/test splits;
 - ``ewf_env.analysis``: rollouts, the paper reproduction, figures, readings;
-- ``ewf_env.training``: the Stable-Baselines3 adapter and train.py's library part.
+- ``ewf_env.training``: the Stable-Baselines3 adapter, train.py's library part, the RLlib backend.
 
-The names below are imported on first use, so ``import ewf_env.guidance`` needs numpy alone.
+The names below are imported on first use and the ids registered when Gymnasium or PettingZoo
+is first imported, so ``import ewf_env.guidance`` needs numpy alone.
 """
 
 from __future__ import annotations

@@ -151,10 +151,12 @@ class FieldStream(ParallelEnv):
 
     At every ``reset`` it draws an episode seed from its own generator (re-seeded by
     ``reset(seed=...)``), builds ``factory(scenario_fn(episode_seed))`` and resets that env with
-    ``seed=episode_seed`` - the rule ``ewf_env.training.vec_env.AgentVecEnv`` follows for SB3, so
-    clients that take one ParallelEnv (RLlib's ``ParallelPettingZooEnv``, TorchRL) train on the
-    same field streams. Every field must give the same agents and spaces (draw a fixed-N stream,
-    ``SuiteFieldSampler(tier, split, n_uavs=N)``), else ``ValueError`` names the episode seed.
+    ``seed=episode_seed`` - the rule of ``core.episodes.FieldSource`` and ``AgentVecEnv``, so
+    clients that take one ParallelEnv (TorchRL's ``PettingZooWrapper``, RLlib's
+    ``ParallelPettingZooEnv``) fly the same field streams; train.py's RLlib runners step the
+    batched core instead (``UAVSlotVectorEnv``). Every field must give the same agents and spaces
+    (draw a fixed-N stream, ``SuiteFieldSampler(tier, split, n_uavs=N)``), else ``ValueError``
+    names the episode seed.
     ``episode_seed`` and ``field`` (the inner env) say what is flying."""
 
     metadata = {"name": "ewf_field_stream", "render_modes": []}

@@ -11,7 +11,7 @@ this order within one ``step``:
    rewards and reward terms summed; a field stops as soon as one of its live UAVs leaves, so no
    UAV is stepped after it has left (``core.wrappers.HoldSchedule`` is the same rule for a policy
    flying the bare env);
-3. the **probe objective** (``probe_reward``), instead of the env's reward when asked for;
+3. the **probe objective** (``heading_offset_reward``), instead of the env's reward when asked for;
 4. the **episode end** (``cut``): ``"last"`` ends a field's episode when no UAV is left (the
    PettingZoo env's rule: UAVs leave one by one); ``"first"`` ends it for every UAV as soon as one
    leaves (the survivors are *cut*: truncated, so a learner bootstraps their value) - the rule of
@@ -194,10 +194,6 @@ def heading_offset_reward(heading_cmd, expert_heading, target: float, heading_sc
     return -np.abs(delta - target)
 
 
-def probe_reward(out: StepResult, target: float, heading_scale: float) -> np.ndarray:
-    return heading_offset_reward(out.heading_cmd, out.expert_heading, target, heading_scale)
-
-
 def field_success(core: FieldBatch, fields: Sequence[int]) -> np.ndarray:
     """(E, N) per-UAV success (``core.outcome``) of ``fields``' episodes so far, False elsewhere."""
     success = np.zeros((core.E, core.N), dtype=bool)
@@ -224,11 +220,9 @@ class FieldSource:
         self.rng = np.random.default_rng()
         self.episode_seed: int | None = None
 
-    def first(self) -> Scenario:
-        """The scenario that sizes the batch (a stream's field of episode seed 0)."""
-        return self.load(0) if self.scenario_fn is not None else self.load(None)
-
     def load(self, episode_seed: int | None) -> Scenario:
+        """The scenario of ``episode_seed`` (a fixed field's whatever the seed; episode seed 0 sizes
+        the batch)."""
         if self.scenario_fn is None:
             return load_scenario(self.fixed, **self.overrides)
         return load_scenario(self.scenario_fn(episode_seed), **self.overrides)
@@ -301,13 +295,12 @@ class EpisodeBatch:
         if cut not in CUTS:
             raise ValueError(f"cut must be one of {CUTS}, got {cut!r}")
         mode = AutoresetMode(autoreset_mode)
-
         self.overrides = dict(overrides or {})
         self.sources = [FieldSource(s, self.overrides) for s in sources]
         first = []
         for k, src in enumerate(self.sources):
             try:
-                first.append(src.first())
+                first.append(src.load(0))
             except ScenarioError as err:
                 raise ScenarioError(f"field {k}: {err}") from None
         self.core = FieldBatch(first, n_slots=n_slots)
@@ -439,25 +432,24 @@ class EpisodeBatch:
         core = self.core
         hold = held.copy()
         last: StepResult | None = None
-        total = terms = None
+        total = np.zeros((self.E, self.N))
+        terms = {k: total for k in REWARD_TERMS}
         for _ in range(self.repeat):
             live = core.kin.alive.copy()
             out = core.step(action, hold)
             reward = out.reward
             if self.probe_target is not None:
-                reward = probe_reward(out, self.probe_target, core.sc.residual_heading_scale)
-            if last is None:
-                last, total, terms = out, np.where(hold[:, None], 0.0, reward), dict(out.terms)
-                terms = {k: np.where(hold[:, None], 0.0, v) for k, v in terms.items()}
-            else:
-                go = ~hold
-                total = np.where(go[:, None], total + reward, total)
-                terms = {k: np.where(go[:, None], v + out.terms[k], v) for k, v in terms.items()}
-                last = _merge(last, out, go)
+                reward = heading_offset_reward(
+                    out.heading_cmd, out.expert_heading, self.probe_target, core.sc.residual_heading_scale
+                )
+            go = ~hold[:, None]
+            total = np.where(go, total + reward, total)
+            terms = {k: np.where(go, v + out.terms[k], v) for k, v in terms.items()}
+            last = out if last is None else _merge(last, out, ~hold)
             hold = hold | ((live & (out.terminated | out.truncated)).any(axis=1) & ~hold)
             if hold.all():
                 break
-        assert last is not None and total is not None and terms is not None
+        assert last is not None
         return last, total, terms
 
     def close(self) -> None:

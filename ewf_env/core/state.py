@@ -73,7 +73,7 @@ def flat_rows(a: np.ndarray) -> np.ndarray:
 
 # -- the state of a batch, in groups (every array (E, N, ...) per UAV or (E, ...) per field) ---------
 def _zeros(E: int, N: int, *shape: int, dtype=float, fill=0.0) -> np.ndarray:
-    return np.full((E, N, *shape) if N else (E, *shape), fill, dtype=dtype)
+    return np.full((E, N, *shape), fill, dtype=dtype)
 
 
 @dataclasses.dataclass

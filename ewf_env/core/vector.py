@@ -53,6 +53,33 @@ def _info_arrays(info: AgentInfo, pick=None, numeric: bool = False) -> dict[str,
     return out
 
 
+def _same_step_infos(infos: dict, done: np.ndarray, last_obs: np.ndarray, fresh: dict) -> dict:
+    """``SAME_STEP`` infos, as ``SyncVectorEnv`` gives them: for the sub-envs ``done`` (bool over
+    the sub-envs) the last observation under ``final_obs`` (an object array) and the step's infos
+    under ``final_info``, with the new episodes' reset infos (``fresh``) at the top level."""
+    final = np.full(len(done), None, dtype=object)
+    for j in np.nonzero(done)[0]:
+        final[j] = last_obs[j]
+
+    def pick(new: np.ndarray, old: np.ndarray) -> np.ndarray:
+        return np.where(done.reshape(done.shape + (1,) * (new.ndim - 1)), new, old)
+
+    merged = {
+        key: {k: pick(v, infos[key][k]) for k, v in value.items()}
+        if isinstance(value, dict)
+        else pick(value, infos[key])
+        for key, value in fresh.items()
+    }
+    return {
+        **infos,
+        **merged,
+        "final_obs": final,
+        "_final_obs": done.copy(),
+        "final_info": infos,
+        "_final_info": done.copy(),
+    }
+
+
 def _check_actions(actions: Any, shape: tuple[int, ...], active: np.ndarray, where, clip: bool = False) -> np.ndarray:
     """``actions`` as float64 of ``shape`` with rows not ``active`` zeroed, or the ValueError naming
     the first bad row (``where(index) -> str``); nothing is changed before this returns. ``clip``:
@@ -67,8 +94,8 @@ def _check_actions(actions: Any, shape: tuple[int, ...], active: np.ndarray, whe
     if arr.shape != shape:
         raise ValueError(f"actions must have shape {shape} (heading, speed per UAV), got {arr.shape}")
     arr = np.where(active[..., None], arr.astype(float), 0.0)
-    bound = np.inf if clip else 1.0 + 1e-6
-    bad = ~(np.abs(arr) < bound).all(axis=-1) if clip else ~(np.abs(arr) <= bound).all(axis=-1)  # NaN fails both
+    # NaN fails every comparison, inf the bound
+    bad = ~np.isfinite(arr).all(axis=-1) if clip else ~(np.abs(arr) <= 1.0 + 1e-6).all(axis=-1)
     if bad.any():
         index = tuple(int(v) for v in np.argwhere(bad)[0])
         what = "finite" if not np.isfinite(arr[index]).all() else "in [-1, 1] (the action space)"
@@ -251,19 +278,10 @@ class VectorFormationEnv(_BatchVectorEnv):
             _episode_success=s.ended.copy(),
         )
         if self.episodes.autoreset_mode == AutoresetMode.SAME_STEP and s.ended.any():
-            final = np.full(E, None, dtype=object)
-            for e in np.nonzero(s.ended)[0]:
-                final[e] = s.final_obs[e]
-            step_infos = dict(infos)
             assert s.start_info is not None
-            fresh = _info_arrays(s.start_info, numeric=self.numeric_infos)
-            for key, value in fresh.items():  # the new episodes' reset infos, as SyncVectorEnv
-                infos[key] = (
-                    {k: np.where(s.ended[:, None], v, infos[key][k]) for k, v in value.items()}
-                    if isinstance(value, dict)
-                    else np.where(s.ended[:, None], value, infos[key])
-                )
-            infos.update(final_obs=final, _final_obs=s.ended.copy(), final_info=step_infos, _final_info=s.ended.copy())
+            infos = _same_step_infos(
+                infos, s.ended, s.final_obs, _info_arrays(s.start_info, numeric=self.numeric_infos)
+            )
         return s.obs, s.reward.sum(axis=1), terminations, truncations, infos
 
 
@@ -384,20 +402,8 @@ class UAVSlotVectorEnv(_BatchVectorEnv):
             _episode_success=done,
         )
         if self.episodes.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
-            final = np.full(K, None, dtype=object)
-            fobs = t(s.final_obs)
-            for j in np.nonzero(done)[0]:
-                final[j] = fobs[j]
-            step_infos = dict(infos)
             assert s.start_info is not None
-            fresh = _info_arrays(s.start_info, t, self.numeric_infos)
-            for key, value in fresh.items():
-                infos[key] = (
-                    {k: np.where(done, v, infos[key][k]) for k, v in value.items()}
-                    if isinstance(value, dict)
-                    else np.where(done, value, infos[key])
-                )
-            infos.update(final_obs=final, _final_obs=done, final_info=step_infos, _final_info=done)
+            infos = _same_step_infos(infos, done, t(s.final_obs), _info_arrays(s.start_info, t, self.numeric_infos))
         return t(s.obs), t(s.reward), t(s.terminated), t(s.truncated), infos
 
 

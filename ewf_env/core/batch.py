@@ -146,8 +146,8 @@ class FieldBatch:
         self.k = sc.neighbours
         self.not_self = ~np.eye(self.N, dtype=bool)
         self.field_of_row = np.repeat(np.arange(self.E), self.N)
-        self._ie = np.arange(self.E)[:, None, None]  # fancy indices of (E, N, k) gathers
-        self._in = np.arange(self.N)[None, :, None]
+        rows = np.arange(self.E * self.N).reshape(self.E, self.N, 1)  # flat offsets of (E, N, k) gathers
+        self._pair_base, self._uav_base = rows * self.N, rows - rows % self.N
         self.world = BulletWorld()
         self.push_all = False  # True: every sphere placed every step (the check of _near)
         self.rngs = [np.random.default_rng() for _ in range(self.E)]
@@ -261,7 +261,7 @@ class FieldBatch:
 
         if sc.anchor == "reference":
             anchor = self.structure.reference[:, None, :]
-            direction = np.repeat(self.structure.reference_direction, N, axis=0)
+            direction = self.structure.reference_direction[self.field_of_row]
             self.structure.anchor = self.structure.reference.copy()
         else:
             anchor = centroid_anchor(pos, self.geometry.offsets, heard | ~self.not_self)
@@ -274,11 +274,15 @@ class FieldBatch:
         true_uu = np.where(pair_alive & self.not_self, d_uu, np.inf)
         cand = true_uu if sc.comm_range is None else np.where(others, d_uu, np.inf)
         order = nearest_neighbours(cand, self.k)  # (E, N, k)
-        ie, i_n = self._ie, self._in
-        nb_mask = np.isfinite(cand[ie, i_n, order])
-        nb_rel = np.stack([dx[ie, i_n, order], dy[ie, i_n, order]], axis=-1)
+        # gathers as flat takes: [e, i, order] of an (E, N, N) array, [e, order] of an (E, N) one
+        pair, uav = order + self._pair_base, order + self._uav_base
+        nb_mask = np.isfinite(cand.take(pair))
+        nb_rel = np.empty(order.shape + (2,))
+        nb_rel[..., 0], nb_rel[..., 1] = dx.take(pair), dy.take(pair)
         vx, vy = vel[..., 0].copy(), vel[..., 1].copy()
-        nb_vel = np.stack([vx[ie, order] - vx[:, :, None], vy[ie, order] - vy[:, :, None]], axis=-1)
+        nb_vel = np.empty(order.shape + (2,))
+        nb_vel[..., 0] = vx.take(uav) - vx[:, :, None]
+        nb_vel[..., 1] = vy.take(uav) - vy[:, :, None]
         if not nb_mask.all():
             nb_rel = np.where(nb_mask[..., None], nb_rel, 0.0)
             nb_vel = np.where(nb_mask[..., None], nb_vel, 0.0)
@@ -293,12 +297,12 @@ class FieldBatch:
         rows = self.field_of_row
         flat_pos, flat_alive = flat_rows(pos), flat_rows(alive)
         ray_len = self._row_ray_length
-        ray_dist, ray_hit, ray_normal = self.world.cast_rays(
+        ray_dist, ray_hit, hits = self.world.scan(
             flat_pos, flat_alive, self.ray_angles, ray_len, flat_rows(surface), rows
         )
         if sc.sensing == "rays":
             ob_rel, ob_mask = ray_threats(
-                flat_pos, self.ray_angles, ray_dist, ray_hit, ray_normal, sc.k_obstacles, sc.threat_estimate
+                flat_pos, self.ray_angles, ray_dist, ray_hit, None, sc.k_obstacles, sc.threat_estimate, hits
             )
         else:
             ob_rel, ob_mask = exact_threats(
@@ -363,7 +367,8 @@ class FieldBatch:
         heading_cmd, speed_cmd = self.commands(flat_action)
         alive = self.kin.alive
         held = np.zeros(E, dtype=bool) if hold is None else np.asarray(hold, dtype=bool)
-        moving = alive & ~held[:, None]
+        any_held = bool(held.any())  # without, every keep-where-held below is the identity: skipped
+        moving = alive & ~held[:, None] if any_held else alive
         position, heading, speed = flat_rows(self.kin.position), flat_rows(self.kin.heading), flat_rows(self.kin.speed)
         new_pos, new_head, new_speed = step_kinematics(
             position,
@@ -375,13 +380,17 @@ class FieldBatch:
             sc.tau_heading,
             sc.tau_speed,
         )
-        flat_alive = flat_rows(moving)  # UAVs that left the episode stay where they were
-        self.kin.position = np.where(flat_alive[:, None], new_pos, position).reshape(E, N, 2)
-        self.kin.heading = np.where(flat_alive, new_head, heading).reshape(E, N)
-        self.kin.speed = np.where(flat_alive, new_speed, speed).reshape(E, N)
+        if not moving.all():  # UAVs that left the episode stay where they were
+            flat_alive = flat_rows(moving)
+            new_pos = np.where(flat_alive[:, None], new_pos, position)
+            new_head, new_speed = np.where(flat_alive, new_head, heading), np.where(flat_alive, new_speed, speed)
+        self.kin.position, self.kin.heading = new_pos.reshape(E, N, 2), new_head.reshape(E, N)
+        self.kin.speed = new_speed.reshape(E, N)
         reference, direction = advance_reference(self.structure.reference, self.geometry.goal, sc.v_ref, sc.dt)
-        self.structure.reference = np.where(held[:, None], self.structure.reference, reference)
-        self.structure.reference_direction = np.where(held[:, None], self.structure.reference_direction, direction)
+        if any_held:
+            reference = np.where(held[:, None], self.structure.reference, reference)
+            direction = np.where(held[:, None], self.structure.reference_direction, direction)
+        self.structure.reference, self.structure.reference_direction = reference, direction
         self.clock.t += ~held
 
         self.world.push(self.kin.position, alive, None if self.push_all else self._near(speed.reshape(E, N)))
@@ -394,14 +403,16 @@ class FieldBatch:
         form_err = norm(self.perception.to_formation).reshape(E, N)
         dest = norm(self.geometry.destinations - self.kin.position)
         collided = moving & (touch_uu.any(axis=2) | touch_uo.any(axis=2))
-        goal_reached = np.where(held, self.outcome.goal_reached, self._goal_check())
+        goal_reached = self._goal_check()
+        if any_held:
+            goal_reached = np.where(held, self.outcome.goal_reached, goal_reached)
         uu_depth, uo_depth = safety_depths(d_uu, d_uo, sc.d_safe_uav, sc.d_safe_obstacle)
         inside = (uu_depth > 0.0) | (uo_depth > 0.0)
         entered = inside & ~self.outcome.inside
-        self.outcome.inside = np.where(held[:, None], self.outcome.inside, inside)
-        self.outcome.intrusion |= inside & ~held[:, None]
+        self.outcome.inside = np.where(held[:, None], self.outcome.inside, inside) if any_held else inside
+        self.outcome.intrusion |= inside & ~held[:, None] if any_held else inside
         self.outcome.contact |= collided
-        for e in np.nonzero(goal_reached & ~held)[0]:
+        for e in np.nonzero(goal_reached & ~held)[0] if goal_reached.any() else ():
             self.outcome.goal_error[e] = np.where(alive[e] & ~collided[e], form_err[e], np.nan)
             self.outcome.goal_error_set[e] = True
         approach = None
@@ -433,7 +444,7 @@ class FieldBatch:
             np.repeat(goal_reached, N),
         )
         terms = {k: v.reshape(E, N) for k, v in terms.items()}
-        self.outcome.dest_distance = np.where(held[:, None], self.outcome.dest_distance, dest)
+        self.outcome.dest_distance = np.where(held[:, None], self.outcome.dest_distance, dest) if any_held else dest
         self.outcome.goal_reached = goal_reached
         reward = sum(terms.values())
         truncated = np.repeat((self.clock.t >= self.clock.max_cycles)[:, None], N, axis=1)

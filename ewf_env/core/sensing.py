@@ -44,9 +44,10 @@ def ray_threats(
     ray_angles: np.ndarray,
     distance: np.ndarray,
     hit_body: np.ndarray,
-    normal: np.ndarray,
+    normal: np.ndarray | None,
     k: int,
     estimate: str = "fit",
+    hits: tuple[np.ndarray, ...] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Threat points of the k nearest sensed obstacles per UAV, relative to the UAV.
 
@@ -55,23 +56,24 @@ def ray_threats(
         ray_angles: (R,) inertial ray directions.
         distance: (N, R) hit distances; hit_body: (N, R) obstacle index or -1; normal: (N, R, 2).
         k: slots per UAV.
+        hits: the same hits as flat lists (``world.BulletWorld.scan``), read instead of
+            searching ``hit_body`` (``normal`` may then be None).
 
     Returns:
         rel (N, k, 2) threat point - P_UAV, and mask (N, k).
     """
     n, r = hit_body.shape
-    body = hit_body.reshape(-1)
-    idx = np.flatnonzero(body >= 0)  # flat (UAV, ray) indices of the hits: one gather per array
+    if hits is None:
+        body = hit_body.reshape(-1)
+        idx = np.flatnonzero(body >= 0)  # flat (UAV, ray) indices of the hits: one gather per array
+        hits = (idx, body[idx], distance.reshape(-1)[idx], normal.reshape(-1, 2)[idx])
+    idx, oi, d, hit_normal = hits
     if idx.size == 0 or k == 0:
         return np.zeros((n, k, 2)), np.zeros((n, k), dtype=bool)
     ui = idx // r
-    oi = body[idx]
-    d = distance.reshape(-1)[idx]
     # Sort hits by (UAV, obstacle, distance): each (UAV, obstacle) group is contiguous, nearest first.
-    # (np.lexsort's order: a stable sort by distance, then a stable sort by (UAV, obstacle).)
-    order = np.argsort(d, kind="stable")
-    order = order[np.argsort((ui * (int(oi.max()) + 1) + oi)[order], kind="stable")]
-    idx, ui, oi, d = idx[order], ui[order], oi[order], d[order]
+    order = np.lexsort((d, ui * (int(oi.max()) + 1) + oi))
+    idx, ui, oi, d, hit_normal = idx[order], ui[order], oi[order], d[order], hit_normal[order]
     ri = idx % r
     new = np.empty(ui.size, dtype=bool)
     new[0] = True
@@ -84,7 +86,7 @@ def ray_threats(
     cols[:, 1] = d * np.sin(ray_angles[ri])
     rel = cols[first, 0:2]
     if estimate == "fit":
-        cols[:, 2:4] = normal.reshape(-1, 2)[idx]
+        cols[:, 2:4] = hit_normal
         cols[:, 4] = cols[:, 0] * cols[:, 2] + cols[:, 1] * cols[:, 3]
         cols[:, 5] = cols[:, 2] ** 2 + cols[:, 3] ** 2
         cols[:, 6] = 1.0
@@ -93,8 +95,8 @@ def ray_threats(
         h_mean = sums[:, 0:2] / cnt[:, None]
         n_mean = sums[:, 2:4] / cnt[:, None]
         # sum (h - h_mean).(n - n_mean) and sum |n - n_mean|^2, expanded
-        num = sums[:, 4] - cnt * np.sum(h_mean * n_mean, axis=1)
-        den = sums[:, 5] - cnt * np.sum(n_mean * n_mean, axis=1)
+        num = sums[:, 4] - cnt * (h_mean[:, 0] * n_mean[:, 0] + h_mean[:, 1] * n_mean[:, 1])
+        den = sums[:, 5] - cnt * (n_mean[:, 0] * n_mean[:, 0] + n_mean[:, 1] * n_mean[:, 1])
         ok = den > 1e-8
         rho = np.where(ok, num / np.where(ok, den, 1.0), 0.0)
         ok &= rho > 0.0
@@ -148,14 +150,16 @@ def nearest_neighbours(distances: np.ndarray, k: int) -> np.ndarray:
     padding, so a field of a batch gets the slots it gets alone; beyond, a partition first (a
     full sort of (N, N) dominates at large N)."""
     n = distances.shape[-1]
-    rows = np.broadcast_to(np.arange(n)[:, None], distances.shape[:-1] + (1,))
     if n > _PARTITION_FROM and k < n - 1:
-        part = np.argpartition(distances, k - 1, axis=-1)[..., :k] if k > 0 else rows[..., :0]
+        if k == 0:
+            return np.zeros(distances.shape[:-1] + (0,), dtype=np.int64)
+        part = np.argpartition(distances, k - 1, axis=-1)[..., :k]
         part = np.sort(part, axis=-1)  # ties by index, as the full sort
         sub = np.take_along_axis(distances, part, axis=-1)
         return np.take_along_axis(part, np.argsort(sub, axis=-1, kind="stable"), axis=-1)
     order = np.argsort(distances, axis=-1, kind="stable")[..., :k]
     pad = k - order.shape[-1]
     if pad > 0:
-        order = np.concatenate([order, np.broadcast_to(rows, distances.shape[:-1] + (pad,))], axis=-1)
+        rows = np.broadcast_to(np.arange(n)[:, None], distances.shape[:-1] + (pad,))
+        order = np.concatenate([order, rows], axis=-1)
     return order

@@ -346,16 +346,22 @@ class BulletWorld:
         n, r = positions.shape[0], angles.shape[0]
         if not self.cull_rays:
             return np.broadcast_to(alive[:, None], (n, r)).copy()
-        mask = np.zeros((n, r), dtype=bool)
         if self.obstacles.shape[1] == 0:
-            return mask
+            return np.zeros((n, r), dtype=bool)
         if surface is None:
             obst = self.obstacles[0][None] if field is None else self.obstacles[field]  # (1 or U, M, 3)
             surface = _surface(
                 positions, obst, self.obstacle_valid[0][None] if field is None else self.obstacle_valid[field]
             )
-        length = _per_uav(length, n)
-        ui, oi = np.nonzero((surface <= length[:, None]) & alive[:, None])
+        reach = (surface <= _per_uav(length, n)[:, None]) & alive[:, None]
+        return self._candidates(positions, angles, surface, field, reach)
+
+    def _candidates(
+        self, positions: np.ndarray, angles: np.ndarray, surface: np.ndarray, field: np.ndarray | None, reach
+    ) -> np.ndarray:
+        """``ray_candidates`` from ``reach`` (U, M), the (UAV, obstacle) pairs within ray length."""
+        mask = np.zeros((positions.shape[0], angles.shape[0]), dtype=bool)
+        ui, oi = np.nonzero(reach)
         if ui.size == 0:
             return mask
         o = self.obstacles[0, oi] if field is None else self.obstacles[field[ui], oi]  # (pairs, 3)
@@ -373,16 +379,22 @@ class BulletWorld:
         dot += np.multiply.outer(dy * inv, sin_k)
         hit = (dot >= np.cos(half)[:, None]) | inside[:, None]
         # ui is sorted (np.nonzero's row-major order): OR each UAV's pairs with one reduceat
-        first = np.concatenate(([0], np.flatnonzero(ui[1:] != ui[:-1]) + 1))
+        new = np.empty(ui.size, dtype=bool)
+        new[0] = True
+        np.not_equal(ui[1:], ui[:-1], out=new[1:])
+        first = new.nonzero()[0]
         mask[ui[first]] = np.logical_or.reduceat(hit, first, axis=0)
         return mask
 
     def _ray_directions(self, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """cos and sin of the ray angles, kept for the last angles seen (a scenario's are fixed)."""
         cached = self._directions
-        if cached is None or cached[0].shape != angles.shape or not np.array_equal(cached[0], angles):
-            cached = self._directions = (angles.copy(), np.cos(angles), np.sin(angles))
-        return cached[1], cached[2]
+        if cached is not None and cached[0] is angles:  # the batch passes its own array every step
+            return cached[2], cached[3]
+        if cached is None or cached[1].shape != angles.shape or not np.array_equal(cached[1], angles):
+            cached = (angles, angles.copy(), np.cos(angles), np.sin(angles))
+        self._directions = (angles, *cached[1:])
+        return cached[2], cached[3]
 
     def cast_rays(
         self,
@@ -403,17 +415,40 @@ class BulletWorld:
         ``surface``: see ``ray_candidates``. When no obstacle is in reach the three arrays are a
         shared, read-only all-miss scan: copy before writing.
         """
+        dist, which, hits = self.scan(positions, alive, angles, length, surface, field)
+        normal = np.zeros(which.shape + (2,))
+        if hits[0].size:
+            normal.reshape(-1, 2)[hits[0]] = hits[3]
+        elif not which.flags.writeable:
+            normal.flags.writeable = False
+        return dist, which, normal
+
+    def scan(
+        self,
+        positions: np.ndarray,
+        alive: np.ndarray,
+        angles: np.ndarray,
+        length: float | np.ndarray,
+        surface: np.ndarray | None = None,
+        field: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
+        """``cast_rays``'s distances and hit obstacles, with the hits as flat lists instead of the
+        dense normals: (flat UAV-ray index u R + r in row-major order, obstacle, distance, (hits, 2)
+        normal), what ``sensing.ray_threats`` reads (the batch's hot path: no densify-and-search)."""
         n, r = positions.shape[0], angles.shape[0]
         lengths = _per_uav(length, n)
-        if self.cull_rays and surface is not None and not (surface <= lengths[:, None]).any():
-            return self._no_hits(lengths, r)  # no obstacle within reach of any UAV: every ray misses
-        dist = np.repeat(lengths[:, None], r, axis=1)
-        which = np.full((n, r), -1, dtype=np.int64)
-        normal = np.zeros((n, r, 2))
-        cast = self.ray_candidates(positions, alive, angles, lengths, surface, field)
+        if self.cull_rays and surface is not None:
+            if self.obstacles.shape[1] == 0:
+                return self._no_hits(lengths, r)
+            reach = surface <= lengths[:, None]
+            if not reach.any():  # no obstacle within reach of any UAV: every ray misses
+                return self._no_hits(lengths, r)
+            cast = self._candidates(positions, angles, surface, field, reach & alive[:, None])
+        else:
+            cast = self.ray_candidates(positions, alive, angles, lengths, surface, field)
         ui, ri = np.nonzero(cast)
         if ui.size == 0:
-            return dist, which, normal
+            return self._no_hits(lengths, r)
         starts = np.empty((ui.size, 3))
         starts[:, 0] = positions[ui, 0]
         starts[:, 1] = positions[ui, 1]
@@ -431,26 +466,32 @@ class BulletWorld:
         body_ids, _, fractions, _, normals = zip(*results)
         body = np.array(body_ids, dtype=np.int64)
         hit = body >= 0
-        hu, hr = ui[hit], ri[hit]
-        which[hu, hr] = self._body_obstacle[body[hit]]
-        dist[hu, hr] = np.array(fractions)[hit] * ray_len[hit]
-        if hu.size:
-            normal[hu, hr] = np.fromiter(chain.from_iterable(normals), dtype=float, count=3 * ui.size).reshape(-1, 3)[
-                hit, :2
-            ]
-        return dist, which, normal
+        flat = (ui * r + ri)[hit]
+        obstacle = self._body_obstacle[body[hit]]
+        d = np.array(fractions)[hit] * ray_len[hit]
+        dist = np.repeat(lengths[:, None], r, axis=1)
+        which = np.full((n, r), -1, dtype=np.int64)
+        dist.reshape(-1)[flat] = d
+        which.reshape(-1)[flat] = obstacle
+        normal = np.fromiter(chain.from_iterable(normals), dtype=float, count=3 * ui.size).reshape(-1, 3)[hit, :2]
+        return dist, which, (flat, obstacle, d, normal)
 
-    def _no_hits(self, lengths: np.ndarray, r: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _no_hits(self, lengths: np.ndarray, r: int) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
         """The all-miss scan, built once per shape and read-only (so it can be shared between
-        steps): in open air this saves three allocations per step."""
+        steps): in open air this saves the allocations of a scan per step."""
         n = lengths.shape[0]
         if (
             self._empty_scan is None
             or self._empty_scan[0] != (n, r)
             or not np.array_equal(self._empty_scan[1][0][:, 0], lengths)
         ):
-            arrays = (np.repeat(lengths[:, None], r, axis=1), np.full((n, r), -1, dtype=np.int64), np.zeros((n, r, 2)))
-            for a in arrays:
+            no = np.zeros(0, dtype=np.int64)
+            arrays = (
+                np.repeat(lengths[:, None], r, axis=1),
+                np.full((n, r), -1, dtype=np.int64),
+                (no, no, np.zeros(0), np.zeros((0, 2))),
+            )
+            for a in arrays[:2]:
                 a.flags.writeable = False
             self._empty_scan = ((n, r), arrays)
         return self._empty_scan[1]

@@ -6,6 +6,7 @@ pickling, rendering)."""
 from __future__ import annotations
 
 import copy
+import dataclasses
 import gc
 import json
 import math
@@ -489,6 +490,48 @@ def test_overrides_apply():
     assert env.max_cycles == 17 and env.scenario.n_rays == 8
     assert env.observation_space("uav_0").shape[0] == parallel_env("paper").observation_space("uav_0").shape[0] - 24 - 6
     env.close()
+
+
+def test_scenario_parts_partition_the_fields_and_load_flat_or_by_part(tmp_path):
+    from ewf_env.core.scenario import FIELD_NAMES, PART_OF, PARTS, Scenario, ScenarioError, load_scenario
+
+    assert len(FIELD_NAMES) == len(set(FIELD_NAMES)) == sum(len(dataclasses.fields(c)) for c in PARTS.values())
+    flat = load_scenario("paper")
+    by_part: dict = {}
+    for name, value in flat.to_dict().items():
+        by_part.setdefault(PART_OF[name], {})[name] = value
+    path = tmp_path / "parts.json"
+    path.write_text(json.dumps(by_part))
+    nested = load_scenario(path)
+    assert nested.to_dict() == flat.to_dict() and nested.guidance == flat.guidance
+    assert nested.d_safe_uav is nested.guidance.d_safe_uav
+    # a later value wins field by field, whichever way each is written
+    sc = load_scenario(path, look_ahead=25.0, physics={"dt": 0.01})
+    assert (sc.look_ahead, sc.dt, sc.v_min) == (25.0, 0.01, flat.v_min)
+    with pytest.raises(ScenarioError, match=r"unknown field\(s\) \['look_ahed'\] in scenario part 'guidance'"):
+        load_scenario("paper", guidance={"look_ahed": 25.0})
+    with pytest.raises(ScenarioError, match="'dt' is given twice"):
+        load_scenario({**by_part, "dt": 0.01})
+    with pytest.raises(ScenarioError, match="part 'physics' must be a Physics or a dict"):
+        Scenario(physics=3)
+    with pytest.raises(ScenarioError, match=r"d_safe_uav must be|'d_safe_uav' must be"):
+        load_scenario("paper", guidance={"d_safe_uav": -1.0})
+    # a copy's fields are its own, as a flat record's were
+    twin = copy.copy(flat)
+    twin.dt = 0.01
+    assert flat.dt == 0.02 and twin.physics is not flat.physics
+
+
+def test_only_the_layout_part_may_differ_inside_a_batch():
+    from ewf_env.core.batch import check_batch
+    from ewf_env.core.scenario import LAYOUT_FIELDS, ScenarioError, load_scenario
+
+    base = load_scenario("paper")
+    check_batch([base, load_scenario("paper", goal=[800.0, 50.0], max_cycles=90, name="other")])
+    for name, value in (("dt", 0.01), ("look_ahead", 25.0), ("n_rays", 16), ("goal_radius", 5.0)):
+        assert name not in LAYOUT_FIELDS
+        with pytest.raises(ScenarioError, match=rf"field 1: {name} = .* layout part"):
+            check_batch([base, load_scenario("paper", **{name: value})])
 
 
 # -- pickling / copying ----------------------------------------------------------------------

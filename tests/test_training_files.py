@@ -3,6 +3,7 @@ their loader's errors, and the install hint when torch / Stable-Baselines3 are m
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import importlib.util
 import json
@@ -92,6 +93,31 @@ def test_config_fields_are_the_keys_of_a_shipped_config_json():
     assert cfg.observation_frame == "body" and cfg.n_uavs == [5, 6, 7, 8, 9, 10] and cfg.batch_size == 2304
     for folder in MODELS:  # older configs (fewer keys) read too
         assert TrainConfig.from_json(folder / "config.json").tier in ("hard", "open")
+
+
+
+def test_config_parts_nest_the_options_and_a_config_may_be_written_by_part(tmp_path):
+    from ewf_env.training.config import PART_OF, PARTS, build_parser, options
+
+    assert len(options()) == len(PART_OF) == sum(len(dataclasses.fields(c)) for c in PARTS.values())
+    cfg = TrainConfig(gamma=0.9, algorithm={"n_epochs": 3}, env={"tier": "open"})
+    assert cfg.algorithm.gamma == cfg.gamma == 0.9 and cfg.n_epochs == 3 and cfg.env.tier == "open"
+    cfg.seed = 7
+    assert cfg.run.seed == 7 and TrainConfig.from_dict(cfg.to_dict()) == cfg
+    # a config file by part replays like the flat one, through --config as through from_json
+    nested: dict = {}
+    for name, value in cfg.to_dict().items():
+        nested.setdefault(PART_OF[name], {})[name] = value
+    path = tmp_path / "nested.json"
+    path.write_text(json.dumps(nested))
+    assert TrainConfig.from_json(path) == cfg
+    assert parse_args(["--config", str(path)]).to_dict() == {**cfg.to_dict(), "config": str(path), "resume": None}
+    with pytest.raises(ValueError, match=r"unknown option\(s\) \['gama'\] in part 'algorithm'"):
+        TrainConfig(algorithm={"gama": 0.9})
+    # --help lists each part's options under its own heading
+    groups = {g.title.split(":")[0]: [a.dest for a in g._group_actions] for g in build_parser()._action_groups}
+    for part, cls in PARTS.items():
+        assert groups[part] == [f.name for f in dataclasses.fields(cls)]
 
 
 def test_config_defaults_and_checks():

@@ -7,10 +7,8 @@ layers). ``EWFFormationEnv`` (the PettingZoo ParallelEnv) is its E = 1 view and
 ``vector.VectorFormationEnv`` its batched view: nothing is written twice.
 
 **Which fields can share a batch** (``check_batch``): every scenario field must be equal except
-the geometry of a field: ``name``, ``max_cycles``, the start (``start_positions``,
-``start_headings``, ``start_speeds``, ``start_jitter``, ``heading_jitter``), the formation
-(``formation_shape``, ``formation_spacing``, ``v_half_angle``, ``formation_offsets``), ``goal``,
-``obstacles`` and ``ray_length``; ``k_neighbours`` must resolve to the same slot count (the
+those of a field's layout part (``scenario.FieldLayout``: the name, step limit, start, formation,
+goal, obstacles, ray length); ``k_neighbours`` must resolve to the same slot count (the
 observation size). So the fields of one suite tier batch together.
 
 **Padding rule**: N is the largest UAV count and M the largest obstacle count of the batch. A
@@ -42,33 +40,12 @@ from ..guidance.formation import (
 from .actions import absolute_actions, absolute_commands, action_deviation, residual_commands
 from .observation import make_layout
 from .rewards import predicted_approach, reward_terms, safety_depths
-from .scenario import Scenario, ScenarioError
+from .scenario import FIELD_NAMES, LAYOUT_FIELDS, Scenario, ScenarioError
 from .sensing import exact_threats, nearest_neighbours, ray_threats
 from .state import Clock, Geometry, Kinematics, Outcome, Sensed, Snapshot, StepResult, Structure, flat_rows
 from .world import BulletWorld
 
 NEAR_MARGIN = 1.0  # m beyond touching within which a UAV's sphere is kept in the pybullet world
-
-# the scenario fields that may differ between the fields of one batch (see the module docstring)
-PER_FIELD = frozenset(
-    {
-        "name",
-        "max_cycles",
-        "start_positions",
-        "start_headings",
-        "start_speeds",
-        "start_jitter",
-        "heading_jitter",
-        "formation_shape",
-        "formation_spacing",
-        "v_half_angle",
-        "formation_offsets",
-        "goal",
-        "obstacles",
-        "ray_length",
-        "k_neighbours",
-    }
-)
 
 
 def norm(v: np.ndarray) -> np.ndarray:
@@ -84,12 +61,8 @@ def _same(a, b) -> bool:
 
 def batch_key(sc: Scenario) -> tuple:
     """A hashable key equal for scenarios that can share a batch (``check_batch``)."""
-    key = []
-    for f in dataclasses.fields(Scenario):
-        if f.name not in PER_FIELD:
-            v = getattr(sc, f.name)
-            key.append(v.tobytes() if isinstance(v, np.ndarray) else v)
-    return (*key, sc.neighbours)
+    shared = (getattr(sc, name) for name in FIELD_NAMES if name not in LAYOUT_FIELDS)
+    return (*(v.tobytes() if isinstance(v, np.ndarray) else v for v in shared), sc.neighbours)
 
 
 def check_batch(scenarios: list[Scenario]) -> None:
@@ -97,11 +70,11 @@ def check_batch(scenarios: list[Scenario]) -> None:
     share a batch with scenario 0."""
     first = scenarios[0]
     for e, sc in enumerate(scenarios[1:], start=1):
-        for f in dataclasses.fields(Scenario):
-            if f.name not in PER_FIELD and not _same(getattr(sc, f.name), getattr(first, f.name)):
+        for name in FIELD_NAMES:
+            if name not in LAYOUT_FIELDS and not _same(getattr(sc, name), getattr(first, name)):
                 raise ScenarioError(
-                    f"field {e}: {f.name} = {getattr(sc, f.name)!r} differs from field 0's "
-                    f"{getattr(first, f.name)!r}; the fields of one batch may differ only in {sorted(PER_FIELD)}"
+                    f"field {e}: {name} = {getattr(sc, name)!r} differs from field 0's {getattr(first, name)!r}; "
+                    f"the fields of one batch may differ only in their layout part {sorted(LAYOUT_FIELDS)}"
                 )
         if sc.neighbours != first.neighbours:
             raise ScenarioError(

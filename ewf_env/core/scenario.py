@@ -1,13 +1,19 @@
-"""Scenarios are data: one flat, validated record of everything an episode needs.
+"""Scenarios are data: one validated record of everything an episode needs, in typed parts.
+
+The parts (``PARTS``): ``layout`` (``FieldLayout``, the field itself: start, formation, goal,
+obstacles; the only part the fields of one batch may differ in), ``physics``, ``guidance``,
+``sensors``, ``interface`` (actions, observations, the goal radius) and ``reward`` (weights).
+Every field name is unique across the parts, so a field is also read, set and overridden flat.
 
 A scenario comes from a name shipped in ``assets/scenarios/`` (package data ``ewf_env.assets``,
-read with ``importlib.resources``; ``"paper"`` is the paper's Table 1), a JSON
-file path, a plain dict or a ``Scenario``; keyword overrides replace single fields. Every field is
-checked, and a bad value raises ``ScenarioError`` naming the field and the allowed range.
+read with ``importlib.resources``; ``"paper"`` is the paper's Table 1), a JSON file path, a plain
+dict or a ``Scenario``, each flat or by part; keyword overrides replace single fields. Every field
+is checked, and a bad value raises ``ScenarioError`` naming the field and the allowed range.
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import importlib.resources
 import json
@@ -41,67 +47,85 @@ class ScenarioError(ValueError):
     """A scenario field is missing, unknown or outside its allowed range."""
 
 
+# -- a scenario's parts: every field belongs to exactly one ------------------------------------------
 @dataclass
-class Scenario:
-    """Every parameter of an episode. Distances in m, speeds in m/s, angles in rad, times in s.
-
-    Obstacle ranges are measured from the UAV centre to the obstacle *surface*; UAV ranges are
-    centre to centre. The ``paper`` scenario picks obstacle radii and ranges so that the paper's
-    centre-distance ranges (50 m / 100 m) hold: radius 20 m, safety 30 m, sensing 80 m.
-    """
+class FieldLayout:
+    """The field itself, the one part the fields of a batch may differ in (``core.batch``)."""
 
     name: str = "custom"
-    # time
-    dt: float = 0.02
     max_cycles: int = 4000
-    # UAVs (Table 1)
     start_positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     start_headings: np.ndarray | float = 0.0
     start_speeds: np.ndarray | float = 16.0
     start_jitter: float = 0.0  # uniform +- jitter (m) on start positions, drawn from the env's seed
     heading_jitter: float = 0.0  # uniform +- jitter (rad) on start headings
-    v_min: float = 12.0
-    v_max: float = 20.0
-    v_ref: float = 16.0
-    tau_speed: float = 0.2
-    tau_heading: float = 0.2
-    uav_radius: float = 1.0  # contact sphere
-    altitude: float = 10.0
-    # formation (Sec. 2)
     formation_shape: str = "v"
     formation_spacing: float = 12.0
     v_half_angle: float = math.pi / 6
     formation_offsets: np.ndarray | None = None  # explicit (N, 2) offsets override the shape
+    goal: np.ndarray = field(default_factory=lambda: np.array([900.0, 0.0]))
+    obstacles: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # rows of (x, y, radius)
+    ray_length: float | None = None  # None: d_sense_obstacle + the largest obstacle radius
+    k_neighbours: int | None = None  # None: min(N - 1, 6); slots no UAV fills are masked
+
+
+@dataclass
+class Physics:
+    """The UAVs as bodies: Eq. (33)'s step, limits and lags (Table 1), and their spheres."""
+
+    dt: float = 0.02
+    v_min: float = 12.0
+    v_max: float = 20.0
+    tau_speed: float = 0.2
+    tau_heading: float = 0.2
+    uav_radius: float = 1.0  # contact sphere
+    altitude: float = 10.0
+
+
+@dataclass
+class Guidance:
+    """The EWF law's constants (Sec. 2-4, Table 1)."""
+
+    v_ref: float = 16.0
     look_ahead: float = 20.0  # K (docs/paper_readings.md)
     case22_angle: float = 0.2  # e (docs/paper_readings.md)
     e_g: float = 0.5
     anchor: str = "reference"
-    goal: np.ndarray = field(default_factory=lambda: np.array([900.0, 0.0]))
-    goal_radius: float = 10.0
-    # ranges (Table 1)
+    side_rule: str = "relative"
     d_safe_uav: float = 5.0
     d_sense_uav: float = 12.0
     d_safe_obstacle: float = 30.0
     d_sense_obstacle: float = 80.0
+
+
+@dataclass
+class Sensors:
+    """What a UAV hears and sees: the communication link and the rays."""
+
     comm_range: float | None = None  # None: every UAV hears every other
-    # obstacles: rows of (x, y, radius)
-    obstacles: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
-    # sensing
     sensing: str = "rays"
     n_rays: int = 32
-    ray_length: float | None = None  # None: d_sense_obstacle + the largest obstacle radius
     threat_estimate: str = "fit"  # how ray hits become a threat point, see ewf_env.core.sensing
-    k_neighbours: int | None = None  # None: min(N - 1, 6); slots no UAV fills are masked
     k_obstacles: int = 4
-    side_rule: str = "relative"
-    # actions
+
+
+@dataclass
+class Interface:
+    """What a learner does and sees, and when a field is reached."""
+
     action_mode: str = "residual"
     residual_heading_scale: float = math.pi / 4
     residual_speed_scale: float = 2.0
     residual_gate: str = "none"  # "threat": the residual is multiplied by (1 - E_uav)
-    # observation
     observation_frame: str = "inertial"  # "body": egocentric, O(1)-scaled, with closest approach
-    # reward: a profile gives every weight left at None its default (ewf_env.core.rewards)
+    goal_radius: float = 10.0
+
+
+@dataclass
+class RewardWeights:
+    """The reward terms' weights: a profile gives every weight left at None its default
+    (``ewf_env.core.rewards``)."""
+
     reward_profile: str = "default"
     w_formation: float | None = None
     w_uav_safety: float | None = None
@@ -113,6 +137,62 @@ class Scenario:
     w_progress: float | None = None
     w_action: float | None = None
     w_goal: float | None = None
+
+
+PARTS = {
+    "layout": FieldLayout,
+    "physics": Physics,
+    "guidance": Guidance,
+    "sensors": Sensors,
+    "interface": Interface,
+    "reward": RewardWeights,
+}
+PART_OF = {f.name: part for part, cls in PARTS.items() for f in dataclasses.fields(cls)}  # flat name -> part
+FIELD_NAMES = tuple(PART_OF)
+LAYOUT_FIELDS = frozenset(f.name for f in dataclasses.fields(FieldLayout))
+
+
+@dataclass(init=False)
+class Scenario:
+    """Every parameter of an episode, in six typed parts. Distances in m, speeds in m/s, angles in
+    rad, times in s.
+
+    Each field is read and set flat too (``sc.d_safe_uav`` is ``sc.guidance.d_safe_uav``), and
+    ``Scenario(...)``, ``load_scenario`` and scenario files take flat fields (or a part as a dict:
+    ``{"guidance": {"look_ahead": 25}}``). Obstacle ranges are measured from the UAV centre to the
+    obstacle *surface*; UAV ranges are centre to centre. The ``paper`` scenario picks obstacle radii
+    and ranges so that the paper's centre-distance ranges (50 m / 100 m) hold: radius 20 m, safety
+    30 m, sensing 80 m.
+    """
+
+    layout: FieldLayout
+    physics: Physics
+    guidance: Guidance
+    sensors: Sensors
+    interface: Interface
+    reward: RewardWeights
+
+    def __init__(self, **fields: Any) -> None:
+        for part, cls in PARTS.items():
+            given = fields.pop(part, None)
+            if isinstance(given, dict):
+                unknown = sorted(set(given) - {f.name for f in dataclasses.fields(cls)})
+                if unknown:
+                    raise ScenarioError(f"unknown field(s) {unknown} in scenario part {part!r} ({cls.__name__})")
+                given = cls(**given)
+            elif given is not None and not isinstance(given, cls):
+                raise ScenarioError(f"scenario part {part!r} must be a {cls.__name__} or a dict, got {given!r}")
+            object.__setattr__(self, part, cls() if given is None else given)
+        unknown = sorted(set(fields) - set(FIELD_NAMES))
+        if unknown:
+            raise ScenarioError(f"unknown scenario field(s) {unknown}; known fields: {list(FIELD_NAMES)}")
+        for name, value in fields.items():
+            setattr(self, name, value)
+
+    def __copy__(self) -> Scenario:  # a copy's fields are its own, as they were when Scenario was flat
+        out = Scenario(**{part: copy.copy(getattr(self, part)) for part in PARTS})
+        out.__dict__.update({k: copy.copy(v) for k, v in self.__dict__.items() if k not in PARTS})
+        return out
 
     @property
     def n_uavs(self) -> int:
@@ -144,18 +224,29 @@ class Scenario:
         return self.__dict__["_profile_weights"]
 
     def to_dict(self) -> dict[str, Any]:
-        """Every field; weights that come from the profile as None, so that a changed
+        """Every field, flat; weights that come from the profile as None, so that a changed
         ``reward_profile`` applies to them when the dict is loaded again."""
         out = {}
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            out[f.name] = v.tolist() if isinstance(v, np.ndarray) else v
+        for name in FIELD_NAMES:
+            v = getattr(self, name)
+            out[name] = v.tolist() if isinstance(v, np.ndarray) else v
         for name in self.profile_weights:
             out[name] = None
         return out
 
 
-FIELD_NAMES = tuple(f.name for f in dataclasses.fields(Scenario))
+def _flat(name: str, part: str) -> property:
+    def get(sc: Scenario) -> Any:
+        return getattr(sc.__dict__[part], name)
+
+    def put(sc: Scenario, value: Any) -> None:
+        setattr(sc.__dict__[part], name, value)
+
+    return property(get, put, doc=f"``{part}.{name}``")
+
+
+for _name, _part in PART_OF.items():
+    setattr(Scenario, _name, _flat(_name, _part))
 
 
 def _fail(name: str, allowed: str, value: Any) -> None:
@@ -389,6 +480,28 @@ def _read(source: str | Path) -> dict[str, Any]:
     return data
 
 
+def _flatten(data: dict[str, Any]) -> dict[str, Any]:
+    """Flat fields of ``data``, whose entries are flat fields or parts given as dicts."""
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        if key in PARTS and isinstance(value, dict):
+            known = {f.name for f in dataclasses.fields(PARTS[key])}
+            if unknown := sorted(set(value) - known):
+                raise ScenarioError(f"unknown field(s) {unknown} in scenario part {key!r}; its fields: {sorted(known)}")
+            items = value.items()
+        elif key in FIELD_NAMES:
+            items = [(key, value)]
+        else:
+            raise ScenarioError(
+                f"unknown scenario field(s) {[key]}; known fields: {list(FIELD_NAMES)}, or a part {list(PARTS)}"
+            )
+        for name, v in items:
+            if name in out:
+                raise ScenarioError(f"scenario field {name!r} is given twice (flat and in its part {PART_OF[name]!r})")
+            out[name] = v
+    return out
+
+
 def load_scenario(source: str | Path | dict | Scenario = "paper", **overrides: Any) -> Scenario:
     """Build and validate a scenario from a name, a JSON path, a dict or a Scenario, plus overrides."""
     if isinstance(source, Scenario):
@@ -400,10 +513,7 @@ def load_scenario(source: str | Path | dict | Scenario = "paper", **overrides: A
     else:
         raise ScenarioError(f"scenario must be a name, a path, a dict or a Scenario, got {type(source)}")
     data.pop("description", None)
-    data.update(overrides)
-    unknown = sorted(set(data) - set(FIELD_NAMES))
-    if unknown:
-        raise ScenarioError(f"unknown scenario field(s) {unknown}; known fields: {list(FIELD_NAMES)}")
+    data = {**_flatten(data), **_flatten(overrides)}  # field by field: a later value wins
     if "start_positions" not in data:
         raise ScenarioError("scenario field 'start_positions' is required: (N, 2) start positions")
     return validate(Scenario(**data))
@@ -423,6 +533,6 @@ def residual_scales(scale: float | None, heading: float | None = None) -> dict[s
             raise ScenarioError(f"{name} must be a number in [0, 4] (4: a heading residual of up to pi), got {value!r}")
     heading = scale if heading is None else heading
     return {
-        "residual_heading_scale": Scenario.residual_heading_scale * heading,
-        "residual_speed_scale": Scenario.residual_speed_scale * scale,
+        "residual_heading_scale": Interface.residual_heading_scale * heading,
+        "residual_speed_scale": Interface.residual_speed_scale * scale,
     }

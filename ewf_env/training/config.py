@@ -1,22 +1,26 @@
-"""``TrainConfig``: train.py's whole configuration as one typed dataclass (no SB3 needed).
+"""``TrainConfig``: train.py's whole configuration, typed, in five parts (no SB3 needed).
 
-Every field is a command-line option (``--name-with-dashes``; its help, group and choices are
-the field's metadata, so the parser is built from the dataclass) and a key of the run's
-``config.json``, which adds ``"observation"`` and ``"resolved"`` beside the options
-(``to_json(path, observation=..., resolved=...)``; ``from_json`` ignores them). So::
+The parts (``PARTS``) are the groups of ``--help``: ``run`` (``RunOptions``), ``env``,
+``evaluation``, ``algorithm`` and ``rllib``. Every field is a command-line option
+(``--name-with-dashes``; its help and choices are the field's metadata, so the parser is built
+from the dataclasses), read and set flat on the config (``cfg.gamma`` is ``cfg.algorithm.gamma``),
+and a key of the run's ``config.json``, which adds ``"observation"`` and ``"resolved"`` beside the
+options (``to_json(path, observation=..., resolved=...)``; ``from_json`` ignores them). So::
 
     cfg = parse_args(["--tier", "open", "--n-uavs", "5,6"])      # defaults < --config FILE < argv
     cfg.to_json("runs/x/config.json")
     assert TrainConfig.from_json("runs/x/config.json") == cfg
 
-``TrainConfig(...)`` normalises and checks its values in ``__post_init__`` (``"5,6"`` -> [5, 6],
-reward weights checked, the algorithm-dependent defaults filled, ``out`` defaulted), raising
-``ValueError``; ``parse_args`` turns that into the parser's usage error.
+``TrainConfig(...)`` takes flat options or parts; it normalises and checks its values in
+``__post_init__`` (``"5,6"`` -> [5, 6], reward weights checked, the algorithm-dependent defaults
+filled, ``out`` defaulted), raising ``ValueError``; ``parse_args`` turns that into the parser's
+usage error. config.json stays flat (runs of earlier versions load as they are).
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import dataclasses
 import json
 from dataclasses import dataclass, field, fields
@@ -28,188 +32,222 @@ ALGO_DEFAULTS = {  # options whose default depends on the algorithm (None on the
     "sac": {"batch_size": 256, "learning_rate": 3e-4},
 }
 JSON_EXTRAS = ("observation", "resolved")  # what a saved config.json holds beside the options
-GROUPS = {
-    "run": "run",
-    "env": "environment",
-    "eval": "evaluation and checkpoints (frequencies in agent-steps)",
-    "algo": "algorithm (PPO unless marked SAC)",
-    "rllib": "Ray RLlib (--backend rllib; ewf_env/training/rllib.py maps the options above)",
-}
 
 
-def opt(default: Any, help: str, group: str, choices: list[str] | None = None, cli: Any = None, **kw: Any):
+def opt(default: Any, help: str, choices: list[str] | None = None, cli: Any = None, **kw: Any):
     """A field that is also an option: ``cli`` is its command-line default where the field's own
     (a list or dict) is written differently on the command line."""
-    meta = {"help": help, "group": group, "choices": choices, "cli": cli}
+    meta = {"help": help, "choices": choices, "cli": cli}
     if isinstance(default, (list, dict)):
         return field(default_factory=lambda: type(default)(default), metadata=meta, **kw)
     return field(default=default, metadata=meta, **kw)
 
 
 @dataclass
-class TrainConfig:
-    # -- run
-    algo: str = opt("ppo", "the SB3 algorithm", "run", ["ppo", "sac"])
-    backend: str = opt(
-        "sb3", "sb3: Stable-Baselines3 in this process; rllib: PPO on Ray RLlib", "run", ["sb3", "rllib"]
-    )
+class RunOptions:
+    """What to train, for how long, and where it goes."""
+
+    algo: str = opt("ppo", "the SB3 algorithm", ["ppo", "sac"])
+    backend: str = opt("sb3", "sb3: Stable-Baselines3 in this process; rllib: PPO on Ray RLlib", ["sb3", "rllib"])
     timesteps: int = opt(
         1_000_000,
         "agent-steps to train (one UAV for one 0.02 s step is one timestep); with --resume, this many more",
-        "run",
     )
-    seed: int = opt(0, "seeds python, numpy, torch and the field streams", "run")
-    out: Path | None = opt(None, "output folder (None: runs/ALGO_TIER_sSEED)", "run")
-    config: Path | None = opt(None, "JSON file of option values (e.g. a saved config.json)", "run")
+    seed: int = opt(0, "seeds python, numpy, torch and the field streams")
+    out: Path | None = opt(None, "output folder (None: runs/ALGO_TIER_sSEED)")
+    config: Path | None = opt(None, "JSON file of option values (e.g. a saved config.json)")
     resume: Path | None = opt(
         None,
         "continue from a checkpoint .zip (its *_vecnormalize_*.json or .pkl beside it) "
         "or a folder with model.zip + vecnormalize.json (or .pkl)",
-        "run",
     )
     time_budget: float | None = opt(
-        None, "stop after this many minutes of wall clock (the budget of an ablation arm), or at --timesteps", "run"
+        None, "stop after this many minutes of wall clock (the budget of an ablation arm), or at --timesteps"
     )
-    device: str = opt("cpu", "torch device", "run")
-    torch_threads: int = opt(
-        1, "torch intra-op threads (the result depends on it; 1 leaves the cores to the envs)", "run"
-    )
-    progress_bar: bool = opt(True, "tqdm/rich bar", "run")
-    verbose: int = opt(1, "SB3 verbosity", "run")
-    # -- environment
-    tier: str = opt("hard", "suite tier of the fields", "env", ["easy", "medium", "hard", "open"])
+    device: str = opt("cpu", "torch device")
+    torch_threads: int = opt(1, "torch intra-op threads (the result depends on it; 1 leaves the cores to the envs)")
+    progress_bar: bool = opt(True, "tqdm/rich bar")
+    verbose: int = opt(1, "SB3 verbosity")
+
+
+@dataclass
+class EnvOptions:
+    """The fields trained on and how the envs are stepped."""
+
+    tier: str = opt("hard", "suite tier of the fields", ["easy", "medium", "hard", "open"])
     observation_frame: str = opt(
         "inertial",
         "observation layout (ewf_env.core.observation): inertial, or body (egocentric, O(1), closest approach)",
-        "env",
         ["inertial", "body"],
     )
-    k_neighbours: int | None = opt(
-        None, "neighbour slots (None: the field's own); slots no UAV fills are masked", "env"
-    )
+    k_neighbours: int | None = opt(None, "neighbour slots (None: the field's own); slots no UAV fills are masked")
     reward_profile: str = opt(
         "default",
         "reward weights' defaults (ewf_env.core.rewards); --reward overrides single weights",
-        "env",
         ["default", "safety"],
     )
     residual_gate: str = opt(
         "none",
         "threat: the residual is multiplied by (1 - E_uav), acting only where a threat is sensed",
-        "env",
         ["none", "threat"],
     )
     objective: str = opt(
         "env",
         "env: the env's reward; heading-offset: the learnability probe (ewf_env.training.probe)",
-        "env",
         ["env", "heading-offset"],
     )
     n_uavs: list[int] = opt(
         [10],
         "UAV count(s) of the fields, comma-separated; env k of each process flies the "
         "k-th count (cyclically), every episode on a new field with that count",
-        "env",
         cli="10",
     )
-    max_cycles: int | None = opt(None, "episode step limit (None: the field's own)", "env")
+    max_cycles: int | None = opt(None, "episode step limit (None: the field's own)")
     action_repeat: int = opt(
         1,
         "hold each action for this many 0.02 s env steps (ewf_env.core.wrappers."
         "ActionRepeat); a timestep is then one decision of one UAV; the harness's loader holds "
         "the model's actions the same way",
-        "env",
     )
     reward: dict[str, float] = opt(
         {},
         "reward weights for training and validation, e.g. "
         "'w_obstacle_safety=1,w_collision=200' (any scenario w_* field; unset ones keep "
         "the scenario defaults)",
-        "env",
         cli="",
     )
-    residual_scale: float = opt(
-        1.0, "multiplier of the residual scales (pi/4 rad, 2 m/s); 0 = the expert exactly", "env"
-    )
+    residual_scale: float = opt(1.0, "multiplier of the residual scales (pi/4 rad, 2 m/s); 0 = the expert exactly")
     heading_residual_scale: float | None = opt(
-        None, "multiplier of the heading residual scale alone (None: --residual-scale's)", "env"
+        None, "multiplier of the heading residual scale alone (None: --residual-scale's)"
     )
-    envs: int = opt(4, "formation envs per process", "env")
+    envs: int = opt(4, "formation envs per process")
     stepping: str = opt(
         "batch",
         "how a process steps its envs: 'batch' (one batched core, training.batch_vec_env) or 'loop' "
         "(one env after another, training.vec_env); both give the same rollouts bit for bit",
-        "env",
         ["batch", "loop"],
     )
-    subproc: int = opt(
-        1, "processes running envs, --envs each (1: this process only; N>1: this one + N-1 workers)", "env"
-    )
-    val_start: int = opt(90_000, "train-split seeds below it train, from it up validate (EvalCallback)", "env")
-    # -- evaluation and checkpoints
-    eval_freq: int = opt(1_000_000, "evaluate every this many agent-steps (0: never)", "eval")
-    eval_episodes: int = opt(8, "validation fields flown per evaluation", "eval")
-    checkpoint_freq: int = opt(1_000_000, "checkpoint every this many agent-steps (0: never)", "eval")
-    # -- algorithm
-    learning_rate: float | None = opt(None, "Adam step size (None: 3e-4)", "algo")
-    gamma: float = opt(0.99, "discount (per 0.02 s step)", "algo")
-    net_arch: list[int] = opt([128, 128], "hidden layer sizes of actor and critic", "algo", cli="128,128")
+    subproc: int = opt(1, "processes running envs, --envs each (1: this process only; N>1: this one + N-1 workers)")
+    val_start: int = opt(90_000, "train-split seeds below it train, from it up validate (EvalCallback)")
+
+
+@dataclass
+class EvalOptions:
+    """Validation and checkpoints (frequencies in agent-steps)."""
+
+    eval_freq: int = opt(1_000_000, "evaluate every this many agent-steps (0: never)")
+    eval_episodes: int = opt(8, "validation fields flown per evaluation")
+    checkpoint_freq: int = opt(1_000_000, "checkpoint every this many agent-steps (0: never)")
+
+
+@dataclass
+class AlgoOptions:
+    """The learner: PPO unless marked SAC."""
+
+    learning_rate: float | None = opt(None, "Adam step size (None: 3e-4)")
+    gamma: float = opt(0.99, "discount (per 0.02 s step)")
+    net_arch: list[int] = opt([128, 128], "hidden layer sizes of actor and critic", cli="128,128")
     log_std_init: float = opt(
-        -1.5, "initial log std of the Gaussian residual (-1.5: std 0.22, early rollouts stay near the expert)", "algo"
+        -1.5, "initial log std of the Gaussian residual (-1.5: std 0.22, early rollouts stay near the expert)"
     )
     use_sde: bool = opt(
         False,
         "PPO: state-dependent exploration (gSDE): the noise is a function of the state, redrawn every "
         "--sde-sample-freq decisions, so one perturbation lasts through an encounter instead of "
         "averaging out at 10 Hz; --log-std-init then sets the std of gSDE's weights",
-        "algo",
     )
-    sde_sample_freq: int = opt(
-        -1, "PPO with --use-sde: redraw the noise every this many decisions (-1: per rollout)", "algo"
-    )
-    norm_reward: bool = opt(True, "VecNormalize rewards", "algo")
-    n_steps: int = opt(256, "rollout steps per sub-environment", "algo")
-    batch_size: int | None = opt(None, "minibatch size (None: 1024 PPO, 256 SAC)", "algo")
-    n_epochs: int = opt(10, "passes over each rollout", "algo")
-    gae_lambda: float = opt(0.95, "GAE lambda", "algo")
-    clip_range: float = opt(0.2, "policy ratio clip", "algo")
-    ent_coef: float = opt(0.0, "entropy bonus", "algo")
-    vf_coef: float = opt(0.5, "value loss weight", "algo")
-    max_grad_norm: float = opt(0.5, "gradient clip", "algo")
-    target_kl: float | None = opt(None, "stop an update's epochs past this KL (None: never)", "algo")
-    critic_warmup: int = opt(0, "PPO: the first this many updates train the critic only (actor frozen)", "algo")
+    sde_sample_freq: int = opt(-1, "PPO with --use-sde: redraw the noise every this many decisions (-1: per rollout)")
+    norm_reward: bool = opt(True, "VecNormalize rewards")
+    n_steps: int = opt(256, "rollout steps per sub-environment")
+    batch_size: int | None = opt(None, "minibatch size (None: 1024 PPO, 256 SAC)")
+    n_epochs: int = opt(10, "passes over each rollout")
+    gae_lambda: float = opt(0.95, "GAE lambda")
+    clip_range: float = opt(0.2, "policy ratio clip")
+    ent_coef: float = opt(0.0, "entropy bonus")
+    vf_coef: float = opt(0.5, "value loss weight")
+    max_grad_norm: float = opt(0.5, "gradient clip")
+    target_kl: float | None = opt(None, "stop an update's epochs past this KL (None: never)")
+    critic_warmup: int = opt(0, "PPO: the first this many updates train the critic only (actor frozen)")
     teacher: str | None = opt(
         None,
         "PPO: before learning, fit the actor's mean to a scripted teacher's residual on the teacher's own "
         "flights (ewf_env.training.imitation; filter: the closest-approach safety filter)",
-        "algo",
         [None, "filter"],
     )
-    teacher_decisions: int = opt(600_000, "--teacher: decisions flown by the teacher for the fit", "algo")
-    teacher_epochs: int = opt(8, "--teacher: passes over the teacher's decisions", "algo")
+    teacher_decisions: int = opt(600_000, "--teacher: decisions flown by the teacher for the fit")
+    teacher_epochs: int = opt(8, "--teacher: passes over the teacher's decisions")
     teacher_dagger: int = opt(
-        0, "--teacher: DAgger rounds after the first fit (the actor flies, the teacher labels; 0: none)", "algo"
+        0, "--teacher: DAgger rounds after the first fit (the actor flies, the teacher labels; 0: none)"
     )
     teacher_log_std: float = opt(
-        -2.5, "--teacher: the actor's log std after the fit (-2.5: std 0.08, PPO explores near the teacher)", "algo"
+        -2.5, "--teacher: the actor's log std after the fit (-2.5: std 0.08, PPO explores near the teacher)"
     )
-    buffer_size: int = opt(300_000, "SAC replay buffer", "algo")
+    buffer_size: int = opt(300_000, "SAC replay buffer")
     learning_starts: int = opt(
-        0, "SAC: uniform random actions before learning (0: random residuals would leave the expert)", "algo"
+        0, "SAC: uniform random actions before learning (0: random residuals would leave the expert)"
     )
-    train_freq: int = opt(1, "SAC: vec-env steps between updates", "algo")
-    gradient_steps: int = opt(2, "SAC: gradient steps per update", "algo")
-    tau: float = opt(0.005, "SAC: target smoothing", "algo")
-    # -- Ray RLlib
+    train_freq: int = opt(1, "SAC: vec-env steps between updates")
+    gradient_steps: int = opt(2, "SAC: gradient steps per update")
+    tau: float = opt(0.005, "SAC: target smoothing")
+
+
+@dataclass
+class RllibOptions:
+    """Ray RLlib (--backend rllib; ewf_env/training/rllib.py maps the options above)."""
+
     address: str | None = opt(
-        None, "Ray cluster to join: auto or HOST:PORT (None: start a local Ray with the CPUs needed)", "rllib"
+        None, "Ray cluster to join: auto or HOST:PORT (None: start a local Ray with the CPUs needed)"
     )
-    env_runners: int = opt(1, "RLlib env runners (one CPU each, spread over the nodes), --envs envs each", "rllib")
+    env_runners: int = opt(1, "RLlib env runners (one CPU each, spread over the nodes), --envs envs each")
+
+
+PARTS = {  # part -> its options (and its --help group's title: the class docstring)
+    "run": RunOptions,
+    "env": EnvOptions,
+    "evaluation": EvalOptions,
+    "algorithm": AlgoOptions,
+    "rllib": RllibOptions,
+}
+PART_OF = {f.name: part for part, cls in PARTS.items() for f in fields(cls)}  # option -> part
+
+
+def options() -> list[dataclasses.Field]:
+    """Every option's field, part by part (the order of --help and of config.json)."""
+    return [f for cls in PARTS.values() for f in fields(cls)]
+
+
+@dataclass(init=False)
+class TrainConfig:
+    """train.py's options in five typed parts (``PARTS``); each option is read and set flat too
+    (``cfg.gamma`` is ``cfg.algorithm.gamma``), and ``TrainConfig(...)`` takes flat options or
+    parts (objects or dicts)."""
+
+    run: RunOptions
+    env: EnvOptions
+    evaluation: EvalOptions
+    algorithm: AlgoOptions
+    rllib: RllibOptions
+
+    def __init__(self, **values: Any) -> None:
+        for part, cls in PARTS.items():
+            given = values.pop(part, None)
+            if isinstance(given, dict):
+                if unknown := sorted(set(given) - {f.name for f in fields(cls)}):
+                    raise ValueError(f"unknown option(s) {unknown} in part {part!r} ({cls.__name__})")
+                given = cls(**given)
+            elif given is not None and not isinstance(given, cls):
+                raise ValueError(f"part {part!r} must be a {cls.__name__} or a dict, got {given!r}")
+            object.__setattr__(self, part, cls() if given is None else given)
+        if unknown := sorted(set(values) - set(PART_OF)):
+            raise ValueError(f"unknown option(s) {unknown}")
+        for name, value in values.items():
+            setattr(self, name, value)
+        self.__post_init__()
 
     def __post_init__(self) -> None:
         from ewf_env.core.scenario import parse_reward_weights
 
-        for f in fields(self):  # scalar types (JSON and argparse give the right ones; a --config file may not)
+        for f in options():  # scalar types (JSON and argparse give the right ones; a --config file may not)
             value, kind = getattr(self, f.name), str(f.type).split(" |")[0]
             if value is None and "None" in str(f.type):
                 continue
@@ -236,7 +274,7 @@ class TrainConfig:
             raise ValueError(f"--reward: {exc}") from None
         if self.out is None:
             self.out = Path("runs") / f"{self.algo}_{self.tier}_s{self.seed}"
-        for f in fields(self):
+        for f in options():
             choices = f.metadata["choices"]
             if choices is not None and getattr(self, f.name) not in choices:
                 raise ValueError(f"--{_flag(f.name)}: {getattr(self, f.name)!r} is not one of {choices}")
@@ -278,17 +316,15 @@ class TrainConfig:
         if not isinstance(d, dict):
             raise ValueError(f"{source}: a configuration is a JSON object, got {type(d).__name__}")
         d = {k: v for k, v in d.items() if k not in JSON_EXTRAS}
-        unknown = sorted(set(d) - {f.name for f in fields(cls)})
-        if unknown:
-            raise ValueError(f"{source}: unknown option(s) {unknown}")
         try:
             return cls(**d)
         except ValueError as exc:
             raise ValueError(f"{source}: {exc}") from None
 
     def to_dict(self) -> dict[str, Any]:
-        """The options, JSON-ready (paths as strings), in field order (config.json's keys)."""
-        return {k: (str(v) if isinstance(v, Path) else v) for k, v in dataclasses.asdict(self).items()}
+        """The options, flat and JSON-ready (paths as strings), part by part (config.json's keys)."""
+        out = {f.name: getattr(self, f.name) for f in options()}
+        return {k: (str(v) if isinstance(v, Path) else copy.deepcopy(v)) for k, v in out.items()}
 
     @classmethod
     def from_json(cls, path: str | Path) -> TrainConfig:
@@ -340,8 +376,8 @@ def build_parser(doc: str | None = None) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         description=parts[0], epilog=parts[1] if len(parts) > 1 else None, formatter_class=_Formatter
     )
-    groups = {key: p.add_argument_group(title) for key, title in GROUPS.items()}
-    for f in fields(TrainConfig):
+    groups = {part: p.add_argument_group(f"{part}: {cls.__doc__.rstrip('.')}") for part, cls in PARTS.items()}
+    for f in options():
         meta, kind = f.metadata, str(f.type).split(" |")[0]
         default = meta["cli"] if meta["cli"] is not None else f.default
         kw: dict[str, Any] = {"default": default, "help": meta["help"]}
@@ -351,7 +387,7 @@ def build_parser(doc: str | None = None) -> argparse.ArgumentParser:
             kw["choices"] = meta["choices"]
         elif kind in ("int", "float", "Path"):
             kw["type"] = {"int": int, "float": float, "Path": Path}[kind]
-        groups[meta["group"]].add_argument(f"--{_flag(f.name)}", **kw)
+        groups[PART_OF[f.name]].add_argument(f"--{_flag(f.name)}", **kw)
     return p
 
 
@@ -370,7 +406,10 @@ def parse(argv: list[str] | None = None, doc: str | None = None) -> argparse.Nam
         if not isinstance(cfg, dict):
             parser.error(f"--config: {config_path} holds a {type(cfg).__name__}, not an object of options")
         cfg = {k: v for k, v in cfg.items() if k not in JSON_EXTRAS}
-        unknown = sorted(set(cfg) - {f.name for f in fields(TrainConfig)})
+        for part in set(cfg) & set(PARTS):  # a part written as an object: its options
+            if isinstance(cfg[part], dict):
+                cfg.update(cfg.pop(part))
+        unknown = sorted(set(cfg) - set(PART_OF))
         if unknown:
             parser.error(f"{config_path}: unknown option(s) {unknown}")
         for key in ("config", "resume"):
@@ -386,3 +425,17 @@ def parse_args(argv: list[str] | None = None, doc: str | None = None) -> TrainCo
         return TrainConfig.from_args(args)
     except ValueError as exc:
         build_parser(doc).error(str(exc))
+
+
+def _flat(name: str, part: str) -> property:
+    def get(cfg: TrainConfig) -> Any:
+        return getattr(cfg.__dict__[part], name)
+
+    def put(cfg: TrainConfig, value: Any) -> None:
+        setattr(cfg.__dict__[part], name, value)
+
+    return property(get, put, doc=f"``{part}.{name}``")
+
+
+for _name, _part in PART_OF.items():
+    setattr(TrainConfig, _name, _flat(_name, _part))

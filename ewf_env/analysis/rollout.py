@@ -8,9 +8,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..core.episodes import contact_names
+from ..core.episodes import AgentInfo, contact_names
 from ..core.formation_env import EWFFormationEnv
-from ..core.state import Snapshot, StepResult
+from ..core.state import Snapshot
 
 Policy = Callable[[dict[str, np.ndarray]], dict[str, np.ndarray]]
 SNAPSHOT_FIELDS = tuple(f.name for f in dataclasses.fields(Snapshot))
@@ -137,27 +137,30 @@ def _from_columns(
 
 def run_episodes(scenarios: list, policy, seeds: list[int | None], batch: int | None = None) -> list[Trajectory]:
     """One episode of each scenario, flown ``batch`` at a time (default: all) in one
-    ``core.batch.FieldBatch``; a field that ends takes the next scenario at once, so the batch
-    stays full. Returns, in order, the trajectories ``run_episode(EWFFormationEnv(sc), policy.act,
-    seed)`` records, bit for bit (tests/test_evaluate.py). The scenarios must share a batch
-    (``core.batch.check_batch``).
+    ``core.episodes.EpisodeBatch``; a field that ends takes the next scenario at once, so the
+    batch stays full. Returns, in order, the trajectories ``run_episode(EWFFormationEnv(sc),
+    policy.act, seed)`` records, bit for bit (tests/test_evaluate.py). The scenarios must share a
+    batch (``core.batch.check_batch``).
 
     ``policy`` is an ``ObservationPolicy`` (``act_batch(obs) -> actions``) built for an env of this
     configuration. Its rows are computed in one call for every live UAV of every field when the
     policy says its rows are independent (``rows_independent``, True for the numpy baselines),
     else in one call per field (a torch model: a matrix product over another batch size rounds
     differently). A policy with ``action_repeat`` k decides every k-th step of a field's clock and
-    whenever its live UAVs change, as ``core.wrappers.HoldSchedule`` rules (``ResidualModelPolicy``).
-    Fields with nothing left to fly are held (``FieldBatch.step(hold=...)``) until the last one ends.
+    whenever its live UAVs change, as ``core.wrappers.HoldSchedule`` rules (``ResidualModelPolicy``):
+    the policy holds its decisions, so the batch steps one 0.02 s step at a time and every step is
+    recorded. A field is reset by the harness (``DISABLED``), after its last step is recorded.
     """
-    from ..core.batch import FieldBatch
+    from ..core.episodes import AutoresetMode, EpisodeBatch
     from ..core.wrappers import HoldSchedule
 
     jobs = len(scenarios)
     E = min(batch or jobs, jobs)
-    core = FieldBatch(list(scenarios[:E]), n_slots=max(sc.n_uavs for sc in scenarios))
-    N = core.N
-    core.reset_fields(list(range(E)), list(seeds[:E]))
+    eb = EpisodeBatch(
+        list(scenarios[:E]), autoreset_mode=AutoresetMode.DISABLED, n_slots=max(sc.n_uavs for sc in scenarios)
+    )
+    core, N = eb.core, eb.N
+    obs = eb.reset(seeds=list(seeds[:E])).reshape(E * N, -1)
     together = getattr(policy, "rows_independent", True)
     repeat = int(getattr(policy, "action_repeat", 1))
     job = list(range(E))  # the scenario each field flies
@@ -165,17 +168,14 @@ def run_episodes(scenarios: list, policy, seeds: list[int | None], batch: int | 
     record = _BatchRecord(core, max(sc.max_cycles for sc in scenarios) + 2)
     schedules = [HoldSchedule(repeat) for _ in range(E)]
     held = np.zeros((E * N, 2), dtype=np.float32)
-    running = np.ones(E, dtype=bool)
-    agents = core.kin.alive.copy()  # the live agents of each field (its episode ends when none is left)
     done: dict[int, Trajectory] = {}
     for e in range(E):
         record.start(core, e)
-    obs = core.observe()
-    while running.any():
-        live = (agents & running[:, None]).reshape(-1)
+    while eb.active.any():
+        agents = eb.active
         decide = [
             e
-            for e in np.nonzero(running)[0]
+            for e in np.nonzero(agents.any(axis=1))[0]
             if schedules[e].due(int(core.clock.t[e]), np.nonzero(agents[e])[0].tolist())
         ]
         if decide:
@@ -186,28 +186,22 @@ def run_episodes(scenarios: list, policy, seeds: list[int | None], batch: int | 
                 for e in decide:
                     rows = e * N + np.nonzero(agents[e])[0]
                     held[rows] = policy.act_batch(obs[rows])
-        action = np.where(live[:, None], held, 0.0).astype(float).reshape(E, N, 2)
-        out = core.step(action, hold=~running)
-        obs = out.obs.reshape(E * N, -1)  # the step's observations; observed again after a refill
-        record.step(core, out, agents & running[:, None])
-        agents &= ~(out.terminated | out.truncated)  # fields not running have no agents left
-        ended = np.nonzero(running & ~agents.any(axis=1))[0].tolist()
-        for e in ended:
+        s = eb.step(held.astype(float).reshape(E, N, 2))
+        obs = s.obs.reshape(E * N, -1)  # the step's observations; observed again after a refill
+        record.step(core, s.info, s.acted)
+        refill = []
+        for e in np.nonzero(s.ended)[0].tolist():
             done[job[e]] = record.trajectory(core, e)
             if next_job < jobs:  # the next scenario in this field
-                core.set_scenario(e, scenarios[next_job])
+                eb.assign(e, scenarios[next_job])
                 job[e], next_job = next_job, next_job + 1
                 schedules[e] = HoldSchedule(repeat)
-            else:
-                running[e] = False
-        refill = [e for e in ended if running[e]]
+                refill.append(e)
         if refill:
-            core.reset_fields(refill, [seeds[job[e]] for e in refill])
+            obs = eb.reset(seeds=[seeds[job[e]] for e in refill], fields=refill).reshape(E * N, -1)
             for e in refill:
-                agents[e] = core.kin.alive[e]
                 record.start(core, e)
-            obs = core.observe()
-    core.close()
+    eb.close()
     return [done[j] for j in range(jobs)]
 
 
@@ -239,16 +233,16 @@ class _BatchRecord:
         self.first[e] = self.count
         self.collisions[e], self.goal_step[e] = [], None
 
-    def step(self, core, out: StepResult, was: np.ndarray) -> None:
-        """Record the step just taken; ``was`` (E, N): the agents live before it (fields not running
-        have none)."""
+    def step(self, core, out: AgentInfo, was: np.ndarray) -> None:
+        """Record the step just taken (its per-agent infos); ``was`` (E, N): the agents live before
+        it (fields not running have none)."""
         snap = core.snapshot()
         if self.buffers is None:
             self.buffers = {f: np.empty((self.capacity,) + a.shape, dtype=a.dtype) for f, a in _items(snap)}
         row = self.count % self.capacity
         for f, a in _items(snap):
             self.buffers[f][row] = a
-        for name, v in out.terms.items():
+        for name, v in out.reward_terms.items():
             if name not in self.terms:
                 self.terms[name] = np.empty((self.capacity,) + v.shape)
             np.copyto(self.terms[name][row], np.where(was, v, 0.0))

@@ -326,6 +326,12 @@ class EpisodeBatch:
         return [src.episode_seed for src in self.sources]
 
     # -- episodes ----------------------------------------------------------------------------------
+    def assign(self, e: int, scenario: Any) -> None:
+        """Field ``e`` flies ``scenario`` (a fixed field) from its next start (a queue of jobs
+        spread over the fields, as the harness flies them)."""
+        self.sources[e] = FieldSource(scenario, self.overrides)
+        self.core.set_scenario(e, self.sources[e].load(None))
+
     def start(self, fields: Sequence[int], seeds: Sequence[int | None] | None = None) -> None:
         """New episodes in ``fields`` (a new field each where the source is a stream)."""
         core, reset_seeds = self.core, []

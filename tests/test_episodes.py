@@ -100,6 +100,23 @@ def test_gymnasium_vector_wrappers_on_both_views():
         env.close()
 
 
+def test_slots_without_infos_step_the_same():
+    runs = []
+    for infos in (True, False):
+        env = uav_slot_env("open", num_envs=11, n_uavs=(5, 6), max_cycles=30, action_repeat=2, infos=infos)
+        rng = np.random.default_rng(3)
+        out = [env.reset(seed=4)]
+        out += [env.step(rng.uniform(-1, 1, (11, 2))) for _ in range(40)]  # episodes end and reset
+        runs.append(out)
+        env.close()
+    for full, lean in zip(*runs):
+        assert lean[-1] == {} and full[-1]
+        for a, b in zip(full[:-1], lean[:-1]):
+            np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="infos=False drops the last observations"):
+        uav_slot_env("open", num_envs=5, autoreset_mode=AutoresetMode.SAME_STEP, infos=False)
+
+
 def test_make_vec_returns_the_batched_core_and_sync_the_single_envs():
     import ewf_env  # noqa: F401  (registers the ids)
 

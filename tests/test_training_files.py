@@ -95,7 +95,6 @@ def test_config_fields_are_the_keys_of_a_shipped_config_json():
         assert TrainConfig.from_json(folder / "config.json").tier in ("hard", "open")
 
 
-
 def test_config_parts_nest_the_options_and_a_config_may_be_written_by_part(tmp_path):
     from ewf_env.training.config import PART_OF, PARTS, build_parser, options
 

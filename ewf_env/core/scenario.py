@@ -18,6 +18,7 @@ import dataclasses
 import importlib.resources
 import json
 import math
+import operator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -173,21 +174,7 @@ class Scenario:
     reward: RewardWeights
 
     def __init__(self, **fields: Any) -> None:
-        for part, cls in PARTS.items():
-            given = fields.pop(part, None)
-            if isinstance(given, dict):
-                unknown = sorted(set(given) - {f.name for f in dataclasses.fields(cls)})
-                if unknown:
-                    raise ScenarioError(f"unknown field(s) {unknown} in scenario part {part!r} ({cls.__name__})")
-                given = cls(**given)
-            elif given is not None and not isinstance(given, cls):
-                raise ScenarioError(f"scenario part {part!r} must be a {cls.__name__} or a dict, got {given!r}")
-            object.__setattr__(self, part, cls() if given is None else given)
-        unknown = sorted(set(fields) - set(FIELD_NAMES))
-        if unknown:
-            raise ScenarioError(f"unknown scenario field(s) {unknown}; known fields: {list(FIELD_NAMES)}")
-        for name, value in fields.items():
-            setattr(self, name, value)
+        set_parts(self, PARTS, fields, ScenarioError, "scenario field")
 
     def __copy__(self) -> Scenario:  # a copy's fields are its own, as they were when Scenario was flat
         out = Scenario(**{part: copy.copy(getattr(self, part)) for part in PARTS})
@@ -235,18 +222,43 @@ class Scenario:
         return out
 
 
-def _flat(name: str, part: str) -> property:
-    def get(sc: Scenario) -> Any:
-        return getattr(sc.__dict__[part], name)
+def set_parts(obj: Any, parts: dict[str, type], values: dict[str, Any], error: type[Exception], noun: str) -> None:
+    """Build ``obj``'s typed ``parts`` from ``values``: a part given as its object or a dict of its
+    fields, the others at their defaults; then every flat field of ``values`` set over them. An
+    unknown name raises ``error`` naming it (``noun``: what a field is called)."""
+    known = {part: {f.name for f in dataclasses.fields(cls)} for part, cls in parts.items()}
+    for part, cls in parts.items():
+        given = values.pop(part, None)
+        if isinstance(given, dict):
+            if unknown := sorted(set(given) - known[part]):
+                raise error(f"unknown {noun}(s) {unknown} in part {part!r} ({cls.__name__})")
+            given = cls(**given)
+        elif given is not None and not isinstance(given, cls):
+            raise error(f"part {part!r} must be a {cls.__name__} or a dict, got {given!r}")
+        object.__setattr__(obj, part, cls() if given is None else given)
+    flat = set().union(*known.values())
+    if unknown := sorted(set(values) - flat):
+        raise error(f"unknown {noun}(s) {unknown}; known: {sorted(flat)}, or a part {list(parts)}")
+    for name, value in values.items():
+        setattr(obj, name, value)
 
-    def put(sc: Scenario, value: Any) -> None:
-        setattr(sc.__dict__[part], name, value)
 
-    return property(get, put, doc=f"``{part}.{name}``")
+def flat_fields(cls: type, part_of: dict[str, str]) -> None:
+    """Give ``cls`` (a record of typed parts) each part's fields as flat properties: ``obj.name``
+    reads and sets ``obj.<part_of[name]>.name``. The getter is C's: the engine reads a scenario's
+    fields flat, tens of times a step."""
+
+    def flat(name: str, part: str) -> property:
+        def put(obj: Any, value: Any) -> None:
+            setattr(getattr(obj, part), name, value)
+
+        return property(operator.attrgetter(f"{part}.{name}"), put, doc=f"``{part}.{name}``")
+
+    for name, part in part_of.items():
+        setattr(cls, name, flat(name, part))
 
 
-for _name, _part in PART_OF.items():
-    setattr(Scenario, _name, _flat(_name, _part))
+flat_fields(Scenario, PART_OF)
 
 
 def _fail(name: str, allowed: str, value: Any) -> None:

@@ -302,6 +302,9 @@ class UAVSlotVectorEnv(_BatchVectorEnv):
             the PettingZoo env's ``numeric_infos``: TorchRL's ``GymWrapper`` needs it.
         clip_actions: finite actions outside [-1, 1] are clipped instead of refused (a
             Gaussian policy's samples; RLlib's runners use it in place of their own clipping).
+        infos: False: empty infos, for a client that reads none (RLlib's runner turns every key
+            into K dicts per step and stores them in its episodes); the typed result stays in
+            ``last_step``. Not with ``SAME_STEP``, whose last observations are infos.
         overrides: scenario fields every field gets.
 
     **What a slot does when its UAV leaves before its field ends**: it does not. A UAV that
@@ -342,9 +345,12 @@ class UAVSlotVectorEnv(_BatchVectorEnv):
         render_mode: str | None = None,
         numeric_infos: bool = False,
         clip_actions: bool = False,
+        infos: bool = True,
         **overrides: Any,
     ) -> None:
-        self.clip_actions = bool(clip_actions)
+        self.clip_actions, self.infos = bool(clip_actions), bool(infos)
+        if not self.infos and AutoresetMode(autoreset_mode) == AutoresetMode.SAME_STEP:
+            raise ValueError("infos=False drops the last observations SAME_STEP gives in infos: use NEXT_STEP")
         self.episodes = EpisodeBatch(
             list(fields),
             overrides=overrides,
@@ -384,6 +390,8 @@ class UAVSlotVectorEnv(_BatchVectorEnv):
     def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict | None = None):
         self._check_open("reset")
         obs = self._reset(seed, options, self.slot_field, self.offsets[:-1])
+        if not self.infos:
+            return self.to_slots(obs), {}
         return self.to_slots(obs), _info_arrays(AgentInfo.at_reset(self.core), self.to_slots, self.numeric_infos)
 
     def step(self, actions: Any):
@@ -392,6 +400,8 @@ class UAVSlotVectorEnv(_BatchVectorEnv):
         action = _check_actions(actions, (K, 2), np.ones(K, dtype=bool), lambda ix: f"slot {ix[0]}", self.clip_actions)
         s = self.last_step = self.episodes.step(self.from_slots(action))
         t = self.to_slots
+        if not self.infos:
+            return t(s.obs), t(s.reward), t(s.terminated), t(s.truncated), {}
         infos = _info_arrays(s.info, t, self.numeric_infos)
         done = t(s.ended[:, None] & s.acted)
         infos.update(

@@ -27,6 +27,8 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from ewf_env.core.scenario import flat_fields, set_parts
+
 ALGO_DEFAULTS = {  # options whose default depends on the algorithm (None on the command line)
     "ppo": {"batch_size": 1024, "learning_rate": 3e-4},
     "sac": {"batch_size": 256, "learning_rate": 3e-4},
@@ -229,19 +231,7 @@ class TrainConfig:
     rllib: RllibOptions
 
     def __init__(self, **values: Any) -> None:
-        for part, cls in PARTS.items():
-            given = values.pop(part, None)
-            if isinstance(given, dict):
-                if unknown := sorted(set(given) - {f.name for f in fields(cls)}):
-                    raise ValueError(f"unknown option(s) {unknown} in part {part!r} ({cls.__name__})")
-                given = cls(**given)
-            elif given is not None and not isinstance(given, cls):
-                raise ValueError(f"part {part!r} must be a {cls.__name__} or a dict, got {given!r}")
-            object.__setattr__(self, part, cls() if given is None else given)
-        if unknown := sorted(set(values) - set(PART_OF)):
-            raise ValueError(f"unknown option(s) {unknown}")
-        for name, value in values.items():
-            setattr(self, name, value)
+        set_parts(self, PARTS, values, ValueError, "option")
         self.__post_init__()
 
     def __post_init__(self) -> None:
@@ -427,15 +417,4 @@ def parse_args(argv: list[str] | None = None, doc: str | None = None) -> TrainCo
         build_parser(doc).error(str(exc))
 
 
-def _flat(name: str, part: str) -> property:
-    def get(cfg: TrainConfig) -> Any:
-        return getattr(cfg.__dict__[part], name)
-
-    def put(cfg: TrainConfig, value: Any) -> None:
-        setattr(cfg.__dict__[part], name, value)
-
-    return property(get, put, doc=f"``{part}.{name}``")
-
-
-for _name, _part in PART_OF.items():
-    setattr(TrainConfig, _name, _flat(_name, _part))
+flat_fields(TrainConfig, PART_OF)

@@ -132,6 +132,7 @@ class RunnerSlots:
             action_repeat=cfg.action_repeat,
             probe_target=probe_target(cfg),
             clip_actions=True,
+            infos=False,  # nothing here reads them, and RLlib would copy every key per slot and step
             **env_overrides(cfg),
         )
 

@@ -142,3 +142,44 @@ def test_resume_and_harness_refuse_a_run_of_another_layout(tmp_path):
         RLlibModelPolicy(EWFFormationEnv("paper", action_mode="residual"), run)
     with pytest.raises(ValueError, match="neither an RLlib checkpoint"):
         check_arguments([f"rllib:{tmp_path}"], "open", "train", 1, 0, 1)
+
+
+CONNECTORS = """
+import numpy as np, ray, torch
+from ray.tune.registry import register_env
+from ewf_env.training import rllib as R
+from ewf_env.training.config import parse_args
+cfg = parse_args("--backend rllib --tier open --n-uavs 5 --envs 2 --n-steps 32 --batch-size 64 "
+                 "--observation-frame body --max-cycles 300 --action-repeat 2".split())
+ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+register_env(R.ENV_NAME, R.RunnerSlots(cfg.to_dict()))
+runs = []
+for lean in (True, False):
+    conf = R.ppo_config(cfg).env_runners(num_env_runners=0, create_env_on_local_worker=True)
+    if not lean:
+        conf = conf.env_runners(env_to_module_connector=None, module_to_env_connector=None,
+                                add_default_connectors_to_env_to_module_pipeline=True,
+                                add_default_connectors_to_module_to_env_pipeline=True)
+    algo = conf.build_algo()
+    torch.manual_seed(0)
+    runs.append([algo.env_runner.sample(num_timesteps=120, explore=e, force_reset=True) for e in (True, False)])
+    algo.stop()
+n = 0
+def same(x, y):
+    return len(x) == len(y) and all(np.array_equal(np.asarray(u), np.asarray(v)) for u, v in zip(x, y))
+for a, b in zip(sum(runs[0], []), sum(runs[1], [])):
+    assert same(a.get_observations(), b.get_observations()) and same(a.get_actions(), b.get_actions())
+    for key in ("action_logp", "action_dist_inputs"):
+        assert same(a.get_extra_model_outputs(key), b.get_extra_model_outputs(key)), key
+    n += len(a)
+assert n >= 200, n
+print("same", n)
+"""
+
+
+def test_the_slot_connectors_sample_what_rllibs_default_pipelines_sample():
+    # the runners' lean connectors (training/rllib_connectors.py) against RLlib's default
+    # env-to-module and module-to-env pipelines: the same episodes, bit for bit, exploring or not
+    out = subprocess.run([PY, "-c", CONNECTORS], capture_output=True, text=True, env=_env(), timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert out.stdout.split()[-2] == "same"

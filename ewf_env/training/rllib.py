@@ -215,6 +215,8 @@ def ppo_config(cfg):
     from ray.rllib.algorithms.ppo import PPOConfig
     from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
 
+    from .rllib_connectors import slot_actions, slot_observations
+
     return (
         PPOConfig()
         .environment(ENV_NAME, env_config=cfg.to_dict(), normalize_actions=False, clip_actions=False)
@@ -225,6 +227,12 @@ def ppo_config(cfg):
             rollout_fragment_length=cfg.n_steps,
             create_env_on_local_worker=False,
             gym_env_vectorize_mode="vector_entry_point",
+            # one array operation each side of the forward pass instead of RLlib's per-item
+            # pipelines (rllib_connectors.py; they were a fifth of a runner's sample)
+            env_to_module_connector=slot_observations,
+            add_default_connectors_to_env_to_module_pipeline=False,
+            module_to_env_connector=slot_actions,
+            add_default_connectors_to_module_to_env_pipeline=False,
         )
         .rl_module(
             model_config=DefaultModelConfig(

@@ -12,7 +12,10 @@ one multi-agent env per copy (``SyncVectorMultiAgentEnv``) and keeps per-agent e
 for every UAV in Python, which is the per-step cost that made it 0.75x of SB3's loop path.
 Field ``v`` of every runner draws fields with ``n_uavs[v % len(n_uavs)]`` UAVs (every runner has
 the same slots, as RLlib needs one ``num_envs_per_env_runner``); RLlib resets runner ``w`` with
-``seed + w``, and its fields' streams are seeded from ``SeedSequence([seed, w, v])``.
+``seed + w``, and its fields' streams are seeded from ``SeedSequence([seed, w, v])``. The
+runner's env returns empty infos (nothing here reads them; RLlib copies every key per slot and
+step) and its connectors are one array operation each side of the forward pass
+(``rllib_connectors.py``), which sample what RLlib's default pipelines sample, bit for bit.
 
 Options and what they become (RLlib's new API stack):
 

@@ -213,3 +213,48 @@ def test_visual_shapes_come_with_the_first_camera_image_and_change_no_flight():
     assert grey.any()
     seen.close()
     blind.close()
+
+
+THREADS = """
+import threading, numpy as np
+from ewf_env import parallel_env
+from ewf_env.suite import suite_scenario
+
+def fly(seed, out):
+    for k in range(3):  # each thread builds, flies and closes envs while the others do
+        env = parallel_env(suite_scenario("open", 95_000 + seed), max_cycles=40)
+        env.reset(seed=seed)
+        zero = np.zeros(2, np.float32)
+        while env.agents:
+            env.step({a: zero for a in env.agents})
+        out[seed, k] = (env.field.position.copy(), env.field.t)
+        env.close()
+
+def talk():
+    for i in range(3000):
+        print(f"line {i}", flush=i % 7 == 0)
+
+together, alone = {}, {}
+threads = [threading.Thread(target=fly, args=(s, together)) for s in range(8)] + [threading.Thread(target=talk)]
+for t in threads:
+    t.start()
+for t in threads:
+    t.join()
+for s in range(8):
+    fly(s, alone)
+assert all(np.array_equal(together[key][0], alone[key][0]) and together[key][1] == alone[key][1] for key in alone)
+print("visible")
+"""
+
+
+def test_threads_building_envs_lose_no_output_and_fly_as_one_thread():
+    # 8 threads building 24 envs while a ninth prints 3,000 lines, stdout a pipe (not a terminal):
+    # every line arrives, no pybullet banner, and every flight is the one-thread flight
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", THREADS], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    lines = out.stdout.splitlines()
+    assert sorted(line for line in lines if line.startswith("line ")) == sorted(f"line {i}" for i in range(3000))
+    assert lines[-1] == "visible" and len(lines) == 3001, [line for line in lines if not line.startswith("line ")]

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 from itertools import chain
 
 import numpy as np
@@ -35,22 +34,20 @@ _WINDOW_MARGIN = 1e-3  # rad added to each obstacle's angular window, against ro
 MAX_RAYS_PER_CALL = 16384  # pybullet's rayTestBatch limit
 
 
-def _connect_quietly() -> bullet_client.BulletClient:
-    """A DIRECT client, without the "argv[0]=" line pybullet's C code prints on stdout at every
-    connection (it would interleave with a CLI's tables and JSON)."""
-    try:
-        fd = sys.stdout.fileno()
-    except (AttributeError, OSError, ValueError):  # stdout replaced (e.g. captured): nothing to hide
-        return bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
-    sys.stdout.flush()
-    saved, devnull = os.dup(fd), os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, fd)
-        return bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
-    finally:
-        os.dup2(saved, fd)
-        os.close(saved)
-        os.close(devnull)
+class _DirectClient(bullet_client.BulletClient):
+    """A DIRECT ``BulletClient`` connected without ``options``: pybullet's C code prints
+    "argv[0]=" on stdout whenever ``connect`` is given options, even empty ones, which
+    ``BulletClient.__init__`` always passes (the line would interleave with a CLI's tables and
+    JSON). Silencing it by pointing fd 1 at /dev/null around the connection lost other threads'
+    output, and with two threads connecting at once, stdout for good; not passing options prints
+    nothing to hide. The rest (``__getattr__``, ``__del__``) is ``BulletClient``'s."""
+
+    def __init__(self) -> None:  # BulletClient.__init__'s attributes, its connect without options
+        self._shapes: dict = {}
+        self._pid = os.getpid()
+        self._client = pybullet.connect(pybullet.DIRECT)
+        if self._client < 0:
+            raise RuntimeError("pybullet could not start a DIRECT physics server")
 
 
 def _per_uav(length, n: int) -> np.ndarray:
@@ -143,7 +140,7 @@ class BulletWorld:
         specs = [(int(n), float(r), float(alt), np.asarray(o, dtype=float).reshape(-1, 3)) for n, r, alt, o in fields]
         self.altitude = specs[0][2]
         if self._client is None:
-            self._client = _connect_quietly()
+            self._client = _DirectClient()
         gap = self._gap(specs)
         if gap > self.layer_gap or len(specs) != len(self._keys):  # re-lay every layer
             self.client.resetSimulation()

@@ -640,3 +640,57 @@ def test_goal_at_start_centre():
     n, infos = _fly_finite(env)
     assert n == 1 and env.field.goal_reached
     env.close()
+
+
+def test_scenario_files_are_shipped_names_or_regular_json_files(tmp_path, monkeypatch):
+    import os
+
+    from ewf_env.core.scenario import MAX_FILE_BYTES, MAX_OBSTACLES, SCENARIO_DIR
+
+    # a name is a shipped name: it cannot reach a file beside or above the shipped scenarios
+    assert (SCENARIO_DIR / "../models/recommended/config.json").resolve().is_file()
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ScenarioError, match=r"'\.\./models/recommended/config' does not exist"):
+        ewf_env.load_scenario("../models/recommended/config")
+    fifo = tmp_path / "fifo.json"
+    os.mkfifo(fifo)
+    for path in (fifo, "/dev/zero"):  # a FIFO blocked, a device read without end
+        with pytest.raises(ScenarioError, match="is not a regular file"):
+            ewf_env.load_scenario(path)
+    big = tmp_path / "big.json"
+    big.write_text(" " * (MAX_FILE_BYTES + 1) + "{}")
+    with pytest.raises(ScenarioError, match="MAX_FILE_BYTES"):
+        ewf_env.load_scenario(big)
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(ScenarioError, match="nested too deeply"):
+        ewf_env.load_scenario(deep)
+    twice = tmp_path / "twice.json"
+    twice.write_text('{"start_positions": [[0, 0]], "dt": 0.01, "dt": 0.02}')
+    with pytest.raises(ScenarioError, match=r"twice\.json': key 'dt' given twice"):
+        ewf_env.load_scenario(twice)
+    with pytest.raises(ScenarioError, match=rf"'obstacles' must be at most {MAX_OBSTACLES} rows.*got 2200000"):
+        ewf_env.load_scenario("paper", obstacles=np.zeros((2_200_000, 3)))
+    assert ewf_env.load_scenario("paper").name == "paper"  # from any working directory
+
+
+def test_single_uav_env_checks_the_learners_action_and_index():
+    from ewf_env.core.single_agent import SingleUAVEnv
+
+    env = SingleUAVEnv("paper", max_cycles=20)
+    env.reset(seed=0)
+    for bad, words in (
+        ([True, False], "2 real numbers"),
+        (1 + 5j, "2 real numbers"),
+        (0.5, r"shape \(2,\)"),  # no longer broadcast to both components
+        ([0.1, float("nan")], "finite"),
+        ([2.0, 0.0], r"\[-1, 1\]"),
+    ):
+        with pytest.raises(ValueError, match=rf"action of uav_0 must .*{words}"):
+            env.step(bad)
+    assert env.par_env.field.t == 0  # nothing flew
+    env.step([0.1, -0.2])
+    for learner in (1.5, True, "1"):
+        with pytest.raises(ValueError, match="learner must be a UAV index"):
+            SingleUAVEnv("paper", learner=learner)
+    env.close()

@@ -33,8 +33,9 @@ def _not_real(act: Any) -> bool:
     return isinstance(act, (list, tuple)) and any(isinstance(x, (bool, np.bool_, str, bytes, complex)) for x in act)
 
 
-def _check_one(agent: str, act: Any) -> None:
-    """Raise the ValueError that names what is wrong with one agent's action."""
+def check_action(agent: str, act: Any) -> None:
+    """Raise the ValueError that names what is wrong with one agent's action (none: it is 2 finite
+    real numbers in [-1, 1])."""
     if isinstance(act, (str, bytes, bool, np.bool_)) or _not_real(act):
         raise ValueError(f"action of {agent} must be 2 real numbers (heading, speed) in [-1, 1], got {_describe(act)}")
     try:
@@ -86,7 +87,7 @@ def validate_actions(actions: Any, agents: Sequence[str], index: Mapping[str, in
         or any(map(_not_real, rows))
     ):
         for a, act in zip(agents, rows):  # slow path: name the offending agent
-            _check_one(a, act)
+            check_action(a, act)
     arr = arr.astype(float)
     np.minimum(arr, 1.0, out=arr)  # the 1e-6 tolerance above, clipped away
     np.maximum(arr, -1.0, out=arr)

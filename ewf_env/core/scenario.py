@@ -19,6 +19,7 @@ import importlib.resources
 import json
 import math
 import operator
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,6 +43,7 @@ MAX_RAYS_PER_CALL = 16384  # pybullet's rayTestBatch limit
 MAX_COORDINATE, MAX_LENGTH, MIN_LENGTH, MAX_UAV_RADIUS, MAX_ALTITUDE = 1.0e6, 1.0e5, 1.0e-6, 1.0e3, 1.0e4  # m
 MAX_SPEED, MIN_SPEED, MIN_DT, MAX_TIME_CONSTANT = 1.0e3, 1.0e-6, 1.0e-6, 1.0e3  # m/s, m/s, s, s
 MAX_HEADING, MAX_CYCLES, MAX_WEIGHT, MAX_SLOTS = 4.0 * math.pi, 10**7, 1.0e6, 64  # rad (two turns), steps, w_*, k_*
+MAX_OBSTACLES, MAX_FILE_BYTES = 1000, 16 * 2**20  # per field (a reset builds a body each), scenario file size
 
 
 class ScenarioError(ValueError):
@@ -398,6 +400,10 @@ def validate(sc: Scenario) -> Scenario:
     if sc.d_safe_obstacle >= sc.d_sense_obstacle:
         _fail("d_safe_obstacle", f"< d_sense_obstacle ({sc.d_sense_obstacle:g})", sc.d_safe_obstacle)
     c, r = (-MAX_COORDINATE, MAX_COORDINATE), (MIN_LENGTH, MAX_LENGTH)
+    if isinstance(sc.obstacles, (list, tuple, np.ndarray)) and len(sc.obstacles) > MAX_OBSTACLES:  # before reading them
+        _fail(
+            "obstacles", f"at most {MAX_OBSTACLES} rows (MAX_OBSTACLES: a reset builds a body each)", len(sc.obstacles)
+        )
     sc.obstacles = _array(
         "obstacles",
         sc.obstacles,
@@ -466,23 +472,48 @@ def scenario_names() -> list[str]:
     return sorted(p.stem for p in SCENARIO_DIR.glob("*.json"))
 
 
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"key {key!r} given twice")
+        out[key] = value
+    return out
+
+
 def _read(source: str | Path) -> dict[str, Any]:
-    path = Path(source)
-    if not path.suffix and not path.exists():
+    """A shipped scenario's dict (``source`` one of ``scenario_names()``) or a JSON file's: a
+    regular file of at most ``MAX_FILE_BYTES``, one object, no key twice."""
+    if str(source) in scenario_names():
         path = SCENARIO_DIR / f"{source}.json"
+    else:
+        path = Path(source)
         if not path.exists():
+            if not path.suffix and os.sep not in str(source):
+                raise ScenarioError(
+                    f"unknown scenario {str(source)!r}: use one of {scenario_names()}, a path to a JSON file, or a dict"
+                )
+            raise ScenarioError(f"scenario file {str(path)!r} does not exist")
+        if path.is_dir():
+            raise ScenarioError(f"scenario path {str(path)!r} is a directory, not a JSON file")
+        if not path.is_file():  # a FIFO would block, a device read without end
+            raise ScenarioError(f"scenario path {str(path)!r} is not a regular file")
+        if path.stat().st_size > MAX_FILE_BYTES:
             raise ScenarioError(
-                f"unknown scenario {str(source)!r}: use one of {scenario_names()}, a path to a JSON file, or a dict"
+                f"scenario file {str(path)!r} is {path.stat().st_size:,} bytes; scenario files are at most "
+                f"{MAX_FILE_BYTES:,} (MAX_FILE_BYTES)"
             )
-    if path.is_dir():
-        raise ScenarioError(f"scenario path {str(path)!r} is a directory, not a JSON file")
     try:
         with open(path, encoding="utf-8") as fh:
-            data = json.load(fh)
+            data = json.load(fh, object_pairs_hook=_unique_keys)
     except FileNotFoundError:
         raise ScenarioError(f"scenario file {str(path)!r} does not exist") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise ScenarioError(f"scenario file {str(path)!r} is not valid JSON: {err}") from None
+    except ValueError as err:  # a key twice
+        raise ScenarioError(f"scenario file {str(path)!r}: {err} (JSON would keep the last silently)") from None
+    except RecursionError:
+        raise ScenarioError(f"scenario file {str(path)!r} is nested too deeply to be a scenario") from None
     except OSError as err:
         raise ScenarioError(f"scenario file {str(path)!r} cannot be read: {err}") from None
     if not isinstance(data, dict):

@@ -24,6 +24,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
+from .actions import check_action
 from .episodes import EPISODE_SEED_BOUND, mask_zero_scale, zero_scale_keep
 from .formation_env import EWFFormationEnv
 from .scenario import residual_scales
@@ -49,6 +50,8 @@ class SingleUAVEnv(gymnasium.Env):
         overrides = {**residual_scales(residual_scale), **overrides}
         self.overrides = dict(overrides, render_mode=render_mode)
         self.scenario_fn = scenario_fn
+        if isinstance(learner, (bool, np.bool_)) or not isinstance(learner, (int, np.integer)):
+            raise ValueError(f"learner must be a UAV index (an integer), got {learner!r}")
         self.learner_index = int(learner)
         self.render_mode = render_mode
         self.par_env = self._build(scenario_fn(0) if scenario_fn is not None else scenario)
@@ -89,6 +92,7 @@ class SingleUAVEnv(gymnasium.Env):
     def step(self, action):
         env = self.par_env
         actions = {a: self._zero for a in env.agents}
+        check_action(self.learner, action)  # before any conversion: bools, complex, a scalar are refused
         actions[self.learner] = mask_zero_scale(np.asarray(action, dtype=np.float32), self._keep)
         obs, rewards, terms, truncs, infos = env.step(actions)
         a = self.learner

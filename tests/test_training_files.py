@@ -125,7 +125,7 @@ def test_config_defaults_and_checks():
     assert TrainConfig(algo="sac").batch_size == 256
     assert TrainConfig(n_uavs="8, 12", net_arch="[64,64]").n_uavs == [8, 12]
     for bad, words in (
-        ({"envs": 0}, "--envs must be >= 1"),
+        ({"envs": 0}, "--envs must be in [1, 4,096], got 0"),
         ({"tier": "nope"}, "--tier"),
         ({"reward": "w_bogus=1"}, "unknown reward weight"),
         ({"timesteps": "many"}, "--timesteps"),
@@ -136,6 +136,28 @@ def test_config_defaults_and_checks():
             TrainConfig(**bad)
     with pytest.raises(ValueError, match=r"cfg.json: unknown option\(s\) \['bogus'\]"):
         TrainConfig.from_dict({"bogus": 1}, "cfg.json")
+
+
+def test_every_numeric_option_has_a_range_and_bad_values_are_usage_errors(capsys):
+    from ewf_env.training.config import RANGES, options
+
+    numeric = {f.name for f in options() if str(f.type).split(" |")[0] in ("int", "float", "list[int]")}
+    assert numeric == set(RANGES)
+    cases = 0
+    for name, (lo, hi, *open_) in RANGES.items():
+        flag = "--" + name.replace("_", "-")
+        below = lo if open_ else lo - 1
+        for value in (below, hi * 10 + 1, "nan", "inf", "-inf", "many", "", "1e400", "0x10"):
+            if name == "sde_sample_freq" and value == below:
+                value = -2
+            if name == "net_arch" and value == "":
+                continue  # no hidden layer: a linear policy, allowed
+            with pytest.raises(SystemExit) as exit_:
+                parse_args([flag, str(value)])
+            err = capsys.readouterr().err
+            assert exit_.value.code == 2 and flag in err and "Traceback" not in err, (flag, value, err)
+            cases += 1
+    assert cases >= 300
 
 
 def test_config_file_errors_name_the_file(tmp_path, capsys):
@@ -149,7 +171,7 @@ def test_config_file_errors_name_the_file(tmp_path, capsys):
     bad.write_text(json.dumps({"envs": 0}))
     for path, words in (
         (broken, "broken.json: not a JSON file"),
-        (bad, "--envs must be >= 1"),
+        (bad, "--envs must be in [1, 4,096]"),
         (tmp_path / "missing.json", "missing.json"),
     ):
         with pytest.raises(SystemExit):

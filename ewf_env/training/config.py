@@ -36,6 +36,33 @@ ALGO_DEFAULTS = {  # options whose default depends on the algorithm (None on the
 JSON_EXTRAS = ("observation", "resolved")  # what a saved config.json holds beside the options
 
 
+# Every numeric option's allowed values: (low, high[, low excluded]); a list's entries each. A
+# value outside, NaN included, is a usage error naming the option and the range.
+RANGES: dict[str, tuple] = {
+    "timesteps": (1, 10**12), "seed": (0, 2**32 - 1), "time_budget": (0, 10**6, True), "torch_threads": (1, 256),
+    "verbose": (0, 2), "k_neighbours": (0, 64), "n_uavs": (1, 1000), "max_cycles": (1, 10**7),
+    "action_repeat": (1, 1000), "residual_scale": (0, 4), "heading_residual_scale": (0, 4), "envs": (1, 4096),
+    "subproc": (1, 512), "val_start": (1, 10**9), "eval_freq": (0, 10**12), "eval_episodes": (1, 10**6),
+    "checkpoint_freq": (0, 10**12), "learning_rate": (0, 1, True), "gamma": (0, 1, True), "net_arch": (1, 65536),
+    "log_std_init": (-20, 2), "sde_sample_freq": (-1, 10**9), "n_steps": (1, 10**7), "batch_size": (1, 10**8),
+    "n_epochs": (1, 10**4), "gae_lambda": (0, 1), "clip_range": (0, 10, True), "ent_coef": (0, 10),
+    "vf_coef": (0, 100), "max_grad_norm": (0, 10**6, True), "target_kl": (0, 10, True), "critic_warmup": (0, 10**9),
+    "teacher_decisions": (1, 10**10), "teacher_epochs": (1, 10**4), "teacher_dagger": (0, 1000),
+    "teacher_log_std": (-20, 2), "buffer_size": (1, 10**9), "learning_starts": (0, 10**12), "train_freq": (1, 10**6),
+    "gradient_steps": (1, 10**6), "tau": (0, 1, True), "env_runners": (1, 4096),
+}  # fmt: skip
+
+
+def _check_range(name: str, value: Any, lo: float, hi: float, lo_open: bool = False) -> None:
+    for v in value if isinstance(value, list) else [value]:
+        if v is not None and not ((lo < v if lo_open else lo <= v) and v <= hi):  # NaN fails both
+            entries = "entries " if isinstance(value, list) else ""
+            low, high = (f"{x:,}" if isinstance(x, int) else f"{x:g}" for x in (lo, hi))
+            raise ValueError(
+                f"--{_flag(name)} {entries}must be in {'(' if lo_open else '['}{low}, {high}], got {value!r}"
+            )
+
+
 def opt(default: Any, help: str, choices: list[str] | None = None, cli: Any = None, **kw: Any):
     """A field that is also an option: ``cli`` is its command-line default where the field's own
     (a list or dict) is written differently on the command line."""
@@ -280,19 +307,8 @@ class TrainConfig:
             self.algo != "ppo" or self.backend != "sb3" or self.stepping != "batch" or self.subproc != 1
         ):
             raise ValueError("--teacher needs PPO on the sb3 backend with --stepping batch and --subproc 1")
-        if self.teacher_decisions < 1 or self.teacher_epochs < 1:
-            raise ValueError("--teacher-decisions and --teacher-epochs must be >= 1")
-        if self.teacher_dagger < 0:
-            raise ValueError(f"--teacher-dagger must be >= 0 (DAgger rounds), got {self.teacher_dagger}")
-        for name in ("envs", "subproc", "eval_episodes", "action_repeat", "env_runners"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"--{_flag(name)} must be >= 1")
-        if self.time_budget is not None and not self.time_budget > 0:
-            raise ValueError("--time-budget must be > 0 minutes")
-        if self.residual_scale < 0 or self.residual_scale > 4:
-            raise ValueError("--residual-scale must be in [0, 4] (the heading scale pi/4 * s must stay <= pi)")
-        if self.heading_residual_scale is not None and not 0 <= self.heading_residual_scale <= 4:
-            raise ValueError("--heading-residual-scale must be in [0, 4] (the heading scale pi/4 * s must stay <= pi)")
+        for name, bounds in RANGES.items():
+            _check_range(name, getattr(self, name), *bounds)
 
     # -- conversions
     @classmethod

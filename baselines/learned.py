@@ -22,6 +22,7 @@ import numpy as np
 
 from ewf_env.core.wrappers import HoldSchedule
 from ewf_env.guidance.dynamics import wrap_angle
+from ewf_env.training.config import TrainConfig
 
 from .base import ObservationPolicy
 
@@ -78,7 +79,10 @@ def _train_config(folder: Path) -> dict:
             cfg = json.load(fh)
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ValueError(f"{path}: not a JSON file ({exc})") from None
-    return cfg if isinstance(cfg, dict) else {}
+    if not isinstance(cfg, dict):
+        raise ValueError(f"{path}: a run's config.json is a JSON object of train.py options")
+    TrainConfig.from_dict(cfg, path)  # every option in its range (action_repeat 2.7 or 1e9 flew before)
+    return cfg
 
 
 def _stats_file(folder: Path) -> Path | None:

@@ -396,3 +396,35 @@ def test_other_missing_modules_propagate_unchanged(monkeypatch):
         with train_extra("x"):
             import some_absent_module_xyz  # noqa: F401
     assert "ewf-env[train]" not in str(exc.value)
+
+
+def test_bad_statistics_and_model_configs_are_refused_naming_the_file(tmp_path):
+    from baselines.learned import _train_config
+
+    folder = ROOT / "assets" / "models" / "recommended"
+    stats = json.loads((folder / "vecnormalize.json").read_text())
+    for change, words in (
+        (lambda d: d.update(clip_obs=-1.0), "clip_obs must be finite and > 0"),
+        (lambda d: d["obs_rms"]["var"].__setitem__(0, float("nan")), "obs_rms var must be finite and >= 0"),
+        (lambda d: d["obs_rms"]["var"].__setitem__(0, -2.0), "obs_rms var must be finite and >= 0"),
+        (lambda d: d["ret_rms"].update(var=float("inf")), "ret_rms var"),
+        (lambda d: d.update(epsilon=0.0), "epsilon"),
+    ):
+        bad = json.loads(json.dumps(stats))
+        change(bad)
+        path = tmp_path / "vecnormalize.json"
+        path.write_text(json.dumps(bad))
+        with pytest.raises(ValueError, match=rf"vecnormalize.json: invalid VecNormalize statistics: {words}"):
+            read_stats(path)
+    config = json.loads((folder / "config.json").read_text())
+    for key, value, words in (
+        ("action_repeat", 2.7, "is not an int"),
+        ("action_repeat", 10**9, r"--action-repeat must be in \[1, 1,000\]"),
+        ("residual_scale", float("inf"), r"--residual-scale must be in \[0, 4\]"),
+    ):
+        run = tmp_path / f"{key}_{value}"
+        run.mkdir()
+        (run / "config.json").write_text(json.dumps({**config, key: value}))
+        with pytest.raises(ValueError, match=rf"config.json: .*{words}"):
+            _train_config(run)
+    assert _train_config(folder)["action_repeat"] == config["action_repeat"]

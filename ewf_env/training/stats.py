@@ -26,6 +26,7 @@ load models, like pickles, only from trusted sources.
 from __future__ import annotations
 
 import json
+import math
 import pickle
 import sys
 import warnings
@@ -60,6 +61,25 @@ class NormalizationStats:
     gamma: float = 0.99
     norm_obs: bool = True
     norm_reward: bool = True
+
+    def __post_init__(self) -> None:
+        """Statistics a model can be flown with: finite means, finite non-negative variances and
+        counts, positive clips and epsilon, gamma in (0, 1] (a negative clip flew silently wrong,
+        a NaN variance crashed at the first step naming no file)."""
+        checks = (
+            ("obs_rms mean", np.isfinite(self.obs_mean).all(), "finite"),
+            ("obs_rms var", (np.isfinite(self.obs_var) & (self.obs_var >= 0)).all(), "finite and >= 0"),
+            ("ret_rms mean", math.isfinite(self.ret_mean), "finite"),
+            ("ret_rms var", math.isfinite(self.ret_var) and self.ret_var >= 0, "finite and >= 0"),
+            ("counts", all(math.isfinite(c) and c >= 0 for c in (self.obs_count, self.ret_count)), "finite and >= 0"),
+            ("clip_obs", math.isfinite(self.clip_obs) and self.clip_obs > 0, "finite and > 0"),
+            ("clip_reward", math.isfinite(self.clip_reward) and self.clip_reward > 0, "finite and > 0"),
+            ("epsilon", math.isfinite(self.epsilon) and self.epsilon > 0, "finite and > 0"),
+            ("gamma", 0 < self.gamma <= 1, "in (0, 1]"),
+        )
+        for name, ok, allowed in checks:
+            if not ok:
+                raise ValueError(f"{name} must be {allowed}")
 
     def normalize_obs(self, obs: np.ndarray) -> np.ndarray:
         """As ``VecNormalize.normalize_obs``: clip((obs - mean) / sqrt(var + eps)), float32."""

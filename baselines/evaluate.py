@@ -272,6 +272,13 @@ def check_arguments(
             raise ValueError(f"--out {out} is a file; give a folder")
         if blocked is not None:
             raise ValueError(f"--out {out}: {blocked} is a file, so no folder can be made under it; give a folder")
+        probe = out / f".write-test-{os.getpid()}"
+        try:  # made and written to now, so a run never flies every episode to fail at the first write
+            out.mkdir(parents=True, exist_ok=True)
+            probe.write_bytes(b"")
+            probe.unlink()
+        except OSError as exc:
+            raise ValueError(f"--out {out} cannot be written: {exc.strerror or exc}") from None
 
 
 def _file_in_the_way(path: Path) -> Path | None:
@@ -398,7 +405,10 @@ def main(argv: list[str] | None = None) -> int:
         help=f"episodes per policy (default {DEFAULT_EPISODES}; --suite paper is one episode, its only field)",
     )
     parser.add_argument("--seed", type=int, default=0, help="offset into the split's seed range")
-    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    parser.add_argument(
+        "--workers", type=int, default=os.cpu_count() or 1, help="processes (default and at most: the machine's cores)"
+    )
+    parser.add_argument("--force-workers", action="store_true", help="allow --workers beyond the machine's cores")
     parser.add_argument("--out", type=Path, default=None, help="output folder (default results/SUITE)")
     parser.add_argument(
         "--paper-figure",
@@ -422,10 +432,17 @@ def main(argv: list[str] | None = None) -> int:
     if args.episodes is None:
         args.episodes = 1 if args.suite == "paper" else DEFAULT_EPISODES
     out = args.out or Path("results") / args.suite
+    cores = os.cpu_count() or 1
+    if args.workers > cores and not args.force_workers and args.ray_address is None:
+        print(
+            f"--workers {args.workers} > this machine's {cores} cores: using {cores} (--force-workers to insist)",
+            file=sys.stderr,
+        )
+        args.workers = cores
     try:
-        check_arguments(policies, args.suite, args.split, args.episodes, args.seed, args.workers, out)
         if args.batch < 1:
             raise ValueError(f"--batch must be >= 1 (fields flown at once), got {args.batch}")
+        check_arguments(policies, args.suite, args.split, args.episodes, args.seed, args.workers, out)
     except ValueError as exc:
         parser.error(str(exc))
     t0 = time.perf_counter()

@@ -63,6 +63,40 @@ def test_cli_checks_its_arguments_before_flying_anything(tmp_path, capsys):
         assert not out.exists()
 
 
+def test_cli_tests_out_for_writing_and_caps_workers_before_flying(tmp_path, capsys):
+    import os
+
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        if os.access(locked, os.W_OK):  # root writes anywhere: a path under /proc cannot be made by anyone
+            locked = Path("/proc/ewf-env-cannot-be-made")
+        with pytest.raises(SystemExit) as exc:
+            main(
+                [
+                    "--suite",
+                    "paper",
+                    "--policies",
+                    "ewf",
+                    "--workers",
+                    "1",
+                    "--no-progress",
+                    "--out",
+                    str(locked / "run"),
+                ]
+            )
+        assert exc.value.code == 2 and "cannot be written" in capsys.readouterr().err
+    finally:
+        (tmp_path / "locked").chmod(0o700)
+    cores = os.cpu_count() or 1
+    assert main(
+        ["--suite", "paper", "--policies", "ewf", "--workers", "1000", "--no-progress", "--out", str(tmp_path / "ok")]
+    ) in (0, None)
+    captured = capsys.readouterr()
+    assert f"using {cores}" in captured.err and f"with {cores} worker(s)" in captured.out
+
+
 @pytest.mark.parametrize(
     ("extra", "flag", "message"),
     [

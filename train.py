@@ -49,6 +49,7 @@ from ewf_env.training import config as train_config
 from ewf_env.training.algo import algo_class, algo_kwargs, new_model, resume_files, saved_timesteps
 from ewf_env.training.config import TrainConfig
 from ewf_env.training.envs import env_overrides, make_eval_venv, make_train_venv, observation_config, validation_seeds
+from ewf_env.training.files import save_model, write_text
 from ewf_env.training.optional import require_train
 from ewf_env.training.runlog import plot_learning_curve
 from ewf_env.training.stats import PICKLE_NAME, SAFE_NAME, load_vecnormalize, save_vecnormalize
@@ -156,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
         (out / "teacher").mkdir(exist_ok=True)
         model.save(out / "teacher" / "model.zip")  # the fitted actor before PPO, flown like any model
         save_vecnormalize(venv, out / "teacher" / PICKLE_NAME)
-        (out / "teacher" / "config.json").write_text(config_file.read_text())
+        write_text(out / "teacher" / "config.json", config_file.read_text())
         print(f"teacher: {taught['teacher_samples']} decisions, fit loss {taught['teacher_loss_per_epoch'][-1]:.4f}")
     callbacks, evaluator = make_callbacks(
         cfg, venv.num_envs, eval_env, config_file, "eval" if resume is None else f"eval_from{start_steps}"
@@ -184,7 +185,7 @@ def main(argv: list[str] | None = None) -> int:
     wall = time.perf_counter() - t0
 
     # save (model.zip, vecnormalize.pkl + .json) and report
-    model.save(out / "model.zip")
+    save_model(model, out / "model.zip")
     save_vecnormalize(venv, out / PICKLE_NAME)
     steps = model.num_timesteps - start_steps
     eval_s = evaluator.seconds if evaluator is not None else 0.0
@@ -209,7 +210,7 @@ def main(argv: list[str] | None = None) -> int:
         "stepping": cfg.stepping,
         **taught,
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    write_text(out / "summary.json", json.dumps(summary, indent=2, default=float) + "\n")
     curve = plot_learning_curve(out)
     plot_diagnostics(out)
     venv.close()

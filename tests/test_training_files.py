@@ -428,3 +428,28 @@ def test_bad_statistics_and_model_configs_are_refused_naming_the_file(tmp_path):
         with pytest.raises(ValueError, match=rf"config.json: .*{words}"):
             _train_config(run)
     assert _train_config(folder)["action_repeat"] == config["action_repeat"]
+
+
+def test_run_files_are_written_whole_or_not_at_all(tmp_path):
+    import errno
+
+    from ewf_env.training.files import save_model, write_text
+
+    class DiskFull:  # an SB3 model whose save writes half the file, then the disk is full
+        def save(self, path):
+            Path(path).write_bytes(b"PK\x03\x04 half a zip")
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+    target = tmp_path / "model.zip"
+    with pytest.raises(OSError, match="No space left"):
+        save_model(DiskFull(), target)
+    assert list(tmp_path.iterdir()) == []  # no truncated model.zip, no temporary left behind
+    write_text(tmp_path / "summary.json", '{"ok": 1}\n')
+    with pytest.raises(RuntimeError, match="killed mid-write"):
+        from ewf_env.training.files import atomic_path
+
+        with atomic_path(tmp_path / "summary.json") as tmp:
+            tmp.write_text('{"ok": ')
+            raise RuntimeError("killed mid-write")
+    assert (tmp_path / "summary.json").read_text() == '{"ok": 1}\n'  # the old file, whole
+    assert [p.name for p in tmp_path.iterdir()] == ["summary.json"]

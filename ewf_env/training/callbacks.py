@@ -10,7 +10,6 @@
 
 from __future__ import annotations
 
-import shutil
 import time
 from pathlib import Path
 
@@ -19,7 +18,8 @@ from .optional import train_extra
 with train_extra("ewf_env.training.callbacks"):
     from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
 
-from .stats import PICKLE_NAME, NormalizationStats, save_vecnormalize, write_json
+from .files import atomic_path, save_model, write_text
+from .stats import PICKLE_NAME, save_vecnormalize
 
 
 class StopOnTime(BaseCallback):
@@ -64,13 +64,16 @@ class CriticWarmup(BaseCallback):
 class Checkpoints(CheckpointCallback):
     """``CheckpointCallback`` that writes ``PREFIX_vecnormalize_N_steps.json`` beside the pickle."""
 
-    def _on_step(self) -> bool:
-        keep_going = super()._on_step()
-        vn = self.model.get_vec_normalize_env()
-        if self.n_calls % self.save_freq == 0 and self.save_vecnormalize and vn is not None:
-            path = self._checkpoint_path("vecnormalize_", extension="json")
-            write_json(NormalizationStats.from_vecnormalize(vn), path)
-        return keep_going
+    def _on_step(self) -> bool:  # SB3's, every file written atomically (training.files)
+        if self.n_calls % self.save_freq == 0:
+            save_model(self.model, self._checkpoint_path(extension="zip"))
+            if self.save_replay_buffer and getattr(self.model, "replay_buffer", None) is not None:
+                with atomic_path(self._checkpoint_path("replay_buffer_", extension="pkl")) as tmp:
+                    self.model.save_replay_buffer(tmp)
+            vn = self.model.get_vec_normalize_env()
+            if self.save_vecnormalize and vn is not None:
+                save_vecnormalize(vn, self._checkpoint_path("vecnormalize_", extension="pkl"))
+        return True
 
 
 class PhaseTimer(BaseCallback):
@@ -125,9 +128,9 @@ class SaveBest(BaseCallback):
 
     def _on_step(self) -> bool:
         self.folder.mkdir(parents=True, exist_ok=True)
-        self.model.save(self.folder / "model.zip")
+        save_model(self.model, self.folder / "model.zip")
         save_vecnormalize(self.model.get_vec_normalize_env(), self.folder / PICKLE_NAME)
-        shutil.copyfile(self.config_file, self.folder / "config.json")
+        write_text(self.folder / "config.json", self.config_file.read_text(encoding="utf-8"))
         return True
 
 

@@ -29,6 +29,8 @@ from typing import Any
 
 from ewf_env.core.scenario import flat_fields, set_parts
 
+from .files import write_text
+
 ALGO_DEFAULTS = {  # options whose default depends on the algorithm (None on the command line)
     "ppo": {"batch_size": 1024, "learning_rate": 3e-4},
     "sac": {"batch_size": 256, "learning_rate": 3e-4},
@@ -339,8 +341,7 @@ class TrainConfig:
     def to_json(self, path: str | Path, **extras: Any) -> Path:
         """``path`` holds ``to_dict()`` plus ``extras`` (config.json: ``observation``, ``resolved``)."""
         path = Path(path)
-        path.write_text(json.dumps({**self.to_dict(), **extras}, indent=2) + "\n", encoding="utf-8")
-        return path
+        return write_text(path, json.dumps({**self.to_dict(), **extras}, indent=2) + "\n")
 
 
 def read_json(path: str | Path) -> Any:

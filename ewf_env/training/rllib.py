@@ -62,6 +62,8 @@ import numpy as np
 
 from ewf_env.core.vector import UAVSlotVectorEnv
 
+from .files import write_text
+
 RLLIB_HINT = "install the rllib extra: pip install 'ewf-env[rllib]' (or: bash scripts/setup.sh test,train,rllib)"
 MODULE_ID = "default_policy"  # RLlib's single-agent module (runs before 0.4 named theirs "shared")
 ENV_NAME = "ewf_uav_slots"
@@ -363,7 +365,7 @@ def train(cfg) -> dict[str, Any]:
             algo.save_to_path(str((out / CHECKPOINT).resolve()))
         finally:
             algo.stop()
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    write_text(out / "summary.json", json.dumps(summary, indent=2, default=float) + "\n")
     plot_progress(out)
     return summary
 

@@ -36,6 +36,8 @@ from typing import Any
 
 import numpy as np
 
+from .files import atomic_path, write_text
+
 FORMAT, VERSION = "ewf_env.vecnormalize", 1
 PICKLE_NAME, SAFE_NAME = "vecnormalize.pkl", "vecnormalize.json"
 
@@ -193,9 +195,7 @@ class NormalizationStats:
 
 
 def write_json(stats: NormalizationStats, path: str | Path) -> Path:
-    path = Path(path)
-    path.write_text(json.dumps(stats.to_dict(), indent=1) + "\n", encoding="utf-8")
-    return path
+    return write_text(path, json.dumps(stats.to_dict(), indent=1) + "\n")
 
 
 def read_json(path: str | Path) -> NormalizationStats:
@@ -248,7 +248,8 @@ def read_stats(path: str | Path) -> NormalizationStats:
 def save_vecnormalize(vn, pkl_path: str | Path) -> tuple[Path, Path]:
     """``vn.save(X.pkl)`` (for SB3's ``VecNormalize.load``) and the same statistics as ``X.json``."""
     pkl_path = Path(pkl_path)
-    vn.save(str(pkl_path))
+    with atomic_path(pkl_path) as tmp:
+        vn.save(str(tmp))
     return pkl_path, write_json(NormalizationStats.from_vecnormalize(vn), safe_path(pkl_path))
 
 

@@ -1,7 +1,8 @@
 """The environment: scenario, pybullet world, sensing, observation, rewards, the ParallelEnv and
 its views.
 
-- ``scenario``: the ``Scenario`` record, validation (``ScenarioError``), loading (package data);
+- ``scenario``: the ``Scenario`` record in typed parts, validation (``ScenarioError``), loading
+  (package data); ``parts``: records of typed parts read flat (``Scenario``, ``TrainConfig``);
 - ``world``: the only module that imports pybullet (bodies, contacts, rays, camera);
 - ``sensing``: ray hits -> one threat point per sensed obstacle (numpy);
 - ``observation``: the observation layouts (inertial, body), their Box, encode/decode (numpy);

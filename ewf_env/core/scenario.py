@@ -18,7 +18,6 @@ import dataclasses
 import importlib.resources
 import json
 import math
-import operator
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,6 +27,7 @@ import numpy as np
 
 from ..guidance.avoidance import SIDE_RULES
 from ..guidance.formation import FORMATION_SHAPES
+from .parts import flat_fields, set_parts
 from .rewards import REWARD_PROFILES
 from .sensing import THREAT_ESTIMATES
 
@@ -222,42 +222,6 @@ class Scenario:
         for name in self.profile_weights:
             out[name] = None
         return out
-
-
-def set_parts(obj: Any, parts: dict[str, type], values: dict[str, Any], error: type[Exception], noun: str) -> None:
-    """Build ``obj``'s typed ``parts`` from ``values``: a part given as its object or a dict of its
-    fields, the others at their defaults; then every flat field of ``values`` set over them. An
-    unknown name raises ``error`` naming it (``noun``: what a field is called)."""
-    known = {part: {f.name for f in dataclasses.fields(cls)} for part, cls in parts.items()}
-    for part, cls in parts.items():
-        given = values.pop(part, None)
-        if isinstance(given, dict):
-            if unknown := sorted(set(given) - known[part]):
-                raise error(f"unknown {noun}(s) {unknown} in part {part!r} ({cls.__name__})")
-            given = cls(**given)
-        elif given is not None and not isinstance(given, cls):
-            raise error(f"part {part!r} must be a {cls.__name__} or a dict, got {given!r}")
-        object.__setattr__(obj, part, cls() if given is None else given)
-    flat = set().union(*known.values())
-    if unknown := sorted(set(values) - flat):
-        raise error(f"unknown {noun}(s) {unknown}; known: {sorted(flat)}, or a part {list(parts)}")
-    for name, value in values.items():
-        setattr(obj, name, value)
-
-
-def flat_fields(cls: type, part_of: dict[str, str]) -> None:
-    """Give ``cls`` (a record of typed parts) each part's fields as flat properties: ``obj.name``
-    reads and sets ``obj.<part_of[name]>.name``. The getter is C's: the engine reads a scenario's
-    fields flat, tens of times a step."""
-
-    def flat(name: str, part: str) -> property:
-        def put(obj: Any, value: Any) -> None:
-            setattr(getattr(obj, part), name, value)
-
-        return property(operator.attrgetter(f"{part}.{name}"), put, doc=f"``{part}.{name}``")
-
-    for name, part in part_of.items():
-        setattr(cls, name, flat(name, part))
 
 
 flat_fields(Scenario, PART_OF)
@@ -473,12 +437,9 @@ def scenario_names() -> list[str]:
 
 
 def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in pairs:
-        if key in out:
-            raise ValueError(f"key {key!r} given twice")
-        out[key] = value
-    return out
+    if len(keys := [k for k, _ in pairs]) != len(set(keys)):
+        raise ValueError(f"key {next(k for k in keys if keys.count(k) > 1)!r} given twice")
+    return dict(pairs)
 
 
 def _read(source: str | Path) -> dict[str, Any]:
@@ -498,10 +459,9 @@ def _read(source: str | Path) -> dict[str, Any]:
             raise ScenarioError(f"scenario path {str(path)!r} is a directory, not a JSON file")
         if not path.is_file():  # a FIFO would block, a device read without end
             raise ScenarioError(f"scenario path {str(path)!r} is not a regular file")
-        if path.stat().st_size > MAX_FILE_BYTES:
+        if (size := path.stat().st_size) > MAX_FILE_BYTES:
             raise ScenarioError(
-                f"scenario file {str(path)!r} is {path.stat().st_size:,} bytes; scenario files are at most "
-                f"{MAX_FILE_BYTES:,} (MAX_FILE_BYTES)"
+                f"scenario file {str(path)!r} has {size:,} bytes, more than MAX_FILE_BYTES {MAX_FILE_BYTES:,}"
             )
     try:
         with open(path, encoding="utf-8") as fh:

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from ewf_env.core.scenario import flat_fields, set_parts
+from ewf_env.core.parts import flat_fields, set_parts
 
 from .files import write_text
 

@@ -233,7 +233,7 @@ class _BatchRecord:
         self.first[e] = self.count
         self.collisions[e], self.goal_step[e] = [], None
 
-    def step(self, core, out: AgentInfo, was: np.ndarray) -> None:
+    def step(self, core, info: AgentInfo, was: np.ndarray) -> None:
         """Record the step just taken (its per-agent infos); ``was`` (E, N): the agents live before
         it (fields not running have none)."""
         snap = core.snapshot()
@@ -242,14 +242,14 @@ class _BatchRecord:
         row = self.count % self.capacity
         for f, a in _items(snap):
             self.buffers[f][row] = a
-        for name, v in out.reward_terms.items():
+        for name, v in info.reward_terms.items():
             if name not in self.terms:
                 self.terms[name] = np.empty((self.capacity,) + v.shape)
             np.copyto(self.terms[name][row], np.where(was, v, 0.0))
         self.count += 1
-        for e, i in zip(*np.nonzero(was & out.collided)):
+        for e, i in zip(*np.nonzero(was & info.collided)):
             self.collisions[e].append(
-                (int(core.clock.t[e]), f"uav_{i}", contact_names(out.touch_uu[e, i], out.touch_uo[e, i]))
+                (int(core.clock.t[e]), f"uav_{i}", contact_names(info.touch_uu[e, i], info.touch_uo[e, i]))
             )
         for e in np.nonzero(core.outcome.goal_reached & was.any(axis=1))[0]:
             if self.goal_step[e] is None:

@@ -343,22 +343,15 @@ class BulletWorld:
         n, r = positions.shape[0], angles.shape[0]
         if not self.cull_rays:
             return np.broadcast_to(alive[:, None], (n, r)).copy()
+        mask = np.zeros((n, r), dtype=bool)
         if self.obstacles.shape[1] == 0:
-            return np.zeros((n, r), dtype=bool)
+            return mask
         if surface is None:
             obst = self.obstacles[0][None] if field is None else self.obstacles[field]  # (1 or U, M, 3)
             surface = _surface(
                 positions, obst, self.obstacle_valid[0][None] if field is None else self.obstacle_valid[field]
             )
-        reach = (surface <= _per_uav(length, n)[:, None]) & alive[:, None]
-        return self._candidates(positions, angles, surface, field, reach)
-
-    def _candidates(
-        self, positions: np.ndarray, angles: np.ndarray, surface: np.ndarray, field: np.ndarray | None, reach
-    ) -> np.ndarray:
-        """``ray_candidates`` from ``reach`` (U, M), the (UAV, obstacle) pairs within ray length."""
-        mask = np.zeros((positions.shape[0], angles.shape[0]), dtype=bool)
-        ui, oi = np.nonzero(reach)
+        ui, oi = np.nonzero((surface <= _per_uav(length, n)[:, None]) & alive[:, None])
         if ui.size == 0:
             return mask
         o = self.obstacles[0, oi] if field is None else self.obstacles[field[ui], oi]  # (pairs, 3)
@@ -385,12 +378,9 @@ class BulletWorld:
 
     def _ray_directions(self, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """cos and sin of the ray angles, kept for the last angles seen (a scenario's are fixed)."""
-        cached = self._directions
-        if cached is not None and cached[0] is angles:  # the batch passes its own array every step
-            return cached[2], cached[3]
-        if cached is None or cached[1].shape != angles.shape or not np.array_equal(cached[1], angles):
-            cached = (angles, angles.copy(), np.cos(angles), np.sin(angles))
-        self._directions = (angles, *cached[1:])
+        cached = self._directions  # the batch passes its own array every step: known by identity
+        if cached is None or not (cached[0] is angles or np.array_equal(cached[1], angles)):
+            cached = self._directions = (angles, angles.copy(), np.cos(angles), np.sin(angles))
         return cached[2], cached[3]
 
     def cast_rays(
@@ -414,10 +404,7 @@ class BulletWorld:
         """
         dist, which, hits = self.scan(positions, alive, angles, length, surface, field)
         normal = np.zeros(which.shape + (2,))
-        if hits[0].size:
-            normal.reshape(-1, 2)[hits[0]] = hits[3]
-        elif not which.flags.writeable:
-            normal.flags.writeable = False
+        normal.reshape(-1, 2)[hits[0]] = hits[3]
         return dist, which, normal
 
     def scan(
@@ -434,17 +421,8 @@ class BulletWorld:
         normal), what ``sensing.ray_threats`` reads (the batch's hot path: no densify-and-search)."""
         n, r = positions.shape[0], angles.shape[0]
         lengths = _per_uav(length, n)
-        if self.cull_rays and surface is not None:
-            if self.obstacles.shape[1] == 0:
-                return self._no_hits(lengths, r)
-            reach = surface <= lengths[:, None]
-            if not reach.any():  # no obstacle within reach of any UAV: every ray misses
-                return self._no_hits(lengths, r)
-            cast = self._candidates(positions, angles, surface, field, reach & alive[:, None])
-        else:
-            cast = self.ray_candidates(positions, alive, angles, lengths, surface, field)
-        ui, ri = np.nonzero(cast)
-        if ui.size == 0:
+        ui, ri = np.nonzero(self.ray_candidates(positions, alive, angles, lengths, surface, field))
+        if ui.size == 0:  # no ray can reach an obstacle: every ray misses
             return self._no_hits(lengths, r)
         starts = np.empty((ui.size, 3))
         starts[:, 0] = positions[ui, 0]

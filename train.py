@@ -7,10 +7,16 @@ one policy. The policy outputs a residual in [-1, 1]^2 that the env adds to the 
 
     python train.py --tier hard --n-uavs 10 --envs 4 --subproc 2 --timesteps 2000000 --out runs/hard
     python train.py --config runs/hard/config.json --out runs/hard_again      # the same run again
-    python train.py --resume runs/hard/checkpoints/ppo_1000000_steps.zip --timesteps 1000000 --out runs/hard
+    python train.py --resume runs/hard                   # after Ctrl-C, a kill or a crash: finish the run
+    python train.py --resume runs/hard --timesteps 4000000                    # train on, to 4 M in all
     tensorboard --logdir runs/hard/tb
 
-Flying the result (model.zip + vecnormalize.json + config.json of a run folder):
+Ctrl-C or SIGTERM stops at the next step and saves the run as at a normal end (a second one stops
+at once); ``--resume RUN`` reads the run's own config.json and continues from the latest of its
+model and checkpoints.
+
+Flying the result (model.json + model.safetensors + vecnormalize.json + config.json of a run folder;
+none of them runs code when read):
 
     from baselines.learned import ResidualModelPolicy
     env = EWFFormationEnv(suite_scenario("hard", 100_000))        # a default residual-mode env
@@ -23,8 +29,10 @@ the train split's seeds at and above ``--val-start`` (a validation window disjoi
 The test split is never used here. Every field has exactly one of the ``--n-uavs`` counts (SB3
 needs a fixed number of sub-environments, see ewf_env/training/vec_env.py).
 
-Outputs in --out: model.zip + vecnormalize.json (what ``baselines.learned.ResidualModelPolicy``
-loads; the same statistics as SB3's vecnormalize.pkl, which is written too), config.json (the
+Outputs in --out: model.json + model.safetensors + vecnormalize.json (what
+``baselines.learned.ResidualModelPolicy`` loads, ``ewf_env.training.policy_file``; the same model and
+statistics as SB3's model.zip and vecnormalize.pkl, which are written too for SB3's loaders, and are
+read back here only with ``--trust-model``: unpickling runs code), config.json (the
 exact resolved configuration; ``--config`` accepts it), best/ (the best model on the validation
 fields, same layout), checkpoints/, eval/evaluations.npz, train.monitor.csv (per-UAV episodes),
 log/progress.csv and diagnostics.png (ewf_env.training.diagnostics), tb/ (TensorBoard),
@@ -46,10 +54,11 @@ from typing import Any
 import numpy as np
 
 from ewf_env.training import config as train_config
-from ewf_env.training.algo import algo_class, algo_kwargs, new_model, resume_files, saved_timesteps
+from ewf_env.training import policy_file
+from ewf_env.training.algo import algo_class, algo_kwargs, new_model, resume_files
 from ewf_env.training.config import TrainConfig
 from ewf_env.training.envs import env_overrides, make_eval_venv, make_train_venv, observation_config, validation_seeds
-from ewf_env.training.files import save_model, write_text
+from ewf_env.training.files import write_text
 from ewf_env.training.optional import require_train
 from ewf_env.training.runlog import plot_learning_curve
 from ewf_env.training.stats import PICKLE_NAME, SAFE_NAME, load_vecnormalize, save_vecnormalize
@@ -104,12 +113,12 @@ def main(argv: list[str] | None = None) -> int:
         summary = train_rllib(cfg)
         print(f"throughput: {summary['agent_steps_per_s']:.0f} agent-steps/s; saved {cfg.out}/checkpoint")
         return 0
-    torch, _ = require_train("train.py")
+    torch, *_ = require_train("train.py")
     from stable_baselines3.common.logger import Logger, make_output_format
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from ewf_env.training.callbacks import PhaseTimer, make_callbacks
+    from ewf_env.training.callbacks import PhaseTimer, StopOnSignal, make_callbacks
     from ewf_env.training.diagnostics import plot_diagnostics
 
     out: Path = cfg.out
@@ -118,21 +127,29 @@ def main(argv: list[str] | None = None) -> int:
     set_random_seed(cfg.seed)
 
     # environments: training fields behind VecMonitor -> VecNormalize; fixed validation fields
+    resume = resume_files(cfg.resume, cfg.trust_model) if cfg.resume is not None else None
+    start_steps = 0 if resume is None else resume.timesteps
+    if start_steps >= cfg.timesteps:
+        print(
+            f"train.py: error: {resume.model} has {start_steps} agent-steps, --timesteps {cfg.timesteps} "
+            "(the run's total with --resume) leaves nothing to train",
+            file=sys.stderr,
+        )
+        return 2
     raw = make_train_venv(cfg)
-    resume = resume_files(cfg.resume) if cfg.resume is not None else None
-    start_steps = 0 if resume is None else saved_timesteps(resume.model)
     monitor_name = "train" if resume is None else f"train_from{start_steps}"
     venv = VecMonitor(raw, filename=str(out / monitor_name), info_keywords=("is_success", "uav_success"))
     if resume is None:
         venv = VecNormalize(venv, norm_obs=True, norm_reward=cfg.norm_reward, gamma=cfg.gamma)
     else:
-        venv = load_vecnormalize(resume.stats, venv, training=True)  # the .json, else the (trusted) .pkl
+        venv = load_vecnormalize(resume.stats, venv, training=True, trust=cfg.trust_model)  # .json, or trusted .pkl
     eval_env = None
     if cfg.eval_freq > 0:
         eval_env = VecNormalize(VecMonitor(make_eval_venv(cfg)), training=False, norm_reward=False, gamma=cfg.gamma)
 
+    config_name = "config.json" if resume is None else f"config_from{start_steps}.json"  # the first stays
     config_file = cfg.to_json(
-        out / "config.json", **resolved_config(cfg, venv.num_envs, validation_seeds(cfg) if cfg.eval_freq > 0 else [])
+        out / config_name, **resolved_config(cfg, venv.num_envs, validation_seeds(cfg) if cfg.eval_freq > 0 else [])
     )
     print(
         f"{venv.num_envs} sub-environments ({cfg.subproc} process(es) x {cfg.envs} envs, UAV counts "
@@ -140,22 +157,30 @@ def main(argv: list[str] | None = None) -> int:
     )
 
     # model: new, or continued from a checkpoint with a fresh, reproducible field stream
+    observation = observation_config(cfg)
     if resume is None:
         model = new_model(cfg, venv)
     else:
-        model = algo_class(cfg.algo).load(
-            str(resume.model), env=venv, device=cfg.device, tensorboard_log=str(out / "tb")
-        )
+        if policy_file.exists(resume.model):  # the safe files: a fresh model, every tensor put back
+            model = new_model(cfg, venv)
+            policy_file.restore(model, policy_file.PolicyFile(resume.model))
+        else:  # an SB3 zip, read only with --trust-model (resume_files checked)
+            model = algo_class(cfg.algo).load(
+                str(resume.model.with_suffix(".zip")), env=venv, device=cfg.device, tensorboard_log=str(out / "tb")
+            )
         model.set_random_seed(cfg.seed + model.num_timesteps)
         if resume.buffer is not None and cfg.algo == "sac":
-            model.load_replay_buffer(str(resume.buffer))
+            if cfg.trust_model:
+                model.load_replay_buffer(str(resume.buffer))
+            else:
+                print(f"{resume.buffer} (a pickle) not read without --trust-model: SAC resumes with an empty buffer")
     taught: dict[str, Any] = {}
     if cfg.teacher is not None and resume is None:  # the actor starts from the teacher (training.imitation)
         from ewf_env.training.imitation import pretrain
 
         taught = pretrain(model, venv, cfg)
         (out / "teacher").mkdir(exist_ok=True)
-        model.save(out / "teacher" / "model.zip")  # the fitted actor before PPO, flown like any model
+        policy_file.save_model(model, out / "teacher" / "model.zip", observation)  # the fit, flown like any model
         save_vecnormalize(venv, out / "teacher" / PICKLE_NAME)
         write_text(out / "teacher" / "config.json", config_file.read_text())
         print(f"teacher: {taught['teacher_samples']} decisions, fit loss {taught['teacher_loss_per_epoch'][-1]:.4f}")
@@ -176,7 +201,7 @@ def main(argv: list[str] | None = None) -> int:
     # learn
     t0 = time.perf_counter()
     model.learn(
-        total_timesteps=cfg.timesteps,
+        total_timesteps=cfg.timesteps - start_steps,
         callback=callbacks,
         progress_bar=cfg.progress_bar,
         tb_log_name=cfg.algo.upper(),
@@ -184,8 +209,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     wall = time.perf_counter() - t0
 
-    # save (model.zip, vecnormalize.pkl + .json) and report
-    save_model(model, out / "model.zip")
+    # save (model.json + .safetensors + .zip, vecnormalize.json + .pkl) and report
+    policy_file.save_model(model, out / "model.zip", observation)
     save_vecnormalize(venv, out / PICKLE_NAME)
     steps = model.num_timesteps - start_steps
     eval_s = evaluator.seconds if evaluator is not None else 0.0
@@ -208,9 +233,13 @@ def main(argv: list[str] | None = None) -> int:
         "rollout_s": timer.rollout_s,
         "update_s": timer.update_s,
         "stepping": cfg.stepping,
+        "stopped_by": next(c for c in callbacks if isinstance(c, StopOnSignal)).stopped_by,  # SIGINT, SIGTERM
         **taught,
     }
-    write_text(out / "summary.json", json.dumps(summary, indent=2, default=float) + "\n")
+    write_text(
+        out / ("summary.json" if resume is None else f"summary_from{start_steps}.json"),
+        json.dumps(summary, indent=2, default=float) + "\n",
+    )
     curve = plot_learning_curve(out)
     plot_diagnostics(out)
     venv.close()
@@ -225,7 +254,11 @@ def main(argv: list[str] | None = None) -> int:
             f"with --action-repeat {cfg.action_repeat}: a timestep is one decision; "
             f"<= {summary['simulated_agent_steps_per_s']:.0f} simulated 0.02 s agent-steps/s"
         )
-    print(f"saved {out / 'model.zip'}, {out / SAFE_NAME} (and {PICKLE_NAME})" + (f", {curve}" if curve else ""))
+    print(
+        f"saved {out / 'model.json'} + .safetensors, {out / SAFE_NAME} (and model.zip, {PICKLE_NAME})"
+        + (f", {curve}" if curve else "")
+        + (f"; stopped by {summary['stopped_by']}" if summary["stopped_by"] else "")
+    )
     return 0
 
 

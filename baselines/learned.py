@@ -1,13 +1,15 @@
 """A trained residual policy (Stable-Baselines3) behind the same interface as the scripted baselines.
 
-stable_baselines3 is imported inside ``ResidualModelPolicy`` only, so ``baselines`` and ``ewf_env``
-work without it (install the ``train`` extra to load models; without it the error says how).
+torch (and safetensors) are imported inside ``ResidualModelPolicy`` only, so ``baselines`` and
+``ewf_env`` work without them (install the ``train`` extra to load models; the error says how).
 
-**Trust.** The observation statistics are read from ``vecnormalize.json``
-(``ewf_env.training.stats``: plain numbers, reading runs no code). The pickle ``vecnormalize.pkl``
-is read only where no JSON is beside it, with a warning: unpickling runs code. The model ``.zip``
-itself is SB3's format and holds pickled (cloudpickle) data too, so load models only from
-trusted sources. Every loading error names the file.
+**Trust.** By default nothing read here can run code: the model is read from ``model.json`` +
+``model.safetensors`` (``ewf_env.training.policy_file``, acting as SB3's ``predict`` does, bit for
+bit, without Stable-Baselines3), the statistics from ``vecnormalize.json``
+(``ewf_env.training.stats``) and the run's ``config.json``. An SB3 ``model.zip`` or a
+``vecnormalize.pkl`` holds pickled data, which runs code when read: they are read only with
+``trust=True`` (``--trust-model`` in the harness), otherwise ``UntrustedFileError`` says how to
+convert them. Every loading error names the file.
 """
 
 from __future__ import annotations
@@ -22,11 +24,14 @@ import numpy as np
 
 from ewf_env.core.wrappers import HoldSchedule
 from ewf_env.guidance.dynamics import wrap_angle
+from ewf_env.training import policy_file
 from ewf_env.training.config import TrainConfig
+from ewf_env.training.files import refuse_untrusted
 
 from .base import ObservationPolicy
 
-VECNORMALIZE_FILE = "vecnormalize.pkl"  # SB3's pickle, read only where the JSON is missing
+MODEL_NAME = "model"  # model.json + model.safetensors (training.policy_file); model.zip for SB3
+VECNORMALIZE_FILE = "vecnormalize.pkl"  # SB3's pickle, read only where the JSON is missing, if trusted
 VECNORMALIZE_JSON = "vecnormalize.json"  # the same statistics, safe to read (ewf_env.training.stats)
 CONFIG_FILE = "config.json"  # written by train.py beside the model
 SHIPPED_MODEL_DIR = Path(str(importlib.resources.files("ewf_env.assets") / "models"))
@@ -35,18 +40,22 @@ SHIPPED_MODEL_DIR = Path(str(importlib.resources.files("ewf_env.assets") / "mode
 def shipped_models() -> list[str]:
     """Names of the models shipped as package data (``assets/models/<name>/``), usable as
     ``residual:<name>`` from anywhere, an installed wheel included."""
-    return sorted(p.parent.name for p in SHIPPED_MODEL_DIR.glob("*/model.zip"))
+    return sorted(p.parent.name for p in SHIPPED_MODEL_DIR.glob(f"*/{MODEL_NAME}.json"))
 
 
 def _model_file(path: Path) -> Path:
-    if not path.exists() and len(path.parts) == 1 and (SHIPPED_MODEL_DIR / path.name / "model.zip").exists():
+    """The model's stem ``X`` (``X.json`` + ``X.safetensors``, or the SB3 ``X.zip``): ``path`` is
+    ``X`` with or without a suffix, a folder holding ``model.*``, or a shipped model's name."""
+    if not path.exists() and len(path.parts) == 1 and (SHIPPED_MODEL_DIR / path.name).is_dir():
         path = SHIPPED_MODEL_DIR / path.name  # a shipped model by name
     if path.is_dir():
-        path = path / "model.zip"
-    if not path.exists() and path.with_suffix(".zip").exists():
-        path = path.with_suffix(".zip")
-    if not path.exists():
-        raise FileNotFoundError(f"no SB3 model at {path} (shipped models, by name: {', '.join(shipped_models())})")
+        path = path / MODEL_NAME
+    path = policy_file.stem(path)
+    if not (policy_file.exists(path) or path.with_suffix(".zip").is_file()):
+        raise FileNotFoundError(
+            f"no model at {path} ({MODEL_NAME}.json + .safetensors, or an SB3 .zip; shipped models, "
+            f"by name: {', '.join(shipped_models())})"
+        )
     return path
 
 
@@ -94,12 +103,13 @@ def _stats_file(folder: Path) -> Path | None:
 
 
 class ResidualModelPolicy(ObservationPolicy):
-    """A PPO (or SAC) model's deterministic residual actions: ``model.predict(normalised obs, deterministic=True)``.
+    """A PPO (or SAC) model's deterministic residual actions: SB3's ``predict(normalised obs, deterministic=True)``.
 
     Args:
         env: a residual-mode env (``action_mode="residual"``): the model's actions are residuals on
             the env's EWF expert, so any other mode raises ``ValueError``.
-        path: the model saved by ``PPO.save`` (``.zip`` optional), or a folder holding ``model.zip``.
+        path: the model saved by ``train.py`` (``X.json`` + ``X.safetensors``, suffix optional), a
+            folder holding ``model.*``, or a shipped model's name (``shipped_models()``).
         vecnormalize: observation statistics. ``"auto"`` (default) loads ``vecnormalize.json``
             beside the model, or where there is none ``vecnormalize.pkl`` (warning: a pickle
             runs code when read, load it only from a trusted source; ``python -m
@@ -107,12 +117,13 @@ class ResidualModelPolicy(ObservationPolicy):
             A path loads that file (it must exist; for ``X.pkl`` the ``X.json`` beside it if
             there is one); None uses raw observations. Only observations are normalised (with
             the saved clip); rewards do not enter acting.
-        device: torch device for the model.
+        device: torch device for a trusted SB3 ``.zip`` (the safe format flies on the CPU).
+        trust: read an SB3 ``X.zip`` where no ``X.json`` is beside it, and a ``vecnormalize.pkl``
+            where no JSON is: both unpickle, which runs whatever code the file names. Without it
+            they raise ``UntrustedFileError`` (a ``ValueError``) naming the converter.
 
-    Load models only from trusted sources: the SB3 ``.zip`` holds pickled data, which runs code
-    when read (the JSON statistics and config.json do not). A missing model or statistics file
-    raises ``FileNotFoundError``, a corrupt one (zip, JSON, pickle) ``ValueError``, both naming
-    the file; without Stable-Baselines3 a ``ModuleNotFoundError`` says what to install.
+    A missing model or statistics file raises ``FileNotFoundError``, a corrupt one ``ValueError``,
+    both naming the file; without torch a ``ModuleNotFoundError`` says what to install.
 
     The model's observation and action shapes must match the env's (size of ``env.layout`` and
     (2,)). Actions are clipped to [-1, 1] and returned as float32. A model trained with
@@ -131,15 +142,12 @@ class ResidualModelPolicy(ObservationPolicy):
     name = "residual"
     rows_independent = False  # a torch matrix product over another batch size rounds differently
 
-    def __init__(self, env, path: str | Path, vecnormalize: str | Path | None = "auto", device: str = "cpu") -> None:
+    def __init__(
+        self, env, path: str | Path, vecnormalize: str | Path | None = "auto", device: str = "cpu", trust: bool = False
+    ) -> None:
         super().__init__(env)
         if self.mode != "residual":
             raise ValueError(f"ResidualModelPolicy needs an env with action_mode='residual', got {self.mode!r}")
-        from ewf_env.training.optional import train_extra
-
-        with train_extra("a residual policy (baselines.learned.ResidualModelPolicy)"):
-            from stable_baselines3 import PPO, SAC
-
         self.path = _model_file(Path(path))
         self.config = _train_config(self.path.parent)
         algo = str(self.config.get("algo", "ppo")).lower()
@@ -155,26 +163,48 @@ class ResidualModelPolicy(ObservationPolicy):
                     f"model {self.path} was trained with {key}={want!r}; this env has {key}={have!r}: "
                     "build the env with baselines.learned.model_env(scenario, path)"
                 )
-        try:
-            self.model = (SAC if algo == "sac" else PPO).load(str(self.path), device=device)
-        except Exception as exc:  # a corrupt zip raises anything: BadZipFile, KeyError, JSON or pickle errors
-            raise ValueError(
-                f"{self.path}: not a readable SB3 {algo.upper()} model ({type(exc).__name__}: {exc})"
-            ) from None
+        self.trust = trust
+        self.actor, obs_shape, act_shape = self._load_actor(algo, device)
         self.action_gain = self._action_gain()
-        obs_shape = tuple(self.model.observation_space.shape or ())
-        act_shape = tuple(self.model.action_space.shape or ())
         if obs_shape != (self.layout.size,) or act_shape != (2,):
             raise ValueError(
                 f"model {self.path} has observation shape {obs_shape} and action shape {act_shape}; "
                 f"this env needs ({self.layout.size},) and (2,)"
             )
+        self.observation_shape = obs_shape
         if vecnormalize == "auto":
             vecnormalize = _stats_file(self.path.parent)
         self.normaliser = None if vecnormalize is None else self._load_normaliser(Path(vecnormalize))
         self.action_repeat = int(self.config.get("action_repeat", 1))
         self._schedule = HoldSchedule(self.action_repeat)
         self._held: dict[str, np.ndarray] = {}
+
+    def _load_actor(self, algo: str, device: str):
+        """(actions of normalised observations, observation shape, action shape): from the safe
+        files, or from a trusted SB3 zip (the only path that needs Stable-Baselines3)."""
+        if policy_file.exists(self.path):
+            pf = policy_file.PolicyFile(self.path)
+            if "algo" in self.config and pf.spec["algo"] != algo:
+                raise ValueError(
+                    f"{pf.json_path}: a {pf.spec['algo']} model; {self.path.parent / CONFIG_FILE} says {algo}"
+                )
+            return policy_file.Actor(pf), (pf.spec["observation_size"],), (pf.spec["action_size"],)
+        zip_path = self.path.with_suffix(".zip")
+        if not self.trust:
+            raise refuse_untrusted(zip_path, "an SB3 model .zip")
+        from ewf_env.training.optional import train_extra
+
+        with train_extra("a residual policy from an SB3 .zip"):
+            from stable_baselines3 import PPO, SAC
+        warnings.warn(f"{zip_path}: unpickling a trusted SB3 model (trust=True)", UserWarning, stacklevel=3)
+        try:
+            model = (SAC if algo == "sac" else PPO).load(str(zip_path), device=device)
+        except Exception as exc:  # a corrupt zip raises anything: BadZipFile, KeyError, JSON or pickle errors
+            raise ValueError(
+                f"{zip_path}: not a readable SB3 {algo.upper()} model ({type(exc).__name__}: {exc})"
+            ) from None
+        shapes = tuple(model.observation_space.shape or ()), tuple(model.action_space.shape or ())
+        return (lambda obs: model.predict(obs, deterministic=True)[0]), *shapes
 
     def _action_gain(self) -> np.ndarray:
         """Per-component factor from the model's residual units to this env's."""
@@ -205,8 +235,8 @@ class ResidualModelPolicy(ObservationPolicy):
         """The statistics as ``ewf_env.training.stats.NormalizationStats`` (JSON preferred)."""
         from ewf_env.training.stats import read_stats
 
-        normaliser = read_stats(stats)
-        shape = tuple(self.model.observation_space.shape or ())
+        normaliser = read_stats(stats, trust=self.trust)
+        shape = self.observation_shape
         if normaliser.obs_mean.shape != shape:
             raise ValueError(
                 f"{stats}: statistics of observations of shape {normaliser.obs_mean.shape}; "
@@ -228,7 +258,7 @@ class ResidualModelPolicy(ObservationPolicy):
 
     def act_batch(self, obs: np.ndarray) -> np.ndarray:
         obs = np.atleast_2d(obs)
-        actions, _ = self.model.predict(self.normalise(obs), deterministic=True)
+        actions = self.actor(self.normalise(obs))
         actions = np.clip(np.asarray(actions, dtype=np.float64).reshape(obs.shape[0], 2), -1.0, 1.0)
         if np.any(self.action_gain != 1.0):
             actions = np.clip(actions * self.action_gain, -1.0, 1.0)

@@ -353,28 +353,31 @@ def test_residual_model_policy(tmp_path, res_env, abs_env):
             return self.observation_space.sample(), 0.0, False, False, {}
 
     model = PPO("MlpPolicy", Dummy(), n_steps=16, batch_size=16, policy_kwargs=dict(net_arch=[8]), seed=0, device="cpu")
-    model.save(tmp_path / "model.zip")
+    from ewf_env.training.policy_file import save_model
+    from ewf_env.training.stats import save_vecnormalize
+
+    save_model(model, tmp_path / "model.zip")  # + model.json + model.safetensors, what is read
     obs, _ = res_env.reset(seed=0)
     batch = np.stack([obs[a] for a in res_env.agents])
 
     plain = ResidualModelPolicy(res_env, tmp_path / "model")
     assert plain.normaliser is None
     expected, _ = model.predict(batch, deterministic=True)
-    assert np.allclose(plain.act_batch(batch), np.clip(expected, -1, 1), atol=1e-6)
+    assert np.array_equal(plain.act_batch(batch), np.clip(expected, -1, 1))  # SB3's, without SB3
 
     venv = VecNormalize(DummyVecEnv([Dummy]), norm_reward=False)
     venv.reset()
     for _ in range(5):
         venv.step(np.zeros((1, 2), dtype=np.float32))
     venv.obs_rms.mean[:] = batch.mean(axis=0)
-    venv.save(tmp_path / "vecnormalize.pkl")
+    save_vecnormalize(venv, tmp_path / "vecnormalize.pkl")
     policy = ResidualModelPolicy(res_env, tmp_path / "model.zip")
     assert policy.normaliser is not None
     expected, _ = model.predict(venv.normalize_obs(batch), deterministic=True)
     actions = policy.act(obs)
     got = np.stack([actions[a] for a in res_env.agents])
     assert got.dtype == np.float32 and got.shape == (5, 2) and np.abs(got).max() <= 1.0
-    assert np.allclose(got, np.clip(expected, -1, 1), atol=1e-6)
+    assert np.array_equal(got, np.clip(expected, -1, 1))
     assert not np.allclose(got, plain.act_batch(batch))
     heading, speed = policy.commands(batch)
     assert np.isfinite(heading).all() and (speed >= res_env.scenario.v_min).all()

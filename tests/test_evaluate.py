@@ -49,7 +49,7 @@ def test_cli_checks_its_arguments_before_flying_anything(tmp_path, capsys):
         (["--policies", "nosuch"], "unknown policy"),
         (["--policies", ","], "at least one policy"),
         (["--policies", "residual:"], "model path"),
-        (["--policies", f"residual:{tmp_path / 'missing.zip'}"], "no SB3 model"),
+        (["--policies", f"residual:{tmp_path / 'missing.zip'}"], "no model at"),
         (["--suite", "extreme"], "--suite"),
         (["--suite", "open", "--split", "test", "--episodes", "10", "--seed", "995"], "seeds"),
         (["--out", str(a_file)], "is a file"),
@@ -153,7 +153,7 @@ def test_shipped_models_are_found_by_name():
     from baselines.learned import _model_file, shipped_models
 
     assert "recommended" in shipped_models()
-    assert _model_file(Path("recommended")).name == "model.zip"
+    assert _model_file(Path("recommended")).name == "model"
     with pytest.raises(FileNotFoundError, match="shipped models, by name: .*recommended"):
         _model_file(Path("no_such_model"))
 

@@ -150,7 +150,7 @@ def test_train_with_a_teacher_fits_the_actor_and_saves_it(tmp_path, capsys):
     loss = summary["teacher_loss_per_epoch"]
     assert len(loss) == 2 and loss[1] < loss[0]  # the fit learns
     assert 0.0 < summary["teacher_active_fraction"] < 1.0
-    assert (out / "teacher" / "model.zip").exists() and (out / "teacher" / "vecnormalize.json").exists()
+    assert (out / "teacher" / "model.json").exists() and (out / "teacher" / "vecnormalize.json").exists()
     from baselines.learned import ResidualModelPolicy
     from ewf_env.suite import suite_scenario
 

@@ -406,6 +406,8 @@ def test_train_short_run_and_the_harness_loads_it(tmp_path):
     ]
     assert train.main(argv) == 0
     for name in (
+        "model.json",
+        "model.safetensors",
         "model.zip",
         "vecnormalize.pkl",
         "vecnormalize.json",
@@ -416,13 +418,17 @@ def test_train_short_run_and_the_harness_loads_it(tmp_path):
         "log/progress.csv",
         "eval/evaluations.npz",
         "train.monitor.csv",
+        "best/model.json",
+        "best/model.safetensors",
         "best/model.zip",
         "best/vecnormalize.pkl",
         "best/vecnormalize.json",
         "best/config.json",
     ):
         assert (out / name).exists(), name
-    assert list((out / "checkpoints").glob("ppo_*_steps.zip")) and list((out / "tb").iterdir())
+    ckpts = list((out / "checkpoints").glob("ppo_*_steps.zip"))
+    assert ckpts and all(p.with_suffix(".json").exists() and p.with_suffix(".safetensors").exists() for p in ckpts)
+    assert list((out / "tb").iterdir())
     ckpt_stats = sorted((out / "checkpoints").glob("ppo_vecnormalize_*_steps.pkl"))
     assert ckpt_stats and all(p.with_suffix(".json").exists() for p in ckpt_stats)
     from ewf_env.training.config import TrainConfig
@@ -454,24 +460,27 @@ def test_train_short_run_and_the_harness_loads_it(tmp_path):
     obs, _ = env.reset(seed=0)
     assert not np.abs(ResidualModelPolicy(env, zero).act(obs)["uav_0"]).any()
 
-    # --config replays the saved configuration; --resume continues from a checkpoint
+    # --config replays the saved configuration; --resume RUN continues it with its own options
     args = train.parse_args(["--config", str(out / "config.json"), "--out", str(tmp_path / "again")])
     assert args.n_uavs == [3] and args.residual_scale == 0.5 and args.net_arch == [128, 128] and args.seed == 3
-    ckpt = sorted((out / "checkpoints").glob("ppo_*_steps.zip"))[0]
-    assert (
-        train.main(
-            argv[:-4]
-            + ["--timesteps", "1000", "--resume", str(ckpt), "--out", str(out), "--verbose", "0", "--no-progress-bar"]
-        )
-        == 0
-    )
+    resumed = train.parse_args(["--resume", str(out), "--timesteps", "3000"])
+    assert resumed.out == out and resumed.to_dict() == {**args.to_dict(), "out": str(out), "config": None,
+                                                        "resume": str(out), "timesteps": 3000}  # fmt: skip
+    record = (out / "config.json").read_bytes()
+    done = json.loads((out / "model.json").read_text())["num_timesteps"]
+    assert train.main(["--resume", str(out), "--timesteps", str(done), "--no-progress-bar"]) == 2  # nothing left
+    assert train.main(["--resume", str(out), "--timesteps", "4000", "--no-progress-bar", "--verbose", "0"]) == 0
+    assert (out / "config.json").read_bytes() == record  # the run's record is kept
+    assert json.loads((out / f"config_from{done}.json").read_text())["timesteps"] == 4000
+    assert json.loads((out / "model.json").read_text())["num_timesteps"] >= 4000
+    assert (out / f"summary_from{done}.json").exists()
     assert list(out.glob("train_from*.monitor.csv")) and list(out.glob("eval_from*/evaluations.npz"))
 
 
-SHIPPED = Path(__file__).resolve().parent.parent / "assets" / "models" / "ppo_hard_n10_s0" / "model.zip"
+SHIPPED = Path(__file__).resolve().parent.parent / "assets" / "models" / "ppo_hard_n10_s0" / "model"
 
 
-SHIPPED_MODELS = sorted((ROOT / "assets" / "models").glob("*/model.zip"))
+SHIPPED_MODELS = sorted(p.with_suffix("") for p in (ROOT / "assets" / "models").glob("*/model.json"))
 
 
 @pytest.mark.parametrize("shipped", SHIPPED_MODELS, ids=[p.parent.name for p in SHIPPED_MODELS])

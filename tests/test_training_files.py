@@ -16,11 +16,12 @@ import numpy as np
 import pytest
 
 from ewf_env.training.config import TrainConfig, parse, parse_args
+from ewf_env.training.files import UntrustedFileError
 from ewf_env.training.optional import missing_train_extra, require_train, train_extra
 from ewf_env.training.stats import NormalizationStats, read_json, read_pickle, read_stats
 
 ROOT = Path(__file__).resolve().parent.parent
-MODELS = sorted(p.parent for p in (ROOT / "assets" / "models").glob("*/model.zip"))
+MODELS = sorted(p.parent for p in (ROOT / "assets" / "models").glob("*/model.json"))
 HARD_MODEL = ROOT / "assets" / "models" / "ppo_hard_n10_s0"  # the default (inertial) layout: hard_example fits
 
 
@@ -87,7 +88,7 @@ def test_config_fields_are_the_keys_of_a_shipped_config_json():
     shipped = json.loads((ROOT / "assets" / "models" / "recommended" / "config.json").read_text())
     options = [k for k in shipped if k not in ("observation", "resolved")]
     # options newer than the shipped model (their defaults apply to it)
-    added: set[str] = set()
+    added: set[str] = {"trust_model"}
     assert [k for k in TrainConfig().to_dict() if k not in added] == options  # same keys, same order
     cfg = TrainConfig.from_json(ROOT / "assets" / "models" / "recommended" / "config.json")
     assert cfg.observation_frame == "body" and cfg.n_uavs == [5, 6, 7, 8, 9, 10] and cfg.batch_size == 2304
@@ -181,11 +182,15 @@ def test_config_file_errors_name_the_file(tmp_path, capsys):
 
 # -- JSON statistics --------------------------------------------------------------------------------
 @pytest.mark.parametrize("folder", MODELS, ids=[p.name for p in MODELS])
-def test_shipped_json_statistics_equal_their_pickles(folder):
-    safe, pickled = read_json(folder / "vecnormalize.json"), read_pickle(folder / "vecnormalize.pkl", warn=False)
-    assert safe.to_dict() == pickled.to_dict()
-    x = np.random.default_rng(0).normal(scale=5, size=(9, safe.obs_mean.size)).astype(np.float32)
-    assert np.array_equal(safe.normalize_obs(x), pickled.normalize_obs(x))
+def test_shipped_models_are_safe_files_only(folder):
+    """Nothing shipped unpickles: model.json + model.safetensors, vecnormalize.json, config.json."""
+    assert not list(folder.glob("*.zip")) and not list(folder.glob("*.pkl"))
+    pytest.importorskip("safetensors")
+    from ewf_env.training.policy_file import PolicyFile
+
+    pf = PolicyFile(folder / "model")
+    assert pf.spec["observation_size"] == read_json(folder / "vecnormalize.json").obs_mean.size
+    assert pf.spec["algo"] == json.loads((folder / "config.json").read_text())["algo"]
 
 
 def test_statistics_match_vecnormalize_bit_for_bit_and_rebuild_it(tmp_path):
@@ -229,8 +234,10 @@ def test_statistics_file_errors_name_the_file(tmp_path):
         with pytest.raises(ValueError, match=f"{name}: "):
             read_stats(tmp_path / name)
     (tmp_path / "bad.pkl").write_bytes(b"\x80\x04garbage")
+    with pytest.raises(UntrustedFileError, match="bad.pkl: a VecNormalize pickle holds pickled data"):
+        read_stats(tmp_path / "bad.pkl")  # not even opened
     with pytest.warns(UserWarning, match="runs code"), pytest.raises(ValueError, match="bad.pkl: not a readable"):
-        read_stats(tmp_path / "bad.pkl")
+        read_stats(tmp_path / "bad.pkl", trust=True)
     with pytest.raises(FileNotFoundError, match="nothing.json"):
         read_stats(tmp_path / "nothing.json")
     with pytest.raises(ValueError, match="x.pkl: not the VecNormalize"):
@@ -239,7 +246,7 @@ def test_statistics_file_errors_name_the_file(tmp_path):
     assert NormalizationStats.from_dict(good.to_dict()).to_dict() == good.to_dict()
 
 
-def _model_folder(tmp_path, keep=("model.zip", "config.json", "vecnormalize.json", "vecnormalize.pkl")):
+def _model_folder(tmp_path, keep=("model.json", "model.safetensors", "config.json", "vecnormalize.json")):
     folder = tmp_path / "model"
     folder.mkdir()
     for name in keep:
@@ -247,58 +254,105 @@ def _model_folder(tmp_path, keep=("model.zip", "config.json", "vecnormalize.json
     return folder
 
 
-def test_loader_prefers_json_and_warns_on_a_pickle(tmp_path):
+def _sb3_files(folder: Path, size: int):
+    """A trusted SB3 model.zip + vecnormalize.pkl in ``folder`` (the formats train.py also writes)."""
+    import gymnasium
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    class Box(gymnasium.Env):
+        observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (size,), np.float32)
+        action_space = gymnasium.spaces.Box(-1, 1, (2,), np.float32)
+
+        def reset(self, seed=None, options=None):
+            return np.zeros(size, np.float32), {}
+
+        def step(self, action):
+            return np.ones(size, np.float32), 0.0, False, False, {}
+
+    venv = VecNormalize(DummyVecEnv([Box]), norm_reward=False)
+    venv.reset()
+    venv.step(np.zeros((1, 2), np.float32))
+    PPO("MlpPolicy", venv, n_steps=8, batch_size=8, policy_kwargs=dict(net_arch=[8]), seed=0).save(folder / "model.zip")
+    venv.save(str(folder / "vecnormalize.pkl"))
+    return venv
+
+
+def test_loader_reads_safe_files_and_refuses_pickles_unless_trusted(tmp_path):
     pytest.importorskip("stable_baselines3")
     from baselines.learned import ResidualModelPolicy
     from ewf_env.core.formation_env import EWFFormationEnv
+    from ewf_env.training.policy_file import convert
 
     env = EWFFormationEnv("hard_example")
+    obs, _ = env.reset(seed=0)
+    batch = np.stack([obs[a] for a in env.agents])
     folder = _model_folder(tmp_path)
     (folder / "vecnormalize.pkl").write_bytes(b"not a pickle")  # never read while the JSON is there
+    (folder / "model.zip").write_bytes(b"not a zip")  # nor this, while model.json is
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         policy = ResidualModelPolicy(env, folder)
-    obs, _ = env.reset(seed=0)
-    batch = np.stack([obs[a] for a in env.agents])
     assert np.array_equal(policy.normalise(batch), read_json(HARD_MODEL / "vecnormalize.json").normalize_obs(batch))
-    only_pkl = tmp_path / "only_pkl"
-    shutil.copytree(HARD_MODEL, only_pkl, ignore=shutil.ignore_patterns("*.json"))
-    shutil.copy(HARD_MODEL / "config.json", only_pkl / "config.json")
-    with pytest.warns(UserWarning, match="vecnormalize.pkl: reading a pickle, which runs code"):
-        old = ResidualModelPolicy(env, only_pkl)
-    assert np.array_equal(old.act_batch(batch), policy.act_batch(batch))
+    old = tmp_path / "old"  # a run of ewf-env <= 0.4: SB3's files only
+    old.mkdir()
+    _sb3_files(old, env.layout.size)
+    for name in ("model.zip", "vecnormalize.pkl"):
+        with pytest.raises(UntrustedFileError, match=f"{name}: .* holds pickled data.*python -m ewf_env.training"):
+            ResidualModelPolicy(env, old)
+        if name == "model.zip":
+            convert(old / "model.zip")
+    with pytest.warns(UserWarning, match="vecnormalize.pkl: reading a pickle"):
+        trusted = ResidualModelPolicy(env, old, trust=True)
+    (old / "model.json").unlink()  # now the zip is all there is
+    with pytest.warns(UserWarning, match="trusted SB3 model"), pytest.warns(UserWarning, match="reading a pickle"):
+        zipped = ResidualModelPolicy(env, old / "model.zip", trust=True)
+    assert np.array_equal(trusted.act_batch(batch), zipped.act_batch(batch))  # the safe copy acts as the zip
     env.close()
 
 
 def test_loader_errors_name_the_file(tmp_path):
-    pytest.importorskip("stable_baselines3")
+    pytest.importorskip("safetensors")
     from baselines.learned import ResidualModelPolicy, model_observation
     from ewf_env.core.formation_env import EWFFormationEnv
 
     env = EWFFormationEnv("hard_example")
     folder = _model_folder(tmp_path)
-    with pytest.raises(FileNotFoundError, match="missing.zip"):
+    with pytest.raises(FileNotFoundError, match="missing"):
         ResidualModelPolicy(env, tmp_path / "missing.zip")
     with pytest.raises(FileNotFoundError, match="none.json"):
         ResidualModelPolicy(env, folder, vecnormalize=tmp_path / "none.json")
     (folder / "vecnormalize.json").write_text("{truncated")
     with pytest.raises(ValueError, match="vecnormalize.json: not a JSON file"):
         ResidualModelPolicy(env, folder)
-    (folder / "vecnormalize.json").unlink()
-    (folder / "vecnormalize.pkl").write_bytes(b"\x80\x04\x95garbage")
-    with (
-        pytest.warns(UserWarning, match="runs code"),
-        pytest.raises(ValueError, match="vecnormalize.pkl: not a readable"),
-    ):
-        ResidualModelPolicy(env, folder)
-    (folder / "vecnormalize.pkl").unlink()
     short = json.loads((HARD_MODEL / "vecnormalize.json").read_text())
     short["obs_rms"].update(mean=[0.0] * 3, var=[1.0] * 3)
     (folder / "vecnormalize.json").write_text(json.dumps(short))
     with pytest.raises(ValueError, match=r"vecnormalize.json: statistics of observations of shape \(3,\)"):
         ResidualModelPolicy(env, folder)
-    (folder / "model.zip").write_bytes((HARD_MODEL / "model.zip").read_bytes()[:5000])
-    with pytest.raises(ValueError, match="model.zip: not a readable SB3 PPO model"):
+    shutil.copy(HARD_MODEL / "vecnormalize.json", folder / "vecnormalize.json")
+    weights = (HARD_MODEL / "model.safetensors").read_bytes()
+    spec = json.loads((HARD_MODEL / "model.json").read_text())
+    for name, data, words in (
+        ("model.safetensors", weights[:5000], "model.safetensors: not a readable safetensors file"),
+        ("model.safetensors", b"\xff" * 8 + weights[8:], "model.safetensors: not a readable safetensors file"),
+        ("model.json", "{", "model.json: not valid JSON"),
+        ("model.json", json.dumps({**spec, "version": 7}), "model.json: not a ewf_env.policy file of version 1"),
+        ("model.json", json.dumps({**spec, "activation": "gelu"}), "activation one of"),
+        ("model.json", json.dumps({**spec, "actor": spec["actor"][1:]}), "does not name the actor layers"),
+        ("model.json", json.dumps({**spec, "observation_size": 3}), "does not take 3 inputs"),
+        ("model.json", '{"format": 1, "format": 2}', "model.json: .*format.*twice"),
+    ):
+        (folder / name).write_bytes(data if isinstance(data, bytes) else data.encode())
+        with pytest.raises(ValueError, match=words):
+            ResidualModelPolicy(env, folder)
+        shutil.copy(HARD_MODEL / name, folder / name)
+    from safetensors.numpy import load_file, save_file
+
+    tensors = load_file(HARD_MODEL / "model.safetensors")
+    tensors["policy/action_net.weight"][0, 0] = np.nan
+    save_file(tensors, folder / "model.safetensors")
+    with pytest.raises(ValueError, match="layer policy/action_net is not finite"):
         ResidualModelPolicy(env, folder)
     (folder / "config.json").write_text("{")
     for call in (lambda: ResidualModelPolicy(env, folder), lambda: model_observation(folder)):
@@ -307,27 +361,56 @@ def test_loader_errors_name_the_file(tmp_path):
     env.close()
 
 
-def test_resume_files_prefer_json_and_name_what_is_missing(tmp_path):
+def test_resume_files_take_the_latest_and_refuse_untrusted_zips(tmp_path):
     from ewf_env.training.algo import resume_files, saved_timesteps
 
     ckpt = tmp_path / "checkpoints"
     ckpt.mkdir()
     (ckpt / "ppo_100_steps.zip").write_bytes(b"zip")
-    with pytest.raises(FileNotFoundError, match=r"_100_steps.json \(or ppo_vecnormalize_100_steps.pkl\)"):
+    with pytest.raises(UntrustedFileError, match="ppo_100_steps.zip: an SB3 model .zip"):
         resume_files(ckpt / "ppo_100_steps.zip")
-    (ckpt / "ppo_vecnormalize_100_steps.pkl").write_bytes(b"pkl")
-    assert resume_files(ckpt / "ppo_100_steps.zip").stats.name == "ppo_vecnormalize_100_steps.pkl"  # an old run
-    (ckpt / "ppo_vecnormalize_100_steps.json").write_text("{}")
-    files = resume_files(ckpt / "ppo_100_steps.zip")
-    assert files.stats.name == "ppo_vecnormalize_100_steps.json" and files.buffer is None
-    folder = _model_folder(tmp_path, keep=("model.zip", "vecnormalize.json"))
-    assert resume_files(folder) == (folder / "model.zip", folder / "vecnormalize.json", None)
-    with pytest.raises(FileNotFoundError, match="nothing/model.zip"):
+    with pytest.raises(FileNotFoundError, match=r"no model in .*--trust-model"):
+        resume_files(tmp_path)
+    spec = json.loads((HARD_MODEL / "model.json").read_text())
+    for steps in (100, 300, 200):
+        (ckpt / f"ppo_{steps}_steps.json").write_text(json.dumps({**spec, "num_timesteps": steps}))
+        (ckpt / f"ppo_{steps}_steps.safetensors").write_bytes(b"")
+    with pytest.raises(FileNotFoundError, match=r"_300_steps.json \(or ppo_vecnormalize_300_steps.pkl\)"):
+        resume_files(tmp_path)
+    (ckpt / "ppo_vecnormalize_300_steps.json").write_text("{}")
+    files = resume_files(tmp_path)  # a run folder killed between checkpoints: its latest one
+    assert files == (ckpt / "ppo_300_steps", ckpt / "ppo_vecnormalize_300_steps.json", None, 300)
+    folder = _model_folder(tmp_path, keep=("model.json", "model.safetensors", "vecnormalize.json"))
+    assert resume_files(folder) == (folder / "model", folder / "vecnormalize.json", None, spec["num_timesteps"])
+    with pytest.raises(FileNotFoundError, match="nothing/model.json"):
         resume_files(tmp_path / "nothing" / "model.zip")
     pytest.importorskip("stable_baselines3")
-    assert saved_timesteps(folder / "model.zip") > 0
-    with pytest.raises(ValueError, match="ppo_100_steps.zip: not a readable SB3 model"):
-        saved_timesteps(ckpt / "ppo_100_steps.zip")
+    (ckpt / "old_5_steps.zip").write_bytes(b"zip")
+    with pytest.raises(ValueError, match="old_5_steps.zip: not a readable SB3 model"):
+        saved_timesteps(ckpt / "old_5_steps", trust=True)
+
+
+def test_restore_puts_back_what_sb3_load_does(tmp_path):
+    """train.py --resume from the safe files: the same tensors and optimizer state as PPO.load."""
+    pytest.importorskip("stable_baselines3")
+    import torch
+    from stable_baselines3 import PPO
+
+    from ewf_env.training import policy_file
+
+    venv = _sb3_files(tmp_path, 5)
+    trained = PPO.load(tmp_path / "model.zip", env=venv, device="cpu")
+    trained.learn(16)  # optimizer moments that are not zero
+    policy_file.save_model(trained, tmp_path / "model.zip")
+    loaded = PPO.load(tmp_path / "model.zip", device="cpu")
+    fresh = PPO("MlpPolicy", trained.env, n_steps=8, batch_size=8, policy_kwargs=dict(net_arch=[8]))
+    policy_file.restore(fresh, policy_file.PolicyFile(tmp_path / "model"))
+    a, b = loaded.policy.state_dict(), fresh.policy.state_dict()
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    oa, ob = loaded.policy.optimizer.state_dict(), fresh.policy.optimizer.state_dict()
+    assert oa["param_groups"] == ob["param_groups"]
+    assert all(torch.equal(oa["state"][i][k], ob["state"][i][k]) for i in oa["state"] for k in oa["state"][i])
+    assert fresh.num_timesteps == loaded.num_timesteps == 16
 
 
 # -- missing optional dependencies ----------------------------------------------------------------------
@@ -382,10 +465,14 @@ def test_missing_training_libraries_name_the_extra(fresh_modules, tmp_path, miss
     with pytest.raises(ModuleNotFoundError) as exc:
         train.main(["--out", str(tmp_path / "run"), "--timesteps", "10"])
     _assert_hint(exc.value, "train.py needs", missing)
-    with pytest.raises(ModuleNotFoundError) as exc:
-        ResidualModelPolicy(env, HARD_MODEL)
+    if missing == "torch":
+        with pytest.raises(ModuleNotFoundError) as exc:
+            ResidualModelPolicy(env, HARD_MODEL)
+        _assert_hint(exc.value, "a model in the safe format needs", missing)
+    else:  # the safe format flies without Stable-Baselines3
+        obs, _ = env.reset(seed=0)
+        assert set(ResidualModelPolicy(env, HARD_MODEL).act(obs)) == set(env.agents)
     env.close()
-    _assert_hint(exc.value, "residual policy", missing)
 
 
 def test_other_missing_modules_propagate_unchanged(monkeypatch):
@@ -433,7 +520,8 @@ def test_bad_statistics_and_model_configs_are_refused_naming_the_file(tmp_path):
 def test_run_files_are_written_whole_or_not_at_all(tmp_path):
     import errno
 
-    from ewf_env.training.files import save_model, write_text
+    from ewf_env.training.files import write_text
+    from ewf_env.training.policy_file import save_model
 
     class DiskFull:  # an SB3 model whose save writes half the file, then the disk is full
         def save(self, path):

@@ -52,7 +52,7 @@ def test_wheel_installs_and_reproduces_the_paper_outside_the_checkout(tmp_path):
         "assert 'paper' in scenario_names(), scenario_names();"
         "e = parallel_env('paper'); e.reset(seed=0); e.close();"
         "m = r.files('ewf_env.assets') / 'models' / 'recommended';"
-        "assert (m / 'model.zip').is_file() and (m / 'config.json').is_file();"
+        "assert (m / 'model.json').is_file() and (m / 'model.safetensors').is_file() and (m / 'config.json').is_file();"
         "print(ewf_env.__file__)"
     )
     where = _run([str(py), "-c", check], cwd=elsewhere)

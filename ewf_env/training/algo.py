@@ -6,10 +6,13 @@ install hint of ``ewf_env.training.optional`` when missing).
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 from typing import Any, NamedTuple
 
+from . import policy_file
+from .files import refuse_untrusted
 from .optional import train_extra
 from .stats import PICKLE_NAME, safe_path
 
@@ -84,43 +87,73 @@ def new_model(cfg, venv):
 
 
 class ResumeFiles(NamedTuple):
-    model: Path  # the .zip
+    model: Path  # the model's stem X: X.json + X.safetensors, or (trusted only) X.zip
     stats: Path  # its VecNormalize statistics: the .json, or the .pkl where no .json was written
     buffer: Path | None  # the SAC replay buffer .pkl, if there is one
+    timesteps: int  # the agent-steps the model was trained for
 
 
-def resume_files(path: Path) -> ResumeFiles:
-    """The model, statistics and replay buffer of a checkpoint ``PREFIX_N_steps.zip`` (beside it
-    ``PREFIX_vecnormalize_N_steps.json``/``.pkl``), of another ``.zip`` (``vecnormalize.*`` in its
-    folder) or of a folder (``model.zip``, ``vecnormalize.*``)."""
-    path = Path(path)
-    if path.is_dir():
-        model, stats, buffer = path / "model.zip", path / PICKLE_NAME, path / "replay_buffer.pkl"
-    else:
-        m = re.fullmatch(r"(.*)_(\d+)_steps\.zip", path.name)
-        if m is None:
-            model, stats, buffer = path, path.parent / PICKLE_NAME, path.parent / "replay_buffer.pkl"
-        else:
-            prefix, steps = m.groups()
-            model = path
-            stats = path.parent / f"{prefix}_vecnormalize_{steps}_steps.pkl"
-            buffer = path.parent / f"{prefix}_replay_buffer_{steps}_steps.pkl"
-    if safe_path(stats).exists():
-        stats = safe_path(stats)
-    if not model.exists():
-        raise FileNotFoundError(f"--resume: {model} does not exist")
-    if not stats.exists():
-        raise FileNotFoundError(f"--resume: {safe_path(stats)} (or {stats.name}) does not exist")
-    return ResumeFiles(model, stats, buffer if buffer.exists() else None)
+def _checkpoint_files(model: Path) -> tuple[Path, Path]:
+    """(statistics, replay buffer) of a model's stem: beside a checkpoint ``PREFIX_N_steps``,
+    ``PREFIX_vecnormalize_N_steps.pkl``; beside any other model, ``vecnormalize.pkl``."""
+    m = re.fullmatch(r"(.*)_(\d+)_steps", model.name)
+    if m is None:
+        return model.parent / PICKLE_NAME, model.parent / "replay_buffer.pkl"
+    prefix, steps = m.groups()
+    return (
+        model.parent / f"{prefix}_vecnormalize_{steps}_steps.pkl",
+        model.parent / f"{prefix}_replay_buffer_{steps}_steps.pkl",
+    )
 
 
-def saved_timesteps(model_zip: Path) -> int:
-    """``num_timesteps`` stored in an SB3 model .zip (a trusted file: it holds pickled data)."""
+def saved_timesteps(model: Path, trust: bool = False) -> int:
+    """``num_timesteps`` of a model's stem: from ``X.json``, or from a trusted ``X.zip``."""
+    if policy_file.exists(model):
+        try:
+            return int(json.loads(model.with_suffix(".json").read_text(encoding="utf-8"))["num_timesteps"])
+        except (ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
+            raise ValueError(f"{model.with_suffix('.json')}: no num_timesteps ({exc})") from None
+    if not trust:
+        raise refuse_untrusted(model.with_suffix(".zip"), "an SB3 model .zip")
     with train_extra("train.py"):
         from stable_baselines3.common.save_util import load_from_zip_file
 
     try:
-        data, _, _ = load_from_zip_file(str(model_zip), load_data=True, device="cpu")
+        data, _, _ = load_from_zip_file(str(model.with_suffix(".zip")), load_data=True, device="cpu")
         return int(data["num_timesteps"])
     except Exception as exc:  # a corrupt zip raises anything (BadZipFile, KeyError, JSON, pickle errors)
-        raise ValueError(f"{model_zip}: not a readable SB3 model ({type(exc).__name__}: {exc})") from None
+        raise ValueError(
+            f"{model.with_suffix('.zip')}: not a readable SB3 model ({type(exc).__name__}: {exc})"
+        ) from None
+
+
+def resume_files(path: Path, trust: bool = False) -> ResumeFiles:
+    """What ``--resume path`` continues from. A folder: the latest (most agent-steps) of its
+    ``model`` and of ``checkpoints/*_steps``, so that a run killed between checkpoints resumes
+    from its last one. Otherwise one model (``X``, ``X.json`` or ``X.zip``; a checkpoint's
+    statistics are beside it). Without ``trust`` only the safe files are read."""
+    path = Path(path)
+    if path.is_dir():
+        found = [
+            m
+            for m in [path / "model", *(p.with_suffix("") for p in (path / "checkpoints").glob("*_steps.*"))]
+            if policy_file.exists(m) or (trust and m.with_suffix(".zip").is_file())
+        ]
+        if not found:
+            raise FileNotFoundError(
+                f"--resume: no model in {path} (model.json + model.safetensors, or checkpoints/*_steps.json"
+                + ("; or an SB3 .zip with --trust-model)" if not trust else ")")
+            )
+        model = max(sorted(set(found)), key=lambda m: saved_timesteps(m, trust))
+    else:
+        model = policy_file.stem(path)
+        if not (policy_file.exists(model) or model.with_suffix(".zip").is_file()):
+            raise FileNotFoundError(f"--resume: no model {model}.json + .safetensors (or {model.name}.zip)")
+        if not (policy_file.exists(model) or trust):
+            raise refuse_untrusted(model.with_suffix(".zip"), "an SB3 model .zip")
+    stats, buffer = _checkpoint_files(model)
+    if safe_path(stats).exists():
+        stats = safe_path(stats)
+    elif not stats.exists():
+        raise FileNotFoundError(f"--resume: {safe_path(stats)} (or {stats.name}) does not exist")
+    return ResumeFiles(model, stats, buffer if buffer.exists() else None, saved_timesteps(model, trust))

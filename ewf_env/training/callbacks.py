@@ -1,6 +1,7 @@
 """train.py's SB3 callbacks, and ``make_callbacks``, which puts together the ones a run asks for.
 
 - ``StopOnTime``: ends learning after ``--time-budget`` minutes of wall clock;
+- ``StopOnSignal``: ends learning at the next step after SIGINT or SIGTERM, so the run is saved;
 - ``CriticWarmup``: the first ``--critic-warmup`` PPO updates train the critic only;
 - ``Checkpoints``: SB3's ``CheckpointCallback``, also writing the statistics as JSON;
 - ``TimedEval``: ``EvalCallback`` that counts the wall time it spends;
@@ -10,15 +11,21 @@
 
 from __future__ import annotations
 
+import json
+import signal
+import sys
+import threading
 import time
 from pathlib import Path
+from typing import Any
 
 from .optional import train_extra
 
 with train_extra("ewf_env.training.callbacks"):
     from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
 
-from .files import atomic_path, save_model, write_text
+from .files import atomic_path, write_text
+from .policy_file import save_model
 from .stats import PICKLE_NAME, save_vecnormalize
 
 
@@ -31,6 +38,40 @@ class StopOnTime(BaseCallback):
 
     def _on_step(self) -> bool:
         return time.perf_counter() < self.deadline
+
+
+class StopOnSignal(BaseCallback):
+    """SIGINT (Ctrl-C) or SIGTERM ends learning at the next step, and train.py then saves the
+    model, statistics and summary as at a normal end (``summary.json``'s ``"stopped_by"``). A
+    second signal interrupts at once. The handlers are set in the main thread only, for the
+    time of ``learn``."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.stopped_by: str | None = None
+        self._previous: dict[int, Any] = {}
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.stopped_by is not None:
+            self._restore()
+            raise KeyboardInterrupt
+        self.stopped_by = signal.Signals(signum).name
+        print(f"{self.stopped_by}: saving the run after this step (again to stop at once)", file=sys.stderr, flush=True)
+
+    def _on_training_start(self) -> None:
+        if threading.current_thread() is threading.main_thread():
+            self._previous = {s: signal.signal(s, self._handle) for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def _restore(self) -> None:
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
+        self._previous = {}
+
+    def _on_step(self) -> bool:
+        return self.stopped_by is None
+
+    def _on_training_end(self) -> None:
+        self._restore()
 
 
 class CriticWarmup(BaseCallback):
@@ -62,11 +103,16 @@ class CriticWarmup(BaseCallback):
 
 
 class Checkpoints(CheckpointCallback):
-    """``CheckpointCallback`` that writes ``PREFIX_vecnormalize_N_steps.json`` beside the pickle."""
+    """``CheckpointCallback`` that also writes the safe files: ``PREFIX_N_steps.json`` +
+    ``.safetensors`` beside the zip, ``PREFIX_vecnormalize_N_steps.json`` beside the pickle."""
+
+    def __init__(self, *args: Any, observation: dict | None = None, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.observation = observation
 
     def _on_step(self) -> bool:  # SB3's, every file written atomically (training.files)
         if self.n_calls % self.save_freq == 0:
-            save_model(self.model, self._checkpoint_path(extension="zip"))
+            save_model(self.model, self._checkpoint_path(extension="zip"), self.observation)
             if self.save_replay_buffer and getattr(self.model, "replay_buffer", None) is not None:
                 with atomic_path(self._checkpoint_path("replay_buffer_", extension="pkl")) as tmp:
                     self.model.save_replay_buffer(tmp)
@@ -119,8 +165,8 @@ class TimedEval(EvalCallback):
 
 
 class SaveBest(BaseCallback):
-    """On a new best validation reward: ``folder/{model.zip, vecnormalize.pkl, vecnormalize.json,
-    config.json}`` (config.json a copy of the run's ``config_file``)."""
+    """On a new best validation reward: ``folder/{model.json, model.safetensors, model.zip,
+    vecnormalize.json, vecnormalize.pkl, config.json}`` (config.json a copy of the run's ``config_file``)."""
 
     def __init__(self, folder: Path, config_file: Path) -> None:
         super().__init__()
@@ -128,7 +174,8 @@ class SaveBest(BaseCallback):
 
     def _on_step(self) -> bool:
         self.folder.mkdir(parents=True, exist_ok=True)
-        save_model(self.model, self.folder / "model.zip")
+        observation = json.loads(self.config_file.read_text(encoding="utf-8")).get("observation")
+        save_model(self.model, self.folder / "model.zip", observation)
         save_vecnormalize(self.model.get_vec_normalize_env(), self.folder / PICKLE_NAME)
         write_text(self.folder / "config.json", self.config_file.read_text(encoding="utf-8"))
         return True
@@ -139,9 +186,10 @@ def make_callbacks(cfg, train_num_envs: int, eval_env, config_file: Path, eval_d
     agent-steps become calls of the vec env (``// train_num_envs``); ``config_file`` (the run's
     config.json) is copied to ``best/``."""
     from .diagnostics import make_callback
+    from .envs import observation_config
 
     out = Path(cfg.out)
-    callbacks = [make_callback(), PhaseTimer()]
+    callbacks = [make_callback(), PhaseTimer(), StopOnSignal()]
     if cfg.time_budget is not None:
         callbacks.append(StopOnTime(cfg.time_budget))
     if cfg.critic_warmup > 0 and cfg.algo == "ppo":
@@ -154,6 +202,7 @@ def make_callbacks(cfg, train_num_envs: int, eval_env, config_file: Path, eval_d
                 name_prefix=cfg.algo,
                 save_vecnormalize=True,
                 save_replay_buffer=cfg.algo == "sac",
+                observation=observation_config(cfg),
             )
         )
     evaluator = None

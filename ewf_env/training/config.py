@@ -82,15 +82,22 @@ class RunOptions:
     backend: str = opt("sb3", "sb3: Stable-Baselines3 in this process; rllib: PPO on Ray RLlib", ["sb3", "rllib"])
     timesteps: int = opt(
         1_000_000,
-        "agent-steps to train (one UAV for one 0.02 s step is one timestep); with --resume, this many more",
+        "agent-steps to train (one UAV for one 0.02 s step is one timestep); with --resume, the run's total "
+        "(by default the resumed run's own --timesteps: an interrupted run is finished)",
     )
     seed: int = opt(0, "seeds python, numpy, torch and the field streams")
     out: Path | None = opt(None, "output folder (None: runs/ALGO_TIER_sSEED)")
     config: Path | None = opt(None, "JSON file of option values (e.g. a saved config.json)")
     resume: Path | None = opt(
         None,
-        "continue from a checkpoint .zip (its *_vecnormalize_*.json or .pkl beside it) "
-        "or a folder with model.zip + vecnormalize.json (or .pkl)",
+        "continue a run: its folder (the latest of its model and checkpoints) or one checkpoint; the "
+        "run's own config.json gives every option (those given here win), --out defaults to the run, "
+        "and the resumed segment's options go to config_fromN.json (config.json is kept)",
+    )
+    trust_model: bool = opt(
+        False,
+        "read SB3 .zip models and pickles where the safe files (model.json + .safetensors, "
+        "vecnormalize.json) are missing: unpickling runs whatever code the file names, so trusted files only",
     )
     time_budget: float | None = opt(
         None, "stop after this many minutes of wall clock (the budget of an ablation arm), or at --timesteps"
@@ -399,12 +406,20 @@ def build_parser(doc: str | None = None) -> argparse.ArgumentParser:
 
 
 def parse(argv: list[str] | None = None, doc: str | None = None) -> argparse.Namespace:
-    """The raw options: built-in defaults < ``--config FILE`` (a saved config.json; its ``config``
-    and ``resume`` are dropped: a saved configuration neither chains nor resumes again) < argv."""
+    """The raw options: built-in defaults < ``--config FILE`` (a saved config.json; its ``config``,
+    ``resume`` and ``trust_model`` are dropped: a saved configuration neither chains, resumes nor
+    trusts again) < argv. ``--resume RUN`` without ``--config`` reads RUN's config.json, and its
+    ``out`` is RUN."""
     parser = build_parser(doc)
     pre = argparse.ArgumentParser(add_help=False)
     pre.add_argument("--config", type=Path, default=None)
-    config_path = pre.parse_known_args(argv)[0].config
+    pre.add_argument("--resume", type=Path, default=None)
+    known = pre.parse_known_args(argv)[0]
+    config_path, run = known.config, None
+    if known.resume is not None:  # the run's own options: nothing to repeat
+        run = run_folder(known.resume)  # None: a model outside a run, the options as given
+        if run is not None and config_path is None:
+            config_path = run / "config.json"
     if config_path is not None:
         try:
             cfg = read_json(config_path)
@@ -419,10 +434,22 @@ def parse(argv: list[str] | None = None, doc: str | None = None) -> argparse.Nam
         unknown = sorted(set(cfg) - set(PART_OF))
         if unknown:
             parser.error(f"{config_path}: unknown option(s) {unknown}")
-        for key in ("config", "resume"):
+        for key in ("config", "resume", "trust_model"):
             cfg.pop(key, None)
+        if known.resume is not None and run is not None:
+            cfg["out"] = run  # where the run is now, not where config.json says it was written
         parser.set_defaults(**cfg)
     return parser.parse_args(argv)
+
+
+def run_folder(path: str | Path) -> Path | None:
+    """The run a ``--resume`` path belongs to: the nearest folder from it up two levels
+    (``RUN``, ``RUN/best/model``, ``RUN/checkpoints/ppo_N_steps.json``) holding config.json."""
+    path = Path(path)
+    for folder in [path, *path.parents][:3]:
+        if (folder / "config.json").is_file():
+            return folder
+    return None
 
 
 def parse_args(argv: list[str] | None = None, doc: str | None = None) -> TrainConfig:

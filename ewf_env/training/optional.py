@@ -14,7 +14,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from types import ModuleType
 
-TRAIN_MODULES = ("torch", "stable_baselines3")  # what the train extra provides (torch first)
+TRAIN_MODULES = ("torch", "stable_baselines3", "safetensors")  # what the train extra provides (torch first)
 INSTALL_HINT = (
     "install torch first as the CPU build, pip install torch==2.13.0 (an unpinned torch pulls a "
     "multi-GB CUDA build), then the train extra, pip install 'ewf-env[train]' "

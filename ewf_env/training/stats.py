@@ -19,8 +19,7 @@ gives bit for bit what the ``VecNormalize`` gave. Reading needs numpy only; ``to
 ``python -m ewf_env.training.stats PATH/vecnormalize.pkl ...`` (trusted pickles only).
 
 Every reading error names the file (``FileNotFoundError``, or ``ValueError`` for a corrupt one).
-Note that an SB3 model ``.zip`` holds pickled data too (cloudpickled entries of its ``data``):
-load models, like pickles, only from trusted sources.
+A pickle is read only when asked (``trust=True``); otherwise ``training.files.UntrustedFileError``.
 """
 
 from __future__ import annotations
@@ -36,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from .files import atomic_path, write_text
+from .files import atomic_path, refuse_untrusted, write_text
 
 FORMAT, VERSION = "ewf_env.vecnormalize", 1
 PICKLE_NAME, SAFE_NAME = "vecnormalize.pkl", "vecnormalize.json"
@@ -236,13 +235,17 @@ def read_pickle(path: str | Path, warn: bool = True) -> NormalizationStats:
     return NormalizationStats.from_vecnormalize(vn, path)
 
 
-def read_stats(path: str | Path) -> NormalizationStats:
-    """``X.json``, or for ``X.pkl`` the ``X.json`` beside it when there is one, else the pickle
-    (with a warning: unpickling runs code)."""
+def read_stats(path: str | Path, trust: bool = False) -> NormalizationStats:
+    """``X.json``, or for ``X.pkl`` the ``X.json`` beside it when there is one, else the pickle:
+    only with ``trust=True`` (unpickling runs code; warned), ``UntrustedFileError`` otherwise."""
     path = Path(path)
-    if path.suffix == ".json":
-        return read_json(path)
-    return read_json(safe_path(path)) if safe_path(path).is_file() else read_pickle(path)
+    if path.suffix == ".json" or safe_path(path).is_file():
+        return read_json(safe_path(path))
+    if not path.is_file():
+        raise FileNotFoundError(f"no VecNormalize statistics at {safe_path(path)} (or {path.name})")
+    if not trust:
+        raise refuse_untrusted(path, "a VecNormalize pickle")
+    return read_pickle(path)
 
 
 def save_vecnormalize(vn, pkl_path: str | Path) -> tuple[Path, Path]:
@@ -253,9 +256,9 @@ def save_vecnormalize(vn, pkl_path: str | Path) -> tuple[Path, Path]:
     return pkl_path, write_json(NormalizationStats.from_vecnormalize(vn), safe_path(pkl_path))
 
 
-def load_vecnormalize(path: str | Path, venv, training: bool = True):
-    """A ``VecNormalize`` around ``venv`` from ``read_stats(path)`` (JSON preferred)."""
-    return read_stats(path).to_vecnormalize(venv, training=training, source=path)
+def load_vecnormalize(path: str | Path, venv, training: bool = True, trust: bool = False):
+    """A ``VecNormalize`` around ``venv`` from ``read_stats(path, trust)`` (JSON preferred)."""
+    return read_stats(path, trust).to_vecnormalize(venv, training=training, source=path)
 
 
 def convert(pkl_path: str | Path) -> Path:

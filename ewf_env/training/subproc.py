@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import multiprocessing as mp
+import signal
 import traceback
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -42,6 +43,9 @@ def _handle(venv: VecEnv, cmd: str, data: Any) -> Any:
 
 
 def _worker(remote, parent_remote, venv_fn_wrapper) -> None:
+    # Ctrl-C reaches the whole process group: the parent stops learning and saves, which needs
+    # its workers alive; they end when the parent closes them, or at EOF when it dies
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     parent_remote.close()
     try:
         venv = venv_fn_wrapper.var()

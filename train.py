@@ -127,7 +127,14 @@ def main(argv: list[str] | None = None) -> int:
     set_random_seed(cfg.seed)
 
     # environments: training fields behind VecMonitor -> VecNormalize; fixed validation fields
-    resume = resume_files(cfg.resume, cfg.trust_model) if cfg.resume is not None else None
+    try:
+        resume = resume_files(cfg.resume, cfg.trust_model) if cfg.resume is not None else None
+    except (OSError, ValueError) as exc:  # missing, corrupt, or untrusted (a pickle without --trust-model)
+        print(
+            f"train.py: error: {exc}" if "--resume" in str(exc) else f"train.py: error: --resume: {exc}",
+            file=sys.stderr,
+        )
+        return 2
     start_steps = 0 if resume is None else resume.timesteps
     if start_steps >= cfg.timesteps:
         print(

@@ -11,27 +11,40 @@ residual mode, and so does one trained on Ray RLlib (``--policies rllib:RUN``, a
 Ray tasks on a cluster with ``--ray-address auto|HOST:PORT``; results are sorted by
 (policy, seed) before anything is computed from them, so the numbers do not depend on the number
 of workers. Metric definitions: ``baselines.metrics``.
+
+A run survives faults (``baselines.runs``): every finished episode is written to
+``OUT/episodes.jsonl`` as it lands; Ctrl-C or SIGTERM stops the workers within seconds (rc 130 /
+143) and ``--resume OUT`` flies only what is missing, giving the tables of one uninterrupted run; a
+task whose worker dies is flown once more, then reported (rc 1, ``OUT/failures.json``).
+
+Models: ``residual:PATH`` reads model.json + model.safetensors and vecnormalize.json, which run no
+code. An SB3 model.zip or a pickle (runs of ewf-env 0.4 and older) is read only with
+``--trust-model``: unpickling runs whatever code the file names (convert a trusted one with
+``python -m ewf_env.training.policy_file MODEL.zip``). ``rllib:`` checkpoints are pickles: they
+always need ``--trust-model``.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib.util
+import json
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 from baselines.metrics import aggregate, episode_metrics
 from baselines.report import markdown_table, write_outputs
+from baselines.runs import JOURNAL, RUN_FILE, Interrupted, Journal, as_saved, run_tasks, signals_interrupt
 from ewf_env.analysis.rollout import Trajectory, run_episode
 from ewf_env.core.formation_env import EWFFormationEnv
 
 DEFAULT_POLICIES = "ewf,constant,switch,apf,formation"
 DEFAULT_EPISODES = 100  # per policy, for the tiers; the paper suite is one episode
 DEFAULT_BATCH = 16  # fields flown at once by one worker (core.batch)
+TASK_FIELDS = 2  # a batched task flies this many batches of fields: a fault loses at most that
 
 
 def scenario_for(suite: str, seed: int) -> Any:
@@ -50,9 +63,12 @@ def episode_seeds(suite: str, split: str, episodes: int, offset: int) -> list[in
     return list(suite_seeds(suite, split, episodes, offset=offset))
 
 
-def make_env_and_policy(spec: str, scenario: Any, policy: bool = True) -> tuple[EWFFormationEnv, Any]:
-    """``spec`` is a policy name (see ``baselines.POLICIES``) or ``residual:PATH``; with
-    ``policy=False`` the env alone (its scenario, as the policy needs it) and None."""
+def make_env_and_policy(
+    spec: str, scenario: Any, policy: bool = True, trust: bool = False
+) -> tuple[EWFFormationEnv, Any]:
+    """``spec`` is a policy name (see ``baselines.POLICIES``), ``residual:PATH`` or ``rllib:PATH``;
+    with ``policy=False`` the env alone (its scenario, as the policy needs it) and None. ``trust``
+    lets a model's pickles be read (see the module docstring)."""
     from baselines import make_policy
 
     name, _, arg = spec.partition(":")
@@ -60,12 +76,12 @@ def make_env_and_policy(spec: str, scenario: Any, policy: bool = True) -> tuple[
         from baselines.learned import ResidualModelPolicy, model_env
 
         env = model_env(scenario, arg)
-        return env, ResidualModelPolicy(env, arg) if policy else None
+        return env, ResidualModelPolicy(env, arg, trust=trust) if policy else None
     if name == "rllib":  # a run of train.py --backend rllib (baselines.rllib_policy)
         from baselines.rllib_policy import RLlibModelPolicy, rllib_env
 
         env = rllib_env(scenario, arg)
-        return env, RLlibModelPolicy(env, arg) if policy else None
+        return env, RLlibModelPolicy(env, arg, trust=trust) if policy else None
     env = EWFFormationEnv(scenario, action_mode="absolute")
     return env, make_policy(name, env) if policy else None
 
@@ -80,9 +96,9 @@ def _one_torch_thread() -> None:
         sys.modules["torch"].set_num_threads(1)
 
 
-def fly(spec: str, suite: str, seed: int) -> tuple[dict[str, Any], Trajectory]:
+def fly(spec: str, suite: str, seed: int, trust: bool = False) -> tuple[dict[str, Any], Trajectory]:
     """One episode of one policy: its metrics and its trajectory."""
-    env, policy = make_env_and_policy(spec, scenario_for(suite, seed))
+    env, policy = make_env_and_policy(spec, scenario_for(suite, seed), trust=trust)
     _one_torch_thread()
     try:
         traj = run_episode(env, policy.act, seed=seed)
@@ -90,13 +106,13 @@ def fly(spec: str, suite: str, seed: int) -> tuple[dict[str, Any], Trajectory]:
     finally:
         env.close()
     metrics.update(policy=spec, seed=seed)
-    return metrics, traj
+    return as_saved(metrics), traj
 
 
-def run_one(task: tuple[str, str, int]) -> tuple[str, int, dict[str, Any]]:
+def run_one(task: tuple[str, str, int, bool]) -> tuple[str, int, dict[str, Any]]:
     """Worker entry point: metrics only (trajectories are large; the worst ones are re-flown)."""
-    spec, suite, seed = task
-    return spec, seed, fly(spec, suite, seed)[0]
+    spec, suite, seed, trust = task
+    return spec, seed, fly(spec, suite, seed, trust)[0]
 
 
 def uav_count_buckets(seeds: list[int], n_uavs: list[int], size: int) -> list[list[int]]:
@@ -128,7 +144,7 @@ def uav_count_buckets(seeds: list[int], n_uavs: list[int], size: int) -> list[li
 
 
 def fly_batch(
-    spec: str, suite: str, seeds: list[int], batch: int | None = None, worst: list | None = None
+    spec: str, suite: str, seeds: list[int], batch: int | None = None, worst: list | None = None, trust: bool = False
 ) -> list[tuple[str, int, dict[str, Any]]]:
     """The episodes of ``seeds``, ``batch`` fields at a time (default all) in one
     ``core.batch.FieldBatch`` per group of fields that can share one
@@ -147,12 +163,13 @@ def fly_batch(
     out = []
     kept = None  # (rank, seed, trajectory) of the worst episode so far
     for group in buckets:
-        _, policy = make_env_and_policy(spec, scenario_for(suite, group[0]))
+        _, policy = make_env_and_policy(spec, scenario_for(suite, group[0]), trust=trust)
         _one_torch_thread()
         trajs = run_episodes([envs[s].scenario for s in group], policy, group, batch=batch)
         for s, traj in zip(group, trajs):
             metrics = episode_metrics(traj, envs[s].scenario)
             metrics.update(policy=spec, seed=s)
+            metrics = as_saved(metrics)
             out.append((spec, s, metrics))
             if worst is not None and (kept is None or _worst_rank(metrics) > kept[0]):
                 kept = (_worst_rank(metrics), s, traj)
@@ -161,56 +178,68 @@ def fly_batch(
     return out
 
 
-def run_batch(task: tuple[str, str, list[int], int]) -> tuple[list[tuple[str, int, dict[str, Any]]], tuple]:
+def run_batch(task: tuple[str, str, list[int], int, bool]) -> tuple[list[tuple[str, int, dict[str, Any]]], tuple]:
     """Worker entry point of the batched harness (``fly_batch``): the metrics, and the seed and
     trajectory of the task's worst episode (so that ``evaluate`` need not fly it again)."""
+    spec, suite, seeds, batch, trust = task
     worst: list = []
-    rows = fly_batch(*task, worst=worst)
+    rows = fly_batch(spec, suite, seeds, batch, worst=worst, trust=trust)
     return rows, worst[0]
 
 
-def _collect(results: list, r, count, bar, flown: dict | None = None) -> None:
-    """Add one task's result (one episode, or a batch's rows and its worst episode when
-    ``count`` is ``len``; that trajectory goes into ``flown``, by (policy, seed))."""
-    if count is None:
-        results.append(r)
-        bar.update(1)
-    else:
-        rows, (seed, traj) = r
-        results.extend(rows)
-        if flown is not None and rows:
-            flown[(rows[0][0], seed)] = traj
-        bar.update(count(rows))
+def _rows(result, batched: bool) -> list[tuple[str, int, dict[str, Any]]]:
+    return result[0] if batched else [result]
 
 
-def _run_on_ray(tasks: list, address: str, bar, runner=None, flown: dict | None = None) -> list[tuple[str, int, dict]]:
+def _run_on_ray(tasks: list, address: str, runner, on_result) -> list[tuple[Any, str]]:
     """Every task a Ray task (one CPU) on the cluster at ``address``; the same ``run_one`` (or
-    ``run_batch``) as the local workers, so the same metrics for the same seeds."""
+    ``run_batch``) as the local workers, so the same metrics for the same seeds. Ray retries a
+    task whose worker dies; one that raises is returned with its error."""
     from ewf_env.training.rllib import connect, require_rllib
 
     ray = require_rllib("--ray-address")
     connect(ray, address, 0)
     try:
-        runner = runner or run_one
         remote = ray.remote(num_cpus=1)(runner)
-        pending = [remote.remote(t) for t in tasks]
-        results: list = []
+        pending = {remote.remote(t): t for t in tasks}
+        failed = []
         while pending:
-            done, pending = ray.wait(pending, num_returns=1)
-            for r in ray.get(done):
-                _collect(results, r, len if runner is run_batch else None, bar, flown)
-        return results
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                task = pending.pop(ref)
+                try:
+                    on_result(task, ray.get(ref))
+                except ray.exceptions.RayError as exc:
+                    failed.append((task, f"{type(exc).__name__}: {exc}"))
+        return failed
     finally:
         ray.shutdown()
 
 
+class EpisodesFailed(RuntimeError):
+    """Tasks that failed twice: ``failures`` is a list of (policy, seeds, error)."""
+
+    def __init__(self, failures: list[tuple[str, list[int], str]]) -> None:
+        self.failures = failures
+        n = sum(len(seeds) for _, seeds, _ in failures)
+        super().__init__(f"{n} episode(s) failed twice: " + "; ".join(f"{p} seeds {s}: {e}" for p, s, e in failures))
+
+
 def check_arguments(
-    policies: list[str], suite: str, split: str, episodes: int, seed: int, workers: int, out: Path | None = None
+    policies: list[str],
+    suite: str,
+    split: str,
+    episodes: int,
+    seed: int,
+    workers: int,
+    out: Path | None = None,
+    trust: bool = False,
 ) -> None:
     """Everything the harness can check before flying anything; ``ValueError`` naming the argument.
 
-    So a bad command writes no partial output: policy names (each once, and that a ``residual:PATH``
-    model exists and Stable-Baselines3 is installed), suite, seed range, episode and worker counts
+    So a bad command writes no partial output: policy names (each once; a ``residual:PATH`` model
+    loaded once, so a missing, corrupt or untrusted one fails here; ``rllib:`` only with
+    ``trust``), suite, seed range, episode and worker counts
     (one episode for the paper suite, its one deterministic field), and that neither ``out`` nor a
     folder above it is a file."""
     from baselines import POLICIES
@@ -227,15 +256,23 @@ def check_arguments(
             if not arg:
                 raise ValueError("--policies: residual needs a model path, residual:PATH")
             from baselines.learned import _model_file
-            from ewf_env.training.optional import INSTALL_HINT, TRAIN_MODULES
+            from ewf_env.training.optional import INSTALL_HINT
 
             try:
                 _model_file(Path(arg))
             except FileNotFoundError as exc:
                 raise ValueError(f"--policies: {exc}") from None
-            missing = [m for m in TRAIN_MODULES if importlib.util.find_spec(m) is None]
+            missing = [m for m in ("torch", "safetensors") if importlib.util.find_spec(m) is None]
             if missing:
                 raise ValueError(f"--policies residual:... needs {', '.join(missing)}: {INSTALL_HINT}")
+            if suite == "paper" or suite in TIERS:
+                try:  # a corrupt model fails now, not after the policies before it have flown
+                    env, _ = make_env_and_policy(
+                        spec, scenario_for(suite, 0 if suite == "paper" else 90_000), trust=trust
+                    )
+                    env.close()
+                except (OSError, ValueError) as exc:
+                    raise ValueError(f"--policies {spec}: {exc}") from None
         elif name == "rllib":
             from ewf_env.training.rllib import run_files
 
@@ -247,6 +284,11 @@ def check_arguments(
                 from ewf_env.training.rllib import RLLIB_HINT
 
                 raise ValueError(f"--policies rllib:... needs ray[rllib]: {RLLIB_HINT}")
+            if not trust:
+                raise ValueError(
+                    f"--policies {spec}: an RLlib checkpoint holds pickled data, and reading it runs whatever code "
+                    "the file names: pass --trust-model for a run you trust"
+                )
         elif name not in POLICIES:
             raise ValueError(
                 f"--policies: unknown policy {spec!r}; use {', '.join(POLICIES)}, residual:PATH or rllib:PATH"
@@ -298,6 +340,22 @@ def _worst_rank(m: dict[str, Any]) -> tuple:
     return (_badness(m), -m["seed"])
 
 
+def _tasks(policy: str, suite: str, seeds: list[int], batch: int, trust: bool) -> list[tuple]:
+    """Small tasks, so that a fault loses little: one episode each (``batch`` 1), else
+    ``TASK_FIELDS`` x ``batch`` fields, neighbouring UAV counts together (the order in which
+    fields fly changes no metric: ``fly_batch``)."""
+    if batch <= 1:
+        return [(policy, suite, s, trust) for s in seeds]
+    if suite != "paper":
+        seeds = sorted(seeds, key=lambda s: _n_uavs(suite, s))
+    size = TASK_FIELDS * batch
+    return [(policy, suite, seeds[i : i + size], batch, trust) for i in range(0, len(seeds), size)]
+
+
+def _n_uavs(suite: str, seed: int) -> int:
+    return len(scenario_for(suite, seed)["start_positions"])
+
+
 def evaluate(
     policies: list[str],
     suite: str,
@@ -309,34 +367,47 @@ def evaluate(
     progress: bool = True,
     ray_address: str | None = None,
     batch: int = DEFAULT_BATCH,
+    journal: Journal | None = None,
+    trust: bool = False,
 ) -> dict[str, Any]:
     """Run every policy on the same episodes; returns per-episode metrics, summaries and, per
     policy, the trajectory of its worst episode (collision first, then deepest safety intrusion,
-    then smallest separation): the one a batched task flew and sent back, or (``batch`` 1) flown
-    again from its seed. Each task flies up to ``batch`` fields
-    of one policy at once (``fly_batch``; 1: one ``EWFFormationEnv`` per episode, ``fly``): the
-    same metrics either way."""
+    then smallest separation): the one a batched task flew and sent back, or flown again from its
+    seed. Each task flies up to ``batch`` fields of one policy at once (``fly_batch``; 1: one
+    ``EWFFormationEnv`` per episode, ``fly``): the same metrics either way.
+
+    With a ``journal``, the episodes it holds are not flown again and every new one is appended
+    as its task lands. Tasks that fail twice raise ``EpisodesFailed`` (the journal keeps the rest)."""
     seeds = episode_seeds(suite, split, episodes, seed)
-    results: list[tuple[str, int, dict]] = []
-    bar = _progress(len(policies) * len(seeds), progress)
-    if batch > 1:  # one task per policy and worker; each keeps ``batch`` fields in the air
-        size = -(-len(seeds) // max(workers, 1))
-        tasks = [(p, suite, seeds[i : i + size], batch) for p in policies for i in range(0, len(seeds), size)]
-        runner, count = run_batch, len
-    else:
-        tasks = [(p, suite, s) for p in policies for s in seeds]
-        runner, count = run_one, None
+    wanted = {(p, s) for p in policies for s in seeds}
+    done = {k: m for k, m in (journal.read() if journal is not None else {}).items() if k in wanted}
+    todo_seeds = {p: [s for s in seeds if (p, s) not in done] for p in policies}
+    results: list[tuple[str, int, dict]] = [(p, s, m) for (p, s), m in done.items()]
+    bar = _progress(len(wanted), progress)
+    bar.update(len(done))
+    tasks = [t for p in policies for t in _tasks(p, suite, todo_seeds[p], batch, trust)]
+    batched = batch > 1
     flown: dict[tuple[str, int], Trajectory] = {}  # trajectories the tasks sent back
-    if ray_address is not None:
-        results = _run_on_ray(tasks, ray_address, bar, runner, flown)
-    elif workers <= 1:
-        for t in tasks:
-            _collect(results, runner(t), count, bar, flown)
-    else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            for r in pool.map(runner, tasks, chunksize=1 if batch > 1 else max(1, len(tasks) // (8 * workers))):
-                _collect(results, r, count, bar, flown)
-    bar.close()
+
+    def landed(task, r) -> None:
+        rows = _rows(r, batched)
+        if journal is not None:
+            journal.append(rows)
+        results.extend(rows)
+        if batched and rows:
+            flown[(rows[0][0], r[1][0])] = r[1][1]
+        bar.update(len(rows))
+
+    runner = run_batch if batched else run_one
+    try:
+        if ray_address is not None:
+            failed = _run_on_ray(tasks, ray_address, runner, landed)
+        else:
+            failed = run_tasks(tasks, runner, workers, landed)
+    finally:
+        bar.close()
+    if failed:
+        raise EpisodesFailed([(t[0], t[2] if batched else [t[2]], err) for t, err in failed])
     results.sort(key=lambda r: (policies.index(r[0]), r[1]))
     per_policy: dict[str, list[dict]] = {p: [] for p in policies}
     for spec, _, m in results:
@@ -346,7 +417,7 @@ def evaluate(
         for spec in policies:
             m = max(per_policy[spec], key=_worst_rank)
             traj = flown.get((spec, m["seed"]))
-            worst[spec] = (traj if traj is not None else fly(spec, suite, m["seed"])[1], m["seed"])
+            worst[spec] = (traj if traj is not None else fly(spec, suite, m["seed"], trust)[1], m["seed"])
     return {
         "suite": suite,
         "split": split,
@@ -393,23 +464,37 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument(
         "--policies",
-        default=DEFAULT_POLICIES,
+        default=None,
         help=f"comma-separated policy names, residual:PATH or rllib:PATH (default {DEFAULT_POLICIES})",
     )
-    parser.add_argument("--suite", default="hard", help=f"{', '.join(TIERS)} or paper (default hard)")
-    parser.add_argument("--split", default="test", choices=["train", "test"])
+    parser.add_argument("--suite", default=None, help=f"{', '.join(TIERS)} or paper (default hard)")
+    parser.add_argument("--split", default=None, choices=["train", "test"], help="default test")
     parser.add_argument(
         "--episodes",
         type=int,
         default=None,
         help=f"episodes per policy (default {DEFAULT_EPISODES}; --suite paper is one episode, its only field)",
     )
-    parser.add_argument("--seed", type=int, default=0, help="offset into the split's seed range")
+    parser.add_argument("--seed", type=int, default=None, help="offset into the split's seed range (default 0)")
     parser.add_argument(
         "--workers", type=int, default=os.cpu_count() or 1, help="processes (default and at most: the machine's cores)"
     )
     parser.add_argument("--force-workers", action="store_true", help="allow --workers beyond the machine's cores")
     parser.add_argument("--out", type=Path, default=None, help="output folder (default results/SUITE)")
+    parser.add_argument(
+        "--resume",
+        type=Path,
+        default=None,
+        metavar="OUT",
+        help=f"finish the interrupted run in OUT: its {RUN_FILE} gives the policies, suite, split, episodes and "
+        f"seed; only the episodes {JOURNAL} lacks are flown",
+    )
+    parser.add_argument(
+        "--trust-model",
+        action="store_true",
+        help="read SB3 model.zip files and pickles (unpickling runs whatever code the file names: trusted files "
+        "only); without it only model.json + model.safetensors and vecnormalize.json are read. rllib: needs it",
+    )
     parser.add_argument(
         "--paper-figure",
         action="store_true",
@@ -428,6 +513,22 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
+    run_args = ("policies", "suite", "split", "episodes", "seed")
+    if args.resume is not None:
+        given = [f"--{k}" for k in run_args if getattr(args, k) is not None]
+        if given or (args.out is not None and args.out != args.resume):
+            parser.error(f"--resume {args.resume} takes {', '.join(given) or '--out'} from {RUN_FILE}: drop it")
+        try:
+            saved = json.loads((args.resume / RUN_FILE).read_text(encoding="utf-8"))
+            for k in run_args:
+                setattr(args, k, saved[k])
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            parser.error(f"--resume: {args.resume / RUN_FILE} is not a harness run's record ({exc})")
+        args.out = args.resume
+    defaults = dict(policies=DEFAULT_POLICIES, suite="hard", split="test", seed=0)
+    for k, v in defaults.items():
+        if getattr(args, k) is None:
+            setattr(args, k, v)
     policies = [p.strip() for p in args.policies.split(",") if p.strip()]
     if args.episodes is None:
         args.episodes = 1 if args.suite == "paper" else DEFAULT_EPISODES
@@ -442,24 +543,47 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.batch < 1:
             raise ValueError(f"--batch must be >= 1 (fields flown at once), got {args.batch}")
-        check_arguments(policies, args.suite, args.split, args.episodes, args.seed, args.workers, out)
+        check_arguments(policies, args.suite, args.split, args.episodes, args.seed, args.workers, out, args.trust_model)
     except ValueError as exc:
         parser.error(str(exc))
+    journal = Journal(out / JOURNAL)
+    if args.resume is None:  # a new run: its own record, an empty journal
+        record = {k: getattr(args, k) for k in run_args}
+        (out / RUN_FILE).write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8")
+        journal.path.unlink(missing_ok=True)
     t0 = time.perf_counter()
     try:
-        result = evaluate(
-            policies,
-            args.suite,
-            args.split,
-            args.episodes,
-            args.seed,
-            args.workers,
-            progress=not args.no_progress,
-            ray_address=args.ray_address,
-            batch=args.batch,
-        )
+        with signals_interrupt():
+            result = evaluate(
+                policies,
+                args.suite,
+                args.split,
+                args.episodes,
+                args.seed,
+                args.workers,
+                progress=not args.no_progress,
+                ray_address=args.ray_address,
+                batch=args.batch,
+                journal=journal,
+                trust=args.trust_model,
+            )
     except ConnectionError as exc:  # --ray-address with no cluster there: nothing was written
         parser.error(str(exc))
+    except KeyboardInterrupt as exc:
+        name = "SIGTERM" if isinstance(exc, Interrupted) else "SIGINT"
+        print(
+            f"\n{name}: stopped; {len(journal.read())} episode(s) kept in {journal.path}. "
+            f"{_prog()} --resume {out} flies the rest",
+            file=sys.stderr,
+        )
+        return 143 if name == "SIGTERM" else 130
+    except EpisodesFailed as exc:
+        (out / "failures.json").write_text(json.dumps(exc.failures, indent=1) + "\n", encoding="utf-8")
+        print(
+            f"{exc}\n(in {out / 'failures.json'}; the rest in {journal.path}; --resume {out} tries again)",
+            file=sys.stderr,
+        )
+        return 1
     wall = time.perf_counter() - t0
     for path in write_outputs(result, out):
         print("wrote", path)

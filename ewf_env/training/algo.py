@@ -139,6 +139,8 @@ def resume_files(path: Path, trust: bool = False) -> ResumeFiles:
             for m in [path / "model", *(p.with_suffix("") for p in (path / "checkpoints").glob("*_steps.*"))]
             if policy_file.exists(m) or (trust and m.with_suffix(".zip").is_file())
         ]
+        if not found and not trust and (path / "model.zip").is_file():
+            raise refuse_untrusted(path / "model.zip", "an SB3 model .zip")
         if not found:
             raise FileNotFoundError(
                 f"--resume: no model in {path} (model.json + model.safetensors, or checkpoints/*_steps.json"

@@ -37,7 +37,19 @@ from typing import Any
 
 from baselines.metrics import aggregate, episode_metrics
 from baselines.report import markdown_table, write_outputs
-from baselines.runs import JOURNAL, RUN_FILE, Interrupted, Journal, as_saved, run_tasks, signals_interrupt
+from baselines.runs import (
+    JOURNAL,
+    RUN_FILE,
+    EpisodesFailed,
+    Interrupted,
+    Journal,
+    as_saved,
+    progress_bar,
+    run_on_ray,
+    run_tasks,
+    signals_interrupt,
+    uav_count_buckets,
+)
 from ewf_env.analysis.rollout import Trajectory, run_episode
 from ewf_env.core.formation_env import EWFFormationEnv
 
@@ -115,34 +127,6 @@ def run_one(task: tuple[str, str, int, bool]) -> tuple[str, int, dict[str, Any]]
     return spec, seed, fly(spec, suite, seed, trust)[0]
 
 
-def uav_count_buckets(seeds: list[int], n_uavs: list[int], size: int) -> list[list[int]]:
-    """``seeds`` split into runs of neighbouring UAV counts, each of at least ``size`` fields
-    where there are that many (the last run may be smaller, merged into the one before).
-
-    A batch pads every field to its largest UAV count, and pairwise work grows with the square
-    of it: on the hard tier (8-20 UAVs) one batch for all fields pays for 20 UAVs in a field of 8.
-    Runs of a few neighbouring counts keep the padding small and each batch full. The order of
-    the seeds inside a run, and so every flight, is unchanged (fly_batch's metrics are
-    ``fly``'s, bit for bit, whatever the batches).
-    """
-    by_count: dict[int, list[int]] = {}
-    for s, n in zip(seeds, n_uavs):
-        by_count.setdefault(n, []).append(s)
-    runs: list[list[int]] = []
-    current: list[int] = []
-    for n in sorted(by_count):
-        current += by_count[n]
-        if len(current) >= size:
-            runs.append(current)
-            current = []
-    if current:
-        if runs:
-            runs[-1] += current
-        else:
-            runs.append(current)
-    return [sorted(r, key=seeds.index) for r in runs]
-
-
 def fly_batch(
     spec: str, suite: str, seeds: list[int], batch: int | None = None, worst: list | None = None, trust: bool = False
 ) -> list[tuple[str, int, dict[str, Any]]]:
@@ -189,40 +173,6 @@ def run_batch(task: tuple[str, str, list[int], int, bool]) -> tuple[list[tuple[s
 
 def _rows(result, batched: bool) -> list[tuple[str, int, dict[str, Any]]]:
     return result[0] if batched else [result]
-
-
-def _run_on_ray(tasks: list, address: str, runner, on_result) -> list[tuple[Any, str]]:
-    """Every task a Ray task (one CPU) on the cluster at ``address``; the same ``run_one`` (or
-    ``run_batch``) as the local workers, so the same metrics for the same seeds. Ray retries a
-    task whose worker dies; one that raises is returned with its error."""
-    from ewf_env.training.rllib import connect, require_rllib
-
-    ray = require_rllib("--ray-address")
-    connect(ray, address, 0)
-    try:
-        remote = ray.remote(num_cpus=1)(runner)
-        pending = {remote.remote(t): t for t in tasks}
-        failed = []
-        while pending:
-            done, _ = ray.wait(list(pending), num_returns=1)
-            for ref in done:
-                task = pending.pop(ref)
-                try:
-                    on_result(task, ray.get(ref))
-                except ray.exceptions.RayError as exc:
-                    failed.append((task, f"{type(exc).__name__}: {exc}"))
-        return failed
-    finally:
-        ray.shutdown()
-
-
-class EpisodesFailed(RuntimeError):
-    """Tasks that failed twice: ``failures`` is a list of (policy, seeds, error)."""
-
-    def __init__(self, failures: list[tuple[str, list[int], str]]) -> None:
-        self.failures = failures
-        n = sum(len(seeds) for _, seeds, _ in failures)
-        super().__init__(f"{n} episode(s) failed twice: " + "; ".join(f"{p} seeds {s}: {e}" for p, s, e in failures))
 
 
 def check_arguments(
@@ -383,7 +333,7 @@ def evaluate(
     done = {k: m for k, m in (journal.read() if journal is not None else {}).items() if k in wanted}
     todo_seeds = {p: [s for s in seeds if (p, s) not in done] for p in policies}
     results: list[tuple[str, int, dict]] = [(p, s, m) for (p, s), m in done.items()]
-    bar = _progress(len(wanted), progress)
+    bar = progress_bar(len(wanted), progress)
     bar.update(len(done))
     tasks = [t for p in policies for t in _tasks(p, suite, todo_seeds[p], batch, trust)]
     batched = batch > 1
@@ -401,7 +351,7 @@ def evaluate(
     runner = run_batch if batched else run_one
     try:
         if ray_address is not None:
-            failed = _run_on_ray(tasks, ray_address, runner, landed)
+            failed = run_on_ray(tasks, ray_address, runner, landed)
         else:
             failed = run_tasks(tasks, runner, workers, landed)
     finally:
@@ -427,24 +377,6 @@ def evaluate(
         "summary": {spec: aggregate(per_policy[spec]) for spec in policies},
         "worst": worst,
     }
-
-
-class _NoBar:
-    def update(self, n: int) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
-
-
-def _progress(total: int, enabled: bool):
-    if not enabled:
-        return _NoBar()
-    try:
-        from tqdm import tqdm
-    except ImportError:
-        return _NoBar()
-    return tqdm(total=total, desc="episodes", unit="ep")
 
 
 def _prog() -> str:

@@ -14,7 +14,6 @@ convert them. Every loading error names the file.
 
 from __future__ import annotations
 
-import importlib.resources
 import json
 import math
 import warnings
@@ -22,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ewf_env.core.assets import assets_dir
 from ewf_env.core.wrappers import HoldSchedule
 from ewf_env.guidance.dynamics import wrap_angle
 from ewf_env.training import policy_file
@@ -34,7 +34,7 @@ MODEL_NAME = "model"  # model.json + model.safetensors (training.policy_file); m
 VECNORMALIZE_FILE = "vecnormalize.pkl"  # SB3's pickle, read only where the JSON is missing, if trusted
 VECNORMALIZE_JSON = "vecnormalize.json"  # the same statistics, safe to read (ewf_env.training.stats)
 CONFIG_FILE = "config.json"  # written by train.py beside the model
-SHIPPED_MODEL_DIR = Path(str(importlib.resources.files("ewf_env.assets") / "models"))
+SHIPPED_MODEL_DIR = assets_dir() / "models"
 
 
 def shipped_models() -> list[str]:

@@ -8,6 +8,8 @@
   worker dies (or that raises) is flown once more, in a new pool, then reported as failed.
   Workers ignore SIGINT (the harness stops them), and die with the harness even when it is
   killed with SIGKILL (``PR_SET_PDEATHSIG``, and a check of the parent at start).
+- ``uav_count_buckets``: a task's fields cut into batches of neighbouring UAV counts;
+- ``run_on_ray``: the same tasks as Ray tasks on a cluster (``--ray-address``);
 - ``signals_interrupt``: SIGTERM raises ``Interrupted`` as SIGINT raises ``KeyboardInterrupt``,
   so the harness stops its workers and exits within seconds, the journal whole.
 """
@@ -165,3 +167,83 @@ def run_tasks(
                 _stop(pool, kill)
         pending = list(retry)
     return failed
+
+
+def run_on_ray(tasks: list, address: str, runner, on_result) -> list[tuple[Any, str]]:
+    """Every task a Ray task (one CPU) on the cluster at ``address``; the same ``run_one`` (or
+    ``run_batch``) as the local workers, so the same metrics for the same seeds. Ray retries a
+    task whose worker dies; one that raises is returned with its error."""
+    from ewf_env.training.rllib import connect, require_rllib
+
+    ray = require_rllib("--ray-address")
+    connect(ray, address, 0)
+    try:
+        remote = ray.remote(num_cpus=1)(runner)
+        pending = {remote.remote(t): t for t in tasks}
+        failed = []
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                task = pending.pop(ref)
+                try:
+                    on_result(task, ray.get(ref))
+                except ray.exceptions.RayError as exc:
+                    failed.append((task, f"{type(exc).__name__}: {exc}"))
+        return failed
+    finally:
+        ray.shutdown()
+
+
+class EpisodesFailed(RuntimeError):
+    """Tasks that failed twice: ``failures`` is a list of (policy, seeds, error)."""
+
+    def __init__(self, failures: list[tuple[str, list[int], str]]) -> None:
+        self.failures = failures
+        n = sum(len(seeds) for _, seeds, _ in failures)
+        super().__init__(f"{n} episode(s) failed twice: " + "; ".join(f"{p} seeds {s}: {e}" for p, s, e in failures))
+
+
+class _NoBar:
+    def update(self, n: int) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def progress_bar(total: int, enabled: bool):
+    if not enabled:
+        return _NoBar()
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return _NoBar()
+    return tqdm(total=total, desc="episodes", unit="ep")
+
+
+def uav_count_buckets(seeds: list[int], n_uavs: list[int], size: int) -> list[list[int]]:
+    """``seeds`` split into runs of neighbouring UAV counts, each of at least ``size`` fields
+    where there are that many (the last run may be smaller, merged into the one before).
+
+    A batch pads every field to its largest UAV count, and pairwise work grows with the square
+    of it: on the hard tier (8-20 UAVs) one batch for all fields pays for 20 UAVs in a field of 8.
+    Runs of a few neighbouring counts keep the padding small and each batch full. The order of
+    the seeds inside a run, and so every flight, is unchanged (fly_batch's metrics are
+    ``fly``'s, bit for bit, whatever the batches).
+    """
+    by_count: dict[int, list[int]] = {}
+    for s, n in zip(seeds, n_uavs):
+        by_count.setdefault(n, []).append(s)
+    runs: list[list[int]] = []
+    current: list[int] = []
+    for n in sorted(by_count):
+        current += by_count[n]
+        if len(current) >= size:
+            runs.append(current)
+            current = []
+    if current:
+        if runs:
+            runs[-1] += current
+        else:
+            runs.append(current)
+    return [sorted(r, key=seeds.index) for r in runs]

@@ -79,3 +79,14 @@ def test_wheel_installs_and_reproduces_the_paper_outside_the_checkout(tmp_path):
         cwd=elsewhere,
     )
     assert (elsewhere / "eval_out" / "results.json").is_file()
+    # wheel users train too: the console command, and the module form (--help needs neither torch nor SB3)
+    assert "--resume" in _run([str(env_dir / "bin" / "ewf-train"), "--help"], cwd=elsewhere)
+    assert "usage: python -m ewf_env.training" in _run([str(py), "-m", "ewf_env.training", "--help"], cwd=elsewhere)
+    # a plain `pip install .`, then README commands from the checkout's root: the checkout's ewf_env/
+    # is imported (it has no assets package) and finds the checkout's assets/, the same files
+    where = _run([str(py), "-c", "import ewf_env; print(ewf_env.__file__)"], cwd=src)
+    assert where.strip().startswith(str(src))
+    _run([str(py), "-m", "ewf_env.suite", "--tier", "open", "--seed", "1"], cwd=src)
+    _run([str(py), "-m", "baselines.evaluate", "--policies", "ewf", "--suite", "paper", "--workers", "1",
+          "--out", str(tmp_path / "from_checkout")], cwd=src)  # fmt: skip
+    assert (tmp_path / "from_checkout" / "results.json").is_file()

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import importlib.resources
 import json
 import math
 import os
@@ -27,11 +26,12 @@ import numpy as np
 
 from ..guidance.avoidance import SIDE_RULES
 from ..guidance.formation import FORMATION_SHAPES
+from .assets import assets_dir
 from .parts import flat_fields, set_parts
 from .rewards import REWARD_PROFILES
 from .sensing import THREAT_ESTIMATES
 
-SCENARIO_DIR = Path(str(importlib.resources.files("ewf_env.assets") / "scenarios"))  # a folder, installed or not
+SCENARIO_DIR = assets_dir() / "scenarios"  # a folder, installed or not (core.assets)
 ANCHORS = ("reference", "centroid")
 SENSING_MODES = ("rays", "exact")
 ACTION_MODES = ("residual", "absolute")

@@ -23,6 +23,7 @@ import argparse
 import copy
 import dataclasses
 import json
+import sys
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -382,13 +383,19 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescription
     pass
 
 
+def _prog() -> str:
+    """The command as typed: train.py, ewf-train, or the module form."""
+    name = Path(sys.argv[0]).name if sys.argv and sys.argv[0] else ""
+    return name if name in ("train.py", "ewf-train") else "python -m ewf_env.training"
+
+
 def build_parser(doc: str | None = None) -> argparse.ArgumentParser:
     """One option per ``TrainConfig`` field, in groups; ``doc``'s first paragraph is the
     description, the rest the epilog (train.py passes its docstring)."""
     doc = doc or "Train a residual policy (train.py)."
     parts = doc.split("\n\n", 1)
     p = argparse.ArgumentParser(
-        description=parts[0], epilog=parts[1] if len(parts) > 1 else None, formatter_class=_Formatter
+        prog=_prog(), description=parts[0], epilog=parts[1] if len(parts) > 1 else None, formatter_class=_Formatter
     )
     groups = {part: p.add_argument_group(f"{part}: {cls.__doc__.rstrip('.')}") for part, cls in PARTS.items()}
     for f in options():

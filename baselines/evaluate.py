@@ -50,6 +50,7 @@ from baselines.runs import (
     signals_interrupt,
     uav_count_buckets,
 )
+from ewf_env.analysis.outputs import prepare_folder
 from ewf_env.analysis.rollout import Trajectory, run_episode
 from ewf_env.core.formation_env import EWFFormationEnv
 
@@ -258,27 +259,8 @@ def check_arguments(
         from ewf_env.suite import suite_seeds
 
         suite_seeds(suite, split, episodes, offset=seed)  # raises naming the split's seed range
-    if out is not None:
-        blocked = _file_in_the_way(out)
-        if blocked == out:
-            raise ValueError(f"--out {out} is a file; give a folder")
-        if blocked is not None:
-            raise ValueError(f"--out {out}: {blocked} is a file, so no folder can be made under it; give a folder")
-        probe = out / f".write-test-{os.getpid()}"
-        try:  # made and written to now, so a run never flies every episode to fail at the first write
-            out.mkdir(parents=True, exist_ok=True)
-            probe.write_bytes(b"")
-            probe.unlink()
-        except OSError as exc:
-            raise ValueError(f"--out {out} cannot be written: {exc.strerror or exc}") from None
-
-
-def _file_in_the_way(path: Path) -> Path | None:
-    """``path`` or the nearest folder above it that exists and is not a folder, if any."""
-    for p in (path, *path.parents):
-        if p.exists():
-            return None if p.is_dir() else p
-    return None
+    if out is not None:  # made and written to now, so a run never flies every episode to fail at the first write
+        prepare_folder(out, "--out")
 
 
 def _badness(m: dict[str, Any]) -> tuple:
@@ -383,6 +365,15 @@ def _prog() -> str:
     """The command as typed: the console script's name (``ewf-evaluate``), else the module form."""
     name = Path(sys.argv[0]).name if sys.argv and sys.argv[0] else ""
     return "ewf-evaluate" if name.startswith("ewf-evaluate") else "python -m baselines.evaluate"
+
+
+def _cannot_write(exc: OSError, journal: Journal, out: Path) -> int:
+    print(
+        f"cannot write in {out}: {exc.strerror or exc}; {len(journal.read())} episode(s) kept in {journal.path}. "
+        f"Make room, then {_prog()} --resume {out}",
+        file=sys.stderr,
+    )
+    return 1
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -516,9 +507,14 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 1
+    except OSError as exc:  # the journal cannot be written (a full disk): what it holds is whole
+        return _cannot_write(exc, journal, out)
     wall = time.perf_counter() - t0
-    for path in write_outputs(result, out):
-        print("wrote", path)
+    try:
+        for path in write_outputs(result, out):
+            print("wrote", path)
+    except OSError as exc:
+        return _cannot_write(exc, journal, out)
     if args.paper_figure or args.suite == "paper":
         from baselines.plots import trajectories_grid
 

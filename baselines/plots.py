@@ -19,6 +19,7 @@ from ewf_env.analysis.figures import (
     uav_colour,
 )
 from ewf_env.analysis.rollout import Trajectory
+from ewf_env.training.files import atomic_path
 
 BARS = [
     ("success", "success rate", True),
@@ -48,7 +49,8 @@ def bar_chart(summary: dict[str, dict], path: Path) -> Path:
             ax.set_ylim(0, 1.05)
         ax.grid(True, axis="y", alpha=0.3)
     fig.suptitle("Policies on the same episodes (95 % intervals)")
-    fig.savefig(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp)
     return path
 
 
@@ -78,5 +80,6 @@ def trajectories_grid(trajs: dict[str, Trajectory], path: Path, title: str) -> P
     for ax in axes[n:]:
         ax.set_visible(False)
     fig.suptitle(title)
-    fig.savefig(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp)
     return path

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from baselines.metrics import RATE_METRICS
+from ewf_env.training.files import atomic_path, write_text
 
 
 def _fmt_rate(d: dict) -> str:
@@ -74,12 +75,12 @@ def markdown_table(result: dict[str, Any]) -> str:
 def write_outputs(result: dict[str, Any], out: Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     table = markdown_table(result)
-    (out / "results.md").write_text(table + "\n")
+    write_text(out / "results.md", table + "\n")  # each file whole or not at all (a full disk)
     data = {k: v for k, v in result.items() if k != "worst"}
     data["worst_seeds"] = {spec: s for spec, (_, s) in result["worst"].items()}
-    (out / "results.json").write_text(json.dumps(data, indent=2, default=_json_default))
+    write_text(out / "results.json", json.dumps(data, indent=2, default=_json_default))
     keys = list(result["episodes"][0]) if result["episodes"] else []
-    with open(out / "episodes.csv", "w", newline="") as fh:
+    with atomic_path(out / "episodes.csv") as tmp, open(tmp, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys)
         w.writeheader()
         w.writerows(result["episodes"])

@@ -243,3 +243,30 @@ def test_train_saves_the_run_on_a_signal_and_resume_finishes_it(tmp_path, sig):
     assert r.returncode == 0, r.stderr
     assert json.loads((out / "model.json").read_text())["num_timesteps"] >= trained + 300
     assert json.loads((out / "config.json").read_text())["timesteps"] == 10_000_000  # the record kept
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 1 MiB tmpfs (root only; skipped where mounting is not allowed)."""
+    mnt = tmp_path / "disk"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mnt)], capture_output=True).returncode:
+        pytest.skip("cannot mount a tmpfs here")
+    yield mnt
+    subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+
+
+def test_a_full_disk_keeps_every_finished_episode_and_no_torn_file(small_disk, reference):
+    filler = small_disk / "filler"
+    filler.write_bytes(b"\0" * (1024 * 1024 - 40 * 1024))  # 40 kB left: the journal fits, the figures do not
+    out = small_disk / "run"
+    r = subprocess.run([*HARNESS, *RUN, "--workers", "2", "--out", str(out)], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 1 and "cannot write in" in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert not list(out.glob(".*tmp*")), "a temporary file left behind"
+    for name in ("results.json", "results.md"):  # whole, or not there
+        if (out / name).exists():
+            assert (out / name).read_text().endswith("\n" if name == "results.md" else "}")
+    filler.unlink()
+    r = subprocess.run([*HARNESS, "--resume", str(out)], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert json.loads((out / "results.json").read_text()) == reference

@@ -414,7 +414,7 @@ def test_restore_puts_back_what_sb3_load_does(tmp_path):
 
 
 # -- missing optional dependencies ----------------------------------------------------------------------
-HINT = ("pip install 'ewf-env[train]'", "pip install torch==2.13.0")
+HINT = ("pip install torch==2.13.0", "pip install 'stable-baselines3>=2.9'", "'safetensors>=0.4'")
 
 
 @pytest.fixture
@@ -482,7 +482,7 @@ def test_other_missing_modules_propagate_unchanged(monkeypatch):
     with pytest.raises(ModuleNotFoundError) as exc:
         with train_extra("x"):
             import some_absent_module_xyz  # noqa: F401
-    assert "ewf-env[train]" not in str(exc.value)
+    assert "stable-baselines3" not in str(exc.value)
 
 
 def test_bad_statistics_and_model_configs_are_refused_naming_the_file(tmp_path):

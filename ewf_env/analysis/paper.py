@@ -25,6 +25,7 @@ import numpy as np
 from ..core.expert import EWFExpert
 from ..core.formation_env import EWFFormationEnv
 from ..core.scenario import Scenario, load_scenario
+from .outputs import prepare_folder
 from .rollout import Trajectory, run_episode
 
 # Table 2: minimum distances among all UAVs (m). The printed header reads UAV1 UAV3 UAV4 UAV5 UAV2
@@ -344,15 +345,6 @@ def _positive_float(text: str) -> float:
     return value
 
 
-def _file_in_the_way(path: Path) -> Path | None:
-    """``path`` or the nearest folder above it that exists and is not a folder, if any: what
-    ``mkdir(parents=True)`` would fail on."""
-    for p in (path, *path.parents):
-        if p.exists():
-            return None if p.is_dir() else p
-    return None
-
-
 def main(argv: list[str] | None = None) -> int:
     from ..core.scenario import ScenarioError, scenario_names
 
@@ -411,16 +403,14 @@ def main(argv: list[str] | None = None) -> int:
     source = args.scenario if args.scenario is not None else (args.scenario_option or "paper")
     if args.video is not None and args.video.suffix.lower() not in (".mp4", ".gif"):
         parser.error(f"--video must end in .mp4 or .gif, got {str(args.video)!r}")
-    blocked = _file_in_the_way(args.out)
-    if blocked is not None:
-        under = "is a file" if blocked == args.out else f"is under {blocked}, a file"
-        parser.error(f"--out {args.out} {under}; give a folder")
-    if args.video is not None:
-        if args.video.is_dir():
-            parser.error(f"--video {args.video} is a folder; give a .mp4 or .gif file path")
-        blocked = _file_in_the_way(args.video.parent)
-        if blocked is not None:
-            parser.error(f"--video {args.video} is under {blocked}, a file, not a folder")
+    try:  # before the flight: a folder that cannot be written fails now
+        prepare_folder(args.out, "--out")
+        if args.video is not None:
+            if args.video.is_dir():
+                raise ValueError(f"--video {args.video} is a folder; give a .mp4 or .gif file path")
+            prepare_folder(args.video.parent, f"--video {args.video}: its folder")
+    except ValueError as exc:
+        parser.error(str(exc))
     overrides = {}
     for item in args.set:
         key, eq, value = item.partition("=")
@@ -430,6 +420,10 @@ def main(argv: list[str] | None = None) -> int:
             overrides[key] = json.loads(value)
         except json.JSONDecodeError:
             overrides[key] = value
+    try:  # the scenario checked before the output folder is touched or anything flies
+        load_scenario(source, **overrides)
+    except ScenarioError as err:
+        parser.error(str(err))
     t0 = time.perf_counter()
     try:
         traj, summary, scenario, frames = run_scenario(

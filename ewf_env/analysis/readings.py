@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .outputs import prepare_folder
 from .paper import PAPER_TABLE2, PAPER_TABLE3, run_paper
 
 GRID = {
@@ -122,6 +123,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, default=5, help="jittered starts per (K, e) in stage 2; 0 skips it")
     parser.add_argument("--skip-grid", action="store_true", help="only stage 2 (anchor=reference, side_rule=relative)")
     args = parser.parse_args(argv)
+    if args.seeds < 0:
+        parser.error(f"--seeds must be >= 0 (0 skips stage 2), got {args.seeds}")
+    try:
+        prepare_folder(args.out, "--out")
+    except ValueError as exc:
+        parser.error(str(exc))
     if args.skip_grid:
         args.out.mkdir(parents=True, exist_ok=True)
         robustness("reference", "relative", args.seeds, args.out)

@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import sys
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -127,6 +128,14 @@ def _check_arguments(parser: argparse.ArgumentParser, args: argparse.Namespace) 
         parser.error(f"--seed must be >= 0, got {args.seed}")
     if args.workers < 1:
         parser.error(f"--workers must be >= 1, got {args.workers}")
+    if args.out is not None:
+        if args.out.is_dir():
+            parser.error(f"--out {args.out} is a folder; give a .json file path")
+        try:  # a file made and removed in its folder: the folder exists and takes files
+            with tempfile.NamedTemporaryFile(dir=args.out.parent):
+                pass
+        except OSError as exc:
+            parser.error(f"--out {args.out}: its folder {args.out.parent} cannot be written ({exc.strerror or exc})")
     seeds = SPLITS[args.split]
     split = f"split {args.split!r} has {len(seeds)} seeds ({seeds.start}..{seeds.stop - 1})"
     if not 1 <= args.episodes <= len(seeds):

@@ -10,16 +10,40 @@ with the command that installs it, not as a bare ``ModuleNotFoundError`` deep in
 from __future__ import annotations
 
 import importlib
+import importlib.metadata
 from collections.abc import Iterator
 from contextlib import contextmanager
 from types import ModuleType
 
 TRAIN_MODULES = ("torch", "stable_baselines3", "safetensors")  # what the train extra provides (torch first)
-INSTALL_HINT = (
-    "install torch first as the CPU build, pip install torch==2.13.0 (an unpinned torch pulls a "
-    "multi-GB CUDA build), then the train extra, pip install 'ewf-env[train]' "
-    "(or: bash scripts/setup.sh test,train)"
-)
+DECLARED = {  # pyproject.toml's extras, for a checkout that was never installed
+    "train": ["stable-baselines3>=2.9", "safetensors>=0.4", "tqdm", "rich", "tensorboard"],
+    "rllib": ["ray[rllib]==2.60.0", "tensorboard"],
+}
+
+
+def extra_requirements(extra: str) -> list[str]:
+    """The requirements of ewf-env's ``extra`` as the installed package declares them."""
+    try:
+        declared = importlib.metadata.requires("ewf-env") or []
+    except importlib.metadata.PackageNotFoundError:
+        declared = []
+    found = [r.split(";")[0].strip() for r in declared if f'extra == "{extra}"' in r]
+    return found or DECLARED[extra]
+
+
+def install_hint(extra: str) -> str:
+    """pip commands that install ``extra`` anywhere (ewf-env is not on a package index, so
+    ``pip install 'ewf-env[train]'`` works only where pip can find the wheel)."""
+    packages = " ".join(f"'{r}'" for r in extra_requirements(extra))
+    return (
+        "install torch first as the CPU build, pip install torch==2.13.0 (an unpinned torch pulls a "
+        f"multi-GB CUDA build), then the {extra} extra's packages, pip install {packages} "
+        f"(in a checkout: bash scripts/setup.sh test,{extra})"
+    )
+
+
+INSTALL_HINT = install_hint("train")
 
 
 def missing_train_extra(exc: ModuleNotFoundError, what: str) -> ModuleNotFoundError:

@@ -63,8 +63,9 @@ import numpy as np
 from ewf_env.core.vector import UAVSlotVectorEnv
 
 from .files import write_text
+from .optional import install_hint
 
-RLLIB_HINT = "install the rllib extra: pip install 'ewf-env[rllib]' (or: bash scripts/setup.sh test,train,rllib)"
+RLLIB_HINT = install_hint("rllib")
 MODULE_ID = "default_policy"  # RLlib's single-agent module (runs before 0.4 named theirs "shared")
 ENV_NAME = "ewf_uav_slots"
 CHECKPOINT = "checkpoint"  # the final checkpoint's folder in a run folder

@@ -4,7 +4,8 @@
 (``checkpoint/``, ``checkpoints/agent_steps_N/``). The shared module's deterministic action is
 the mean of its Gaussian, clipped to [-1, 1], held for ``action_repeat`` env steps as in
 training (``ResidualModelPolicy``'s schedule and residual-scale handling). ray[rllib] is
-imported here only; loading an RLlib checkpoint unpickles its classes, so load only trusted runs.
+imported here only; loading an RLlib checkpoint unpickles its classes, so it needs ``trust=True``
+(``--trust-model``): ``UntrustedFileError`` otherwise.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ewf_env.core.wrappers import HoldSchedule
+from ewf_env.training.files import refuse_untrusted
 from ewf_env.training.rllib import CONFIG_FILE, run_files
 
 from .base import ObservationPolicy
@@ -42,7 +44,7 @@ class RLlibModelPolicy(ResidualModelPolicy):
 
     name = "rllib"
 
-    def __init__(self, env, path: str | Path) -> None:
+    def __init__(self, env, path: str | Path, trust: bool = False) -> None:
         ObservationPolicy.__init__(self, env)
         if self.mode != "residual":
             raise ValueError(f"RLlibModelPolicy needs an env with action_mode='residual', got {self.mode!r}")
@@ -64,6 +66,8 @@ class RLlibModelPolicy(ResidualModelPolicy):
                     f"RLlib run {folder} was trained with {key}={want!r}; this env has {key}={have!r}: "
                     "build the env with baselines.rllib_policy.rllib_env(scenario, path)"
                 )
+        if not trust:  # after the layout checks, which read only config.json
+            raise refuse_untrusted(ckpt, "an RLlib checkpoint")
         modules = ckpt.joinpath(*MODULES)
         found = [m for m in MODULE_IDS if (modules / m).is_dir()]
         if not found:

@@ -93,7 +93,7 @@ def test_training_places_env_runners_on_both_nodes_and_the_harness_flies_it(clus
     assert (out / "learning_curve.png").stat().st_size > 0
 
     # resume continues from the checkpoint, on the same cluster
-    again = _train([*TINY, "--address", cluster, "--env-runners", "2", "--timesteps", "200",
+    again = _train([*TINY, "--address", cluster, "--env-runners", "2", "--timesteps", "200", "--trust-model",
                     "--resume", str(out / "checkpoint"), "--out", str(tmp_path / "resumed")])  # fmt: skip
     assert again.returncode == 0, again.stderr[-3000:]
     resumed = [line.split(",") for line in (tmp_path / "resumed" / "log" / "progress.csv").read_text().splitlines()[1:]]
@@ -103,10 +103,9 @@ def test_training_places_env_runners_on_both_nodes_and_the_harness_flies_it(clus
     from baselines.evaluate import evaluate
 
     policies = ["ewf", f"rllib:{out}"]
-    local = evaluate(policies, "open", "train", 2, 95_100, workers=1, keep_trajectories=False, progress=False)
-    remote = evaluate(
-        policies, "open", "train", 2, 95_100, workers=1, keep_trajectories=False, progress=False, ray_address=cluster
-    )
+    kw = dict(keep_trajectories=False, progress=False, trust=True)  # an RLlib checkpoint is a pickle
+    local = evaluate(policies, "open", "train", 2, 95_100, workers=1, **kw)
+    remote = evaluate(policies, "open", "train", 2, 95_100, workers=1, ray_address=cluster, **kw)
     strip = [{k: v for k, v in m.items() if k != "wall_s"} for m in local["episodes"]]
     assert strip == [{k: v for k, v in m.items() if k != "wall_s"} for m in remote["episodes"]]
     assert len(local["episodes"]) == 4
@@ -142,6 +141,11 @@ def test_resume_and_harness_refuse_a_run_of_another_layout(tmp_path):
         RLlibModelPolicy(EWFFormationEnv("paper", action_mode="residual"), run)
     with pytest.raises(ValueError, match="neither an RLlib checkpoint"):
         check_arguments([f"rllib:{tmp_path}"], "open", "train", 1, 0, 1)
+    with pytest.raises(ValueError, match="an RLlib checkpoint holds pickled data.*--trust-model"):
+        check_arguments([f"rllib:{run}"], "open", "train", 1, 0, 1)
+    good = TrainConfig(backend="rllib", tier="open", n_uavs=[5], observation_frame="body", resume=run / "checkpoint")
+    with pytest.raises(ValueError, match="an RLlib checkpoint holds pickled data"):
+        check_resume(good)
 
 
 CONNECTORS = """

@@ -62,7 +62,7 @@ import numpy as np
 
 from ewf_env.core.vector import UAVSlotVectorEnv
 
-from .files import write_text
+from .files import refuse_untrusted, write_text
 from .optional import install_hint
 
 RLLIB_HINT = install_hint("rllib")
@@ -399,7 +399,8 @@ def plot_progress(out: Path) -> Path | None:
 
 def check_resume(cfg) -> None:
     """``--resume`` must name an RLlib checkpoint of a run with this run's observation layout
-    (config.json's ``"observation"``), else ``ValueError`` naming the field."""
+    (config.json's ``"observation"``), else ``ValueError`` naming the field; restoring one
+    unpickles it, so it needs ``--trust-model`` (``UntrustedFileError`` otherwise)."""
     from .config import read_json
     from .envs import observation_config
 
@@ -414,6 +415,8 @@ def check_resume(cfg) -> None:
                 f"--resume {cfg.resume}: the checkpoint was trained with {key}={trained[key]!r}, this run has "
                 f"{key}={want!r}; an RLlib module only continues on the layout it was built for"
             )
+    if not cfg.trust_model:
+        raise refuse_untrusted(cfg.resume, "an RLlib checkpoint")
 
 
 def _loop(algo, cfg, out: Path) -> dict[str, Any]:

@@ -185,6 +185,10 @@ def test_hostile_model_and_pickle_run_nothing_by_default(tmp_path):
     env = EWFFormationEnv("hard_example", action_mode="residual")
     with pytest.raises(UntrustedFileError, match="model.zip"):
         ResidualModelPolicy(env, folder)
+    from ewf_env.training.stats import read_stats
+
+    with pytest.raises(UntrustedFileError, match="vecnormalize.pkl"):
+        read_stats(folder / "vecnormalize.pkl")
     r = subprocess.run(
         [
             *HARNESS,
@@ -270,3 +274,22 @@ def test_a_full_disk_keeps_every_finished_episode_and_no_torn_file(small_disk, r
     r = subprocess.run([*HARNESS, "--resume", str(out)], cwd=ROOT, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert json.loads((out / "results.json").read_text()) == reference
+
+
+def test_train_killed_with_sigkill_resumes_from_its_last_update(tmp_path):
+    out = tmp_path / "run"
+    proc = subprocess.Popen([*TRAIN, "--timesteps", "10000000", "--out", str(out)], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    t0 = time.monotonic()
+    while len(list((out / "last").glob("*/model.json"))) < 1 or time.monotonic() - t0 < 5:
+        assert proc.poll() is None and time.monotonic() - t0 < 300, proc.communicate()
+        time.sleep(0.1)
+    proc.kill()  # no handler runs: only what was written after each update is left
+    proc.communicate()
+    assert not (out / "model.json").exists()
+    last = max(int(p.parent.name) for p in (out / "last").glob("*/model.json"))
+    r = subprocess.run([*TRAIN[:2], "--resume", str(out), "--timesteps", str(last + 300)], cwd=ROOT,
+                       capture_output=True, text=True)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert (out / f"config_from{last}.json").exists()  # it went on from the last update, not from 0
+    assert json.loads((out / "model.json").read_text())["num_timesteps"] >= last + 300

@@ -248,7 +248,7 @@ def test_console_scripts_point_at_mains():
     from importlib.metadata import entry_points
 
     scripts = {e.name: e for e in entry_points(group="console_scripts") if e.name.startswith("ewf-")}
-    assert set(scripts) == {"ewf-paper", "ewf-readings", "ewf-suite", "ewf-evaluate"}
+    assert set(scripts) == {"ewf-paper", "ewf-readings", "ewf-suite", "ewf-evaluate", "ewf-train"}
     for e in scripts.values():
         module, func = e.value.split(":")
         assert callable(getattr(importlib.import_module(module), func))

@@ -216,10 +216,10 @@ def test_cli_checks_its_output_paths_before_flying(tmp_path, capsys, monkeypatch
     never_out = tmp_path / "never"
     bad = [
         (["--out", str(a_file)], "--out", "is a file"),
-        (["--out", str(a_file / "sub")], "--out", f"is under {a_file}, a file"),
-        (["--out", str(a_file / "sub" / "deeper")], "--out", f"is under {a_file}, a file"),
-        (["--out", str(never_out), "--video", str(a_file / "v.mp4")], "--video", f"is under {a_file}, a file"),
-        (["--out", str(never_out), "--video", str(a_file / "a" / "v.gif")], "--video", f"is under {a_file}"),
+        (["--out", str(a_file / "sub")], "--out", f"{a_file} is a file, so no folder can be made under it"),
+        (["--out", str(a_file / "sub" / "deeper")], "--out", f"{a_file} is a file, so no folder"),
+        (["--out", str(never_out), "--video", str(a_file / "v.mp4")], "--video", f"{a_file} is a file"),
+        (["--out", str(never_out), "--video", str(a_file / "a" / "v.gif")], "--video", f"{a_file} is a file"),
         (["--out", str(never_out), "--video", str(a_folder)], "--video", "is a folder"),
     ]
     for argv, flag, message in bad:

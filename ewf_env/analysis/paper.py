@@ -403,14 +403,6 @@ def main(argv: list[str] | None = None) -> int:
     source = args.scenario if args.scenario is not None else (args.scenario_option or "paper")
     if args.video is not None and args.video.suffix.lower() not in (".mp4", ".gif"):
         parser.error(f"--video must end in .mp4 or .gif, got {str(args.video)!r}")
-    try:  # before the flight: a folder that cannot be written fails now
-        prepare_folder(args.out, "--out")
-        if args.video is not None:
-            if args.video.is_dir():
-                raise ValueError(f"--video {args.video} is a folder; give a .mp4 or .gif file path")
-            prepare_folder(args.video.parent, f"--video {args.video}: its folder")
-    except ValueError as exc:
-        parser.error(str(exc))
     overrides = {}
     for item in args.set:
         key, eq, value = item.partition("=")
@@ -424,6 +416,14 @@ def main(argv: list[str] | None = None) -> int:
         load_scenario(source, **overrides)
     except ScenarioError as err:
         parser.error(str(err))
+    try:  # before the flight: a folder that cannot be written fails now (the video's first)
+        if args.video is not None:
+            if args.video.is_dir():
+                raise ValueError(f"--video {args.video} is a folder; give a .mp4 or .gif file path")
+            prepare_folder(args.video.parent, f"--video {args.video}: its folder")
+        prepare_folder(args.out, "--out")
+    except ValueError as exc:
+        parser.error(str(exc))
     t0 = time.perf_counter()
     try:
         traj, summary, scenario, frames = run_scenario(

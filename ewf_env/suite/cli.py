@@ -128,14 +128,6 @@ def _check_arguments(parser: argparse.ArgumentParser, args: argparse.Namespace) 
         parser.error(f"--seed must be >= 0, got {args.seed}")
     if args.workers < 1:
         parser.error(f"--workers must be >= 1, got {args.workers}")
-    if args.out is not None:
-        if args.out.is_dir():
-            parser.error(f"--out {args.out} is a folder; give a .json file path")
-        try:  # a file made and removed in its folder: the folder exists and takes files
-            with tempfile.NamedTemporaryFile(dir=args.out.parent):
-                pass
-        except OSError as exc:
-            parser.error(f"--out {args.out}: its folder {args.out.parent} cannot be written ({exc.strerror or exc})")
     seeds = SPLITS[args.split]
     split = f"split {args.split!r} has {len(seeds)} seeds ({seeds.start}..{seeds.stop - 1})"
     if not 1 <= args.episodes <= len(seeds):
@@ -145,6 +137,15 @@ def _check_arguments(parser: argparse.ArgumentParser, args: argparse.Namespace) 
             f"--offset must be in 0..{len(seeds) - args.episodes} for --episodes {args.episodes}, "
             f"got {args.offset}: {split}"
         )
+    if args.out is not None:
+        if args.out.is_dir():
+            parser.error(f"--out {args.out} is a folder; give a .json file path")
+        folder = next(p for p in args.out.parents if p.exists())  # the one that exists; the rest is made
+        try:  # a file made and removed in it: it is a folder, and it takes files
+            with tempfile.NamedTemporaryFile(dir=folder):
+                pass
+        except OSError as exc:
+            parser.error(f"--out {args.out}: {folder} cannot be written ({exc.strerror or exc})")
 
 
 def _fly_main(args) -> int:

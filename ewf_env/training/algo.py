@@ -129,16 +129,18 @@ def saved_timesteps(model: Path, trust: bool = False) -> int:
 
 def resume_files(path: Path, trust: bool = False) -> ResumeFiles:
     """What ``--resume path`` continues from. A folder: the latest (most agent-steps) of its
-    ``model`` and of ``checkpoints/*_steps``, so that a run killed between checkpoints resumes
-    from its last one. Otherwise one model (``X``, ``X.json`` or ``X.zip``; a checkpoint's
-    statistics are beside it). Without ``trust`` only the safe files are read."""
+    ``model``, ``checkpoints/*_steps`` and ``last/N/model`` (the state after every update), so
+    that a run killed with SIGKILL resumes from its last update. Otherwise one model (``X``,
+    ``X.json`` or ``X.zip``; a checkpoint's statistics are beside it). Without ``trust`` only the
+    safe files are read."""
     path = Path(path)
     if path.is_dir():
-        found = [
-            m
-            for m in [path / "model", *(p.with_suffix("") for p in (path / "checkpoints").glob("*_steps.*"))]
-            if policy_file.exists(m) or (trust and m.with_suffix(".zip").is_file())
+        candidates = [
+            path / "model",
+            *(p.with_suffix("") for p in (path / "checkpoints").glob("*_steps.*")),
+            *(p / "model" for p in (path / "last").glob("*")),  # training.callbacks.LastState
         ]
+        found = [m for m in candidates if policy_file.exists(m) or (trust and m.with_suffix(".zip").is_file())]
         if not found and not trust and (path / "model.zip").is_file():
             raise refuse_untrusted(path / "model.zip", "an SB3 model .zip")
         if not found:

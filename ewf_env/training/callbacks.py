@@ -2,6 +2,7 @@
 
 - ``StopOnTime``: ends learning after ``--time-budget`` minutes of wall clock;
 - ``StopOnSignal``: ends learning at the next step after SIGINT or SIGTERM, so the run is saved;
+- ``LastState``: the run's state after every update in ``RUN/last/N/`` (what a SIGKILL leaves);
 - ``CriticWarmup``: the first ``--critic-warmup`` PPO updates train the critic only;
 - ``Checkpoints``: SB3's ``CheckpointCallback``, also writing the statistics as JSON;
 - ``TimedEval``: ``EvalCallback`` that counts the wall time it spends;
@@ -12,6 +13,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import signal
 import sys
 import threading
@@ -25,8 +27,8 @@ with train_extra("ewf_env.training.callbacks"):
     from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
 
 from .files import atomic_path, write_text
-from .policy_file import save_model
-from .stats import PICKLE_NAME, save_vecnormalize
+from .policy_file import save_model, save_policy
+from .stats import PICKLE_NAME, SAFE_NAME, NormalizationStats, save_vecnormalize, write_json
 
 
 class StopOnTime(BaseCallback):
@@ -122,6 +124,35 @@ class Checkpoints(CheckpointCallback):
         return True
 
 
+class LastState(BaseCallback):
+    """After every update, the run's state in ``RUN/last/N/`` (N its agent-steps): model.json +
+    model.safetensors and vecnormalize.json, the safe files only, ``model.json`` written last so
+    that a folder without it is an unfinished one. Older folders are removed once a newer is
+    whole. A run killed with SIGKILL then loses the rollout in flight, and ``--resume RUN`` takes
+    the latest whole state (``algo.resume_files``)."""
+
+    def __init__(self, folder: Path, observation: dict | None = None) -> None:
+        super().__init__()
+        self.folder, self.observation = Path(folder), observation
+        self._saved = 0
+
+    def _on_rollout_start(self) -> None:  # the state after the update that ended the last rollout
+        steps = self.model.num_timesteps
+        if steps == self._saved or steps == 0:
+            return
+        here = self.folder / str(steps)
+        here.mkdir(parents=True, exist_ok=True)
+        write_json(NormalizationStats.from_vecnormalize(self.model.get_vec_normalize_env()), here / SAFE_NAME)
+        save_policy(self.model, here / "model", self.observation)  # .safetensors, then .json: the commit
+        for old in self.folder.iterdir():
+            if old != here and old.name.isdigit():
+                shutil.rmtree(old, ignore_errors=True)
+        self._saved = steps
+
+    def _on_step(self) -> bool:
+        return True
+
+
 class PhaseTimer(BaseCallback):
     """Wall time in rollouts (env steps and the policy's forward passes) and in updates (between a
     rollout's end and the next one's start), for train.py's summary: where the time goes."""
@@ -189,7 +220,7 @@ def make_callbacks(cfg, train_num_envs: int, eval_env, config_file: Path, eval_d
     from .envs import observation_config
 
     out = Path(cfg.out)
-    callbacks = [make_callback(), PhaseTimer(), StopOnSignal()]
+    callbacks = [make_callback(), PhaseTimer(), StopOnSignal(), LastState(out / "last", observation_config(cfg))]
     if cfg.time_budget is not None:
         callbacks.append(StopOnTime(cfg.time_budget))
     if cfg.critic_warmup > 0 and cfg.algo == "ppo":

@@ -272,15 +272,15 @@ def _worst_rank(m: dict[str, Any]) -> tuple:
     return (_badness(m), -m["seed"])
 
 
-def _tasks(policy: str, suite: str, seeds: list[int], batch: int, trust: bool) -> list[tuple]:
-    """Small tasks, so that a fault loses little: one episode each (``batch`` 1), else
-    ``TASK_FIELDS`` x ``batch`` fields, neighbouring UAV counts together (the order in which
-    fields fly changes no metric: ``fly_batch``)."""
+def _tasks(policy: str, suite: str, seeds: list[int], batch: int, trust: bool, workers: int) -> list[tuple]:
+    """Small tasks, so that a fault loses little: one episode each (``batch`` 1), else at most
+    ``TASK_FIELDS`` x ``batch`` fields and at most a worker's share, neighbouring UAV counts
+    together (the order in which fields fly changes no metric: ``fly_batch``)."""
     if batch <= 1:
         return [(policy, suite, s, trust) for s in seeds]
     if suite != "paper":
         seeds = sorted(seeds, key=lambda s: _n_uavs(suite, s))
-    size = TASK_FIELDS * batch
+    size = max(min(TASK_FIELDS * batch, -(-len(seeds) // max(workers, 1))), 1)
     return [(policy, suite, seeds[i : i + size], batch, trust) for i in range(0, len(seeds), size)]
 
 
@@ -317,7 +317,7 @@ def evaluate(
     results: list[tuple[str, int, dict]] = [(p, s, m) for (p, s), m in done.items()]
     bar = progress_bar(len(wanted), progress)
     bar.update(len(done))
-    tasks = [t for p in policies for t in _tasks(p, suite, todo_seeds[p], batch, trust)]
+    tasks = [t for p in policies for t in _tasks(p, suite, todo_seeds[p], batch, trust, workers)]
     batched = batch > 1
     flown: dict[tuple[str, int], Trajectory] = {}  # trajectories the tasks sent back
 

@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterator
+import sys
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -51,6 +52,23 @@ def read_json(path: str | Path, max_bytes: int = MAX_JSON_BYTES) -> Any:
         raise ValueError(f"{path}: nested too deep") from None
     except ValueError as exc:  # a key twice
         raise ValueError(f"{path}: {exc} (JSON would keep the last silently)") from None
+
+
+def convert_main(convert: Callable[[str], Path], usage: str) -> int:
+    """A converter's command line (``python -m ewf_env.training.policy_file`` / ``.stats``): every
+    argument converted, or an error naming it (rc 1); no argument or ``--help``: the usage."""
+    argv = sys.argv[1:]
+    if not argv or argv[0] in ("-h", "--help"):
+        print(usage)
+        return 0 if argv else 2
+    rc = 0
+    for arg in argv:
+        try:
+            print(f"{arg} -> {convert(arg)}")
+        except Exception as exc:  # a corrupt or missing file raises anything: name it, go on
+            print(f"error: {arg}: {type(exc).__name__}: {exc}", file=sys.stderr)
+            rc = 1
+    return rc
 
 
 class UntrustedFileError(ValueError):

@@ -25,13 +25,12 @@ Converting a trusted ``.zip`` (reading it unpickles it, so trusted files only):
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .files import atomic_path, read_json, write_text
+from .files import atomic_path, convert_main, read_json, write_text
 from .optional import train_extra
 
 FORMAT, VERSION = "ewf_env.policy", 1
@@ -264,6 +263,8 @@ def convert(zip_path: str | Path) -> Path:
         from stable_baselines3.common.save_util import load_from_zip_file
 
     zip_path = Path(zip_path)
+    if not zip_path.is_file():
+        raise FileNotFoundError(f"no SB3 model {zip_path}")
     data, _, _ = load_from_zip_file(str(zip_path), load_data=True, device="cpu")
     algo = SAC if "ent_coef" in data and "buffer_size" in data else PPO
     model = algo.load(str(zip_path), device="cpu")
@@ -279,11 +280,10 @@ def convert(zip_path: str | Path) -> Path:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) < 2 or sys.argv[1] in ("-h", "--help"):
-        print(
+    raise SystemExit(
+        convert_main(
+            convert,
             "usage: python -m ewf_env.training.policy_file MODEL.zip ...  (writes MODEL.json and "
-            "MODEL.safetensors beside each; reading a zip unpickles it, so trusted files only)"
+            "MODEL.safetensors beside each; reading a zip unpickles it, so trusted files only)",
         )
-        raise SystemExit(0 if len(sys.argv) >= 2 else 2)
-    for arg in sys.argv[1:]:
-        print(f"{arg} -> {convert(arg)}")
+    )

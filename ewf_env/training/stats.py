@@ -27,7 +27,6 @@ from __future__ import annotations
 import json
 import math
 import pickle
-import sys
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from .files import atomic_path, refuse_untrusted, write_text
+from .files import atomic_path, convert_main, refuse_untrusted, write_text
 
 FORMAT, VERSION = "ewf_env.vecnormalize", 1
 PICKLE_NAME, SAFE_NAME = "vecnormalize.pkl", "vecnormalize.json"
@@ -275,11 +274,10 @@ def convert(pkl_path: str | Path) -> Path:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) < 2 or sys.argv[1] in ("-h", "--help"):
-        print(
+    raise SystemExit(
+        convert_main(
+            convert,
             "usage: python -m ewf_env.training.stats VECNORMALIZE.pkl ...  (writes VECNORMALIZE.json beside "
-            "each; unpickles them, so trusted files only)"
+            "each; unpickles them, so trusted files only)",
         )
-        raise SystemExit(0 if len(sys.argv) >= 2 else 2)
-    for arg in sys.argv[1:]:
-        print(f"{arg} -> {convert(arg)}")
+    )

@@ -9,6 +9,7 @@ name               class                       heading command (speed: V_c of Eq
 ``formation``      ``FormationOnlyPolicy``     Eqs. 9-18 only, no avoidance (lower bound)
 ``apf``            ``PotentialFieldPolicy``    Khatib's attractive + repulsive potentials
 ``filter``         ``SafetyFilterPolicy``      ``ewf`` with its heading turned (<= 45 deg) to keep 7 m from neighbours
+``cbf``            ``BarrierFilterPolicy``     ``ewf``'s velocity filtered by pairwise barriers (UAVs, obstacles)
 (not listed)       ``ResidualModelPolicy``     a trained SB3 PPO residual (residual mode only)
 =================  ==========================  ===============================================
 
@@ -24,6 +25,7 @@ expert):
 
 from ewf_env.core.expert import EWFExpert
 
+from .barrier import BarrierFilterPolicy
 from .base import ObservationPolicy, Threats, sense_threats
 from .learned import ResidualModelPolicy
 from .potential_field import PotentialFieldPolicy
@@ -33,6 +35,7 @@ from .scripted import ConstantWeightPolicy, EWFPolicy, FormationOnlyPolicy, Mode
 
 __all__ = [
     "POLICIES",
+    "BarrierFilterPolicy",
     "ConstantWeightPolicy",
     "EWFExpert",
     "EWFPolicy",

@@ -6,6 +6,7 @@ from typing import Any
 
 from ewf_env.core.expert import EWFExpert
 
+from .barrier import BarrierFilterPolicy
 from .base import ObservationPolicy
 from .potential_field import PotentialFieldPolicy
 from .safety_filter import SafetyFilterPolicy
@@ -18,6 +19,7 @@ POLICIES: dict[str, type[ObservationPolicy]] = {
     "formation": FormationOnlyPolicy,
     "apf": PotentialFieldPolicy,
     "filter": SafetyFilterPolicy,
+    "cbf": BarrierFilterPolicy,
 }
 
 

@@ -13,6 +13,7 @@ from gymnasium import Env
 
 from baselines import (
     POLICIES,
+    BarrierFilterPolicy,
     ConstantWeightPolicy,
     FormationOnlyPolicy,
     ModeSwitchPolicy,
@@ -121,9 +122,10 @@ def test_registry_and_errors(abs_env):
         "formation": FormationOnlyPolicy,
         "apf": PotentialFieldPolicy,
         "filter": SafetyFilterPolicy,
+        "cbf": BarrierFilterPolicy,
     }
     assert make_policy("constant", abs_env, weight=0.3).weight == 0.3
-    with pytest.raises(KeyError, match="valid names are ewf, constant, switch, formation, apf, filter"):
+    with pytest.raises(KeyError, match="valid names are ewf, constant, switch, formation, apf, filter, cbf"):
         make_policy("nope", abs_env)
     with pytest.raises(ValueError, match="weight"):
         ConstantWeightPolicy(abs_env, weight=1.5)

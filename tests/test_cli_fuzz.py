@@ -141,9 +141,7 @@ def _cases(file_in_the_way: Path) -> list[tuple[str, list[str]]]:
             )
         ]
     cases += [(su, ["--split", v]) for v in ("", "val")]
-    cases += [
-        (su, ["--out", v]) for v in ("/tmp", "/proc/x.json", "/proc/sub/x.json", str(file_in_the_way / "x.json"))
-    ]
+    cases += [(su, ["--out", v]) for v in ("/tmp", "/proc/x.json", "/proc/sub/x.json", str(file_in_the_way / "x.json"))]
     # ewf_env.readings
     cases += [(rd, ["--seeds", v]) for v in [*NOT_INTS, "-1", "-50"]]
     cases += [(rd, ["--out", v]) for v in [*UNWRITABLE, str(file_in_the_way)]]

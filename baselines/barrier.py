@@ -1,0 +1,44 @@
+"""The EWF law with a control-barrier-function filter on its command (``ewf_env.guidance.barrier``)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ewf_env.guidance.barrier import BarrierParams, barrier_command
+from ewf_env.guidance.expert import Perception, expert_command
+
+from .base import ObservationPolicy
+
+
+class BarrierFilterPolicy(ObservationPolicy):
+    """The paper's law (``expert_command``), its velocity filtered by pairwise barriers.
+
+    The filter may turn the command by at most the env's ``residual_heading_scale`` and change its
+    speed by at most ``residual_speed_scale`` (a correction a residual policy could fly); the
+    barrier distances carry a margin above the scenario's safety ranges (``d_uav_margin``,
+    ``d_obstacle_margin``), and neighbours count inside its ``d_sense_uav``.
+    """
+
+    name = "cbf"
+
+    def __init__(self, env, gamma: float = 1.0, d_uav_margin: float = 2.0, d_obstacle_margin: float = 2.0) -> None:
+        super().__init__(env)
+        g = self.params
+        self.barrier = BarrierParams(
+            d_uav=float(g.d_safe_uav + d_uav_margin),
+            d_obstacle=float(g.d_safe_obstacle + d_obstacle_margin),
+            gamma=float(gamma),
+            d_sense=float(g.d_sense_uav),
+            max_turn=float(self.heading_scale),
+            max_speed_change=float(self.speed_scale),
+            v_min=float(self.v_min),
+            v_max=float(self.v_max),
+        )
+
+    def command(self, p: Perception) -> tuple[np.ndarray, np.ndarray]:
+        cmd = expert_command(p, self.params)
+        return barrier_command(p, cmd.heading, cmd.speed, self.barrier)
+
+    def __repr__(self) -> str:
+        b = self.barrier
+        return f"BarrierFilterPolicy(gamma={b.gamma}, d_uav={b.d_uav}, d_obstacle={b.d_obstacle}, {self.mode} mode)"

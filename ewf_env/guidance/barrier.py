@@ -1,0 +1,94 @@
+"""A control-barrier-function safety filter on a (heading, speed) command (not part of the
+paper's law; numpy only). After Wang, Ames and Egerstedt, "Safety barrier certificates for
+collisions-free multirobot systems" (IEEE T-RO 2017), in their single-integrator form.
+
+Each UAV filters its own command u_ref = V_c (cos theta_c, sin theta_c) into the velocity u
+closest to it that keeps every barrier
+
+    h_j = |p_i - p_j|^2 - D_uav^2        (a heard neighbour j inside d_sense)
+    h_o = |p_i - o|^2  - D_obstacle^2    (a sensed obstacle's nearest surface point o)
+
+from falling faster than ``gamma`` h: dh/dt >= -gamma h, i.e. the half-planes
+
+    2 (p_i - p_j) . u >= 2 (p_i - p_j) . v_j - gamma h_j      (v_j: the neighbour's velocity now)
+    2 (p_i - o)   . u >= -gamma h_o                          (an obstacle does not move)
+
+solved exactly per UAV (``half_planes.closest_in_half_planes``). Deviations from the paper's
+model, named here and in docs/baselines.md:
+
+- Eq. (33) has first-order lags in speed and heading: the velocity commanded is reached only
+  over tau. The barriers treat the command as the velocity, and the distances D carry a margin
+  above the safety ranges (7 m for d_safe_uav 5 m, 32 m for d_safe_obstacle 30 m) for the lag.
+- Each UAV assumes its neighbours keep their current velocity (the non-cooperative form): it
+  does not know whether they filter too.
+- The speed is bounded below (V_min > 0), which no half-plane can say: u is projected onto the
+  speed band afterwards, and onto the command's authority (at most ``max_turn`` of heading and
+  ``max_speed_change`` of speed from the command: the correction a residual can fly), so the
+  barriers hold only where that projection keeps them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .dynamics import wrap_angle
+from .expert import Perception
+from .half_planes import closest_in_half_planes
+
+
+@dataclass(frozen=True)
+class BarrierParams:
+    """Constants of ``barrier_command``; distances in m, times in s, angles in radians."""
+
+    d_uav: float = 7.0  # barrier distance between UAV centres (d_safe_uav 5 m + a margin for the lags)
+    d_obstacle: float = 32.0  # from the nearest sensed surface point (d_safe_obstacle 30 m + a margin)
+    gamma: float = 1.0  # 1/s: how fast a barrier may fall toward zero
+    d_sense: float = 12.0  # neighbours farther than this (centre to centre) are ignored
+    max_turn: float = np.pi / 4  # the largest rotation of the command (the residual's authority)
+    max_speed_change: float = 2.0  # m/s, likewise
+    v_min: float = 10.0
+    v_max: float = 20.0
+
+    def __post_init__(self) -> None:
+        for name in ("d_uav", "d_obstacle", "gamma", "d_sense", "v_max"):
+            if not np.isfinite(getattr(self, name)) or getattr(self, name) <= 0.0:
+                raise ValueError(f"BarrierParams.{name} must be a finite number > 0, got {getattr(self, name)!r}")
+        if not 0.0 <= self.max_turn <= np.pi:
+            raise ValueError(f"BarrierParams.max_turn must lie in [0, pi], got {self.max_turn!r}")
+        if not (np.isfinite(self.max_speed_change) and self.max_speed_change >= 0.0):
+            raise ValueError(f"BarrierParams.max_speed_change must be >= 0, got {self.max_speed_change!r}")
+        if not 0.0 <= self.v_min <= self.v_max:
+            raise ValueError(f"BarrierParams needs 0 <= v_min <= v_max, got {self.v_min!r}, {self.v_max!r}")
+
+
+def barrier_constraints(p: Perception, bp: BarrierParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The half-planes a . u >= b of every barrier: a (N, k + m, 2), b (N, k + m), mask (N, k + m)."""
+    own = np.stack([np.cos(p.heading), np.sin(p.heading)], axis=-1) * p.speed[:, None]
+    d_nb = -p.neighbour_rel  # p_i - p_j
+    v_nb = p.neighbour_vel + own[:, None, :]
+    dist2 = np.einsum("nkd,nkd->nk", d_nb, d_nb)
+    h_nb = dist2 - bp.d_uav**2
+    a_nb = 2.0 * d_nb
+    b_nb = np.einsum("nkd,nkd->nk", a_nb, v_nb) - bp.gamma * h_nb
+    m_nb = p.neighbour_mask & (dist2 < bp.d_sense**2)
+    d_ob = -p.obstacle_rel
+    h_ob = np.einsum("nkd,nkd->nk", d_ob, d_ob) - bp.d_obstacle**2
+    a = np.concatenate([a_nb, 2.0 * d_ob], axis=1)
+    b = np.concatenate([b_nb, -bp.gamma * h_ob], axis=1)
+    return a, b, np.concatenate([m_nb, p.obstacle_mask], axis=1)
+
+
+def barrier_command(
+    p: Perception, heading: np.ndarray, speed: np.ndarray, bp: BarrierParams
+) -> tuple[np.ndarray, np.ndarray]:
+    """(heading, speed) (N,) each: the command ``(heading, speed)`` filtered by the barriers."""
+    u_ref = np.stack([np.cos(heading), np.sin(heading)], axis=-1) * speed[:, None]
+    a, b, mask = barrier_constraints(p, bp)
+    u, _ = closest_in_half_planes(u_ref, a, b, mask)
+    norm = np.hypot(u[:, 0], u[:, 1])
+    turn = np.where(norm > 1e-9, wrap_angle(np.arctan2(u[:, 1], u[:, 0]) - heading), 0.0)
+    lo = np.maximum(bp.v_min, speed - bp.max_speed_change)
+    hi = np.minimum(bp.v_max, speed + bp.max_speed_change)
+    return heading + np.clip(turn, -bp.max_turn, bp.max_turn), np.clip(norm, lo, np.maximum(lo, hi))

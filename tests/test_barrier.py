@@ -1,0 +1,80 @@
+"""The control-barrier-function filter (ewf_env.guidance.barrier), its QP (half_planes) and the
+``cbf`` baseline."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_safety_filter import two_uavs
+
+from baselines import BarrierFilterPolicy, make_policy
+from ewf_env.core.formation_env import EWFFormationEnv
+from ewf_env.guidance.barrier import BarrierParams, barrier_command, barrier_constraints
+from ewf_env.guidance.half_planes import closest_in_half_planes
+
+
+def _grid_optimum(u0, a, b):
+    g = np.stack(np.meshgrid(np.linspace(-4, 4, 801), np.linspace(-4, 4, 801)), -1).reshape(-1, 2)
+    ok = np.all(g @ a.T >= b - 1e-9, axis=1) if len(b) else np.ones(len(g), bool)
+    return None if not ok.any() else g[ok][np.argmin(((g[ok] - u0) ** 2).sum(1))]
+
+
+def test_half_plane_qp_is_the_exact_optimum():
+    rng = np.random.default_rng(0)
+    checked = 0
+    for _ in range(200):
+        k = int(rng.integers(0, 6))
+        a, b = rng.normal(size=(1, k, 2)), rng.normal(size=(1, k)) * 0.5
+        mask = rng.random((1, k)) < 0.8
+        u0 = rng.normal(size=(1, 2))
+        u, feasible = closest_in_half_planes(u0, a, b, mask)
+        best = _grid_optimum(u0[0], a[0][mask[0]], b[0][mask[0]])
+        if best is None:
+            continue
+        checked += 1
+        assert feasible[0] and np.all(a[0][mask[0]] @ u[0] >= b[0][mask[0]] - 1e-7)
+        assert np.sum((u[0] - u0[0]) ** 2) <= np.sum((best - u0[0]) ** 2) + 1e-4  # the grid's 0.01 m cells
+    assert checked > 150
+    two_sides = (np.array([[[1.0, 0.0], [-1.0, 0.0]]]), np.array([[1.0, 1.0]]))  # x >= 1 and x <= -1
+    u, feasible = closest_in_half_planes(np.zeros((1, 2)), *two_sides, np.ones((1, 2), bool))
+    assert not feasible[0] and np.isfinite(u).all()
+
+
+def test_barrier_leaves_a_safe_command_alone_and_bends_a_closing_one():
+    bp = BarrierParams(d_uav=7.0, gamma=1.0, d_sense=30.0)
+    far = two_uavs([0.0, 10.0], [16.0, 0.0])  # side by side at 10 m, the same velocity: dh/dt = 0
+    heading, speed = barrier_command(far, np.array([0.0]), np.array([16.0]), bp)
+    assert heading[0] == 0.0 and speed[0] == 16.0  # bit for bit: u_ref was feasible
+    near = two_uavs([8.0, 0.5], [-16.0, 0.0])  # head-on, 8 m apart
+    heading, speed = barrier_command(near, np.array([0.0]), np.array([16.0]), bp)
+    assert abs(heading[0]) > 0.05 or speed[0] < 16.0
+    a, b, mask = barrier_constraints(near, bp)
+    u = np.array([np.cos(heading[0]), np.sin(heading[0])]) * speed[0]
+    unconstrained, _ = closest_in_half_planes(np.array([[16.0, 0.0]]), a, b, mask)
+    if abs(heading[0]) < bp.max_turn - 1e-9 and bp.v_min < speed[0] < bp.v_max:  # inside the authority
+        assert np.allclose(u, unconstrained[0])
+    with pytest.raises(ValueError, match="gamma"):
+        BarrierParams(gamma=0.0)
+    with pytest.raises(ValueError, match="max_turn"):
+        BarrierParams(max_turn=4.0)
+
+
+def test_cbf_baseline_flies_the_paper_scenario_within_the_residual_authority():
+    env = EWFFormationEnv("paper", action_mode="absolute")
+    policy = make_policy("cbf", env)
+    assert isinstance(policy, BarrierFilterPolicy) and policy.barrier.d_uav == env.scenario.d_safe_uav + 2.0
+    obs, _ = env.reset(seed=0)
+    from ewf_env.guidance.expert import expert_command
+
+    for _ in range(400):
+        if not env.agents:
+            break
+        batch = np.stack([obs[a] for a in env.agents])
+        p = policy.perceive(batch)
+        ref = expert_command(p, policy.params)
+        heading, speed = policy.command(p)
+        turn = np.abs(np.remainder(heading - ref.heading + np.pi, 2 * np.pi) - np.pi)
+        assert np.all(turn <= env.scenario.residual_heading_scale + 1e-9)
+        assert np.all(np.abs(speed - ref.speed) <= env.scenario.residual_speed_scale + 1e-9)
+        obs, *_ = env.step(policy.act(obs))
+    env.close()

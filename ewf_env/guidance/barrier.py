@@ -14,7 +14,7 @@ from falling faster than ``gamma`` h: dh/dt >= -gamma h, i.e. the half-planes
     2 (p_i - o)   . u >= -gamma h_o                          (an obstacle does not move)
 
 solved exactly per UAV (``half_planes.closest_in_half_planes``). Deviations from the paper's
-model, named here and in docs/baselines.md:
+model, named here and in docs/evaluation.md:
 
 - Eq. (33) has first-order lags in speed and heading: the velocity commanded is reached only
   over tau. The barriers treat the command as the velocity, and the distances D carry a margin

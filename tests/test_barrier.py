@@ -78,3 +78,31 @@ def test_cbf_baseline_flies_the_paper_scenario_within_the_residual_authority():
         assert np.all(np.abs(speed - ref.speed) <= env.scenario.residual_speed_scale + 1e-9)
         obs, *_ = env.step(policy.act(obs))
     env.close()
+
+
+def test_cbf_teacher_residual_flies_the_barrier_command_on_the_env_expert():
+    from ewf_env.core.batch import FieldBatch
+    from ewf_env.core.scenario import load_scenario
+    from ewf_env.suite import suite_scenario
+    from ewf_env.training.imitation import teacher_residual
+
+    core = FieldBatch([load_scenario(dict(suite_scenario("open", 95_105), residual_gate="none"))])
+    core.reset_fields([0], [0])
+    sc = core.sc
+    bp = BarrierParams(d_uav=sc.d_safe_uav + 2.0, d_obstacle=sc.d_safe_obstacle + 2.0, d_sense=sc.d_sense_uav,
+                       max_turn=sc.residual_heading_scale, max_speed_change=sc.residual_speed_scale,
+                       v_min=sc.v_min, v_max=sc.v_max)  # fmt: skip
+    changed = 0
+    for _ in range(1500):
+        a = teacher_residual(core, teacher="cbf")
+        assert a.dtype == np.float32 and np.all(np.abs(a) <= 1.0)
+        want_heading, want_speed = barrier_command(core.perception, core.expert.heading, core.expert.speed, bp)
+        heading, speed = core.commands(a.astype(float))
+        live = core.kin.alive.reshape(-1)
+        assert np.allclose(np.angle(np.exp(1j * (heading - want_heading)))[live], 0.0, atol=1e-5)
+        assert np.allclose(speed[live], want_speed[live], atol=1e-4)
+        changed += int(np.count_nonzero(np.abs(a[live]).sum(axis=1) > 1e-6))
+        core.step(a.reshape(core.E, core.N, 2).astype(float))
+        if not core.kin.alive.any():
+            break
+    assert changed > 0  # the field has encounters: the teacher acted

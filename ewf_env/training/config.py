@@ -210,8 +210,9 @@ class AlgoOptions:
     teacher: str | None = opt(
         None,
         "PPO: before learning, fit the actor's mean to a scripted teacher's residual on the teacher's own "
-        "flights (ewf_env.training.imitation; filter: the closest-approach safety filter)",
-        [None, "filter"],
+        "flights (ewf_env.training.imitation; filter: the closest-approach safety filter; cbf: the "
+        "control-barrier-function filter)",
+        [None, "filter", "cbf"],
     )
     teacher_decisions: int = opt(600_000, "--teacher: decisions flown by the teacher for the fit")
     teacher_epochs: int = opt(8, "--teacher: passes over the teacher's decisions")

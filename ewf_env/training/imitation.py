@@ -18,8 +18,10 @@ the actor visits with the action it would take there, and the actor is fitted ag
 labelled states so far (``teacher_epochs`` passes). The learner flies alone (DAgger's beta = 0
 after the first round).
 
-The teacher's residual is the filter's heading rotation on the env's own expert command divided
-by the residual's heading scale; its speed residual is 0. With ``residual_gate="threat"`` the env
+The ``filter`` teacher's residual is the filter's heading rotation on the env's own expert command
+divided by the residual's heading scale; its speed residual is 0. The ``cbf`` teacher's is the
+barrier filter's heading and speed change (``guidance.barrier``, the ``cbf`` baseline's
+constants) over the two scales; the env's gate, if any, applies to it as to any residual. With ``residual_gate="threat"`` the env
 flies that rotation times the gate 1 - E_uav, as the scripted filter was validated (a residual
 flown at action repeat 5 with the gate: 126 of 150 validation fields against the expert's 110,
 docs/training.md, sixth attempt); in open air (E_uav = 1) it flies nothing, so the fit's small
@@ -33,17 +35,35 @@ from typing import Any
 
 import numpy as np
 
+from ..guidance.barrier import BarrierParams, barrier_command
+from ..guidance.dynamics import wrap_angle
 from ..guidance.safety_filter import FilterParams, filter_heading
 
-TEACHERS = ("filter",)
+TEACHERS = ("filter", "cbf")
 
 
-def teacher_residual(core, params: FilterParams | None = None) -> np.ndarray:
-    """(E * N, 2) residual actions of the filter teacher for every row of a ``FieldBatch``."""
+def teacher_residual(core, params: FilterParams | None = None, teacher: str = "filter") -> np.ndarray:
+    """(E * N, 2) residual actions of ``teacher`` for every row of a ``FieldBatch``: ``filter``
+    (the closest-approach heading rotation; speed residual 0) or ``cbf`` (the barrier filter's
+    heading and speed change, ``guidance.barrier`` with the ``cbf`` baseline's constants)."""
     sc, p, expert = core.sc, core.perception, core.expert
+    act = np.zeros((p.heading.shape[0], 2), dtype=np.float32)
+    if teacher == "cbf":
+        bp = BarrierParams(d_uav=sc.d_safe_uav + 2.0, d_obstacle=sc.d_safe_obstacle + 2.0, d_sense=sc.d_sense_uav,
+                           max_turn=sc.residual_heading_scale, max_speed_change=sc.residual_speed_scale,
+                           v_min=sc.v_min, v_max=sc.v_max)  # fmt: skip
+        heading, speed = barrier_command(p, expert.heading, expert.speed, bp)
+        for c, (change, scale) in enumerate(
+            (
+                (wrap_angle(heading - expert.heading), sc.residual_heading_scale),
+                (speed - expert.speed, sc.residual_speed_scale),
+            )
+        ):
+            if scale > 0.0:
+                act[:, c] = np.clip(change / scale, -1.0, 1.0)
+        return act
     if params is None:
         params = FilterParams(max_turn=sc.residual_heading_scale, d_sense=sc.d_sense_uav)
-    act = np.zeros((p.heading.shape[0], 2), dtype=np.float32)
     if sc.residual_heading_scale <= 0.0:
         return act
     turn = filter_heading(p, expert.heading, expert.speed, params)
@@ -58,7 +78,7 @@ def _batch_env(venv):
     return inner
 
 
-def collect(venv, decisions: int, model=None) -> tuple[np.ndarray, np.ndarray]:
+def collect(venv, decisions: int, model=None, teacher: str = "filter") -> tuple[np.ndarray, np.ndarray]:
     """Fly ``venv`` (VecNormalize on a ``BatchAgentVecEnv``) for about ``decisions`` decisions and
     label every state with the teacher's action; the teacher flies, or with ``model`` the model's
     deterministic action (DAgger). Returns the raw observations and the teacher's actions."""
@@ -67,7 +87,7 @@ def collect(venv, decisions: int, model=None) -> tuple[np.ndarray, np.ndarray]:
     obs, act = [], []
     steps = max(1, -(-decisions // venv.num_envs))
     for _ in range(steps):
-        a = inner.to_slots(teacher_residual(inner.core))
+        a = inner.to_slots(teacher_residual(inner.core, teacher=teacher))
         obs.append(venv.get_original_obs().copy())
         act.append(a)
         if model is not None:
@@ -122,7 +142,7 @@ def pretrain(model, venv, cfg) -> dict[str, Any]:
     raws, targets, rounds = [], [], []
     for k in range(1 + cfg.teacher_dagger):
         t0 = time.perf_counter()
-        raw, target = collect(venv, cfg.teacher_decisions, model if k > 0 else None)
+        raw, target = collect(venv, cfg.teacher_decisions, model if k > 0 else None, cfg.teacher)
         raws.append(raw)
         targets.append(target)
         t1 = time.perf_counter()

@@ -21,11 +21,12 @@ after the first round).
 The ``filter`` teacher's residual is the filter's heading rotation on the env's own expert command
 divided by the residual's heading scale; its speed residual is 0. The ``cbf`` teacher's is the
 barrier filter's heading and speed change (``guidance.barrier``, the ``cbf`` baseline's
-constants) over the two scales; the env's gate, if any, applies to it as to any residual. With ``residual_gate="threat"`` the env
-flies that rotation times the gate 1 - E_uav, as the scripted filter was validated (a residual
-flown at action repeat 5 with the gate: 126 of 150 validation fields against the expert's 110,
-docs/training.md, sixth attempt); in open air (E_uav = 1) it flies nothing, so the fit's small
-errors there cannot spoil the formation's recovery.
+constants) over the two scales; the env's gate, if any, applies to it as to any residual.
+With ``residual_gate="threat"`` the env flies the filter's rotation times the gate 1 - E_uav, as
+the scripted filter was validated (a residual flown at action repeat 5 with the gate: 126 of 150
+validation fields against the expert's 110, docs/training.md, sixth attempt); in open air
+(E_uav = 1) it flies nothing, so the fit's small errors there cannot spoil the formation's
+recovery.
 """
 
 from __future__ import annotations

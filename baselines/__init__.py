@@ -10,6 +10,7 @@ name               class                       heading command (speed: V_c of Eq
 ``apf``            ``PotentialFieldPolicy``    Khatib's attractive + repulsive potentials
 ``filter``         ``SafetyFilterPolicy``      ``ewf`` with its heading turned (<= 45 deg) to keep 7 m from neighbours
 ``cbf``            ``BarrierFilterPolicy``     ``ewf``'s velocity filtered by pairwise barriers (UAVs, obstacles)
+``orca``           ``OrcaPolicy``              ``ewf``'s velocity, the nearest ORCA's half-planes permit
 (not listed)       ``ResidualModelPolicy``     a trained SB3 PPO residual (residual mode only)
 =================  ==========================  ===============================================
 
@@ -28,6 +29,7 @@ from ewf_env.core.expert import EWFExpert
 from .barrier import BarrierFilterPolicy
 from .base import ObservationPolicy, Threats, sense_threats
 from .learned import ResidualModelPolicy
+from .orca import OrcaPolicy
 from .potential_field import PotentialFieldPolicy
 from .registry import POLICIES, make_policy
 from .safety_filter import SafetyFilterPolicy
@@ -42,6 +44,7 @@ __all__ = [
     "FormationOnlyPolicy",
     "ModeSwitchPolicy",
     "ObservationPolicy",
+    "OrcaPolicy",
     "PotentialFieldPolicy",
     "ResidualModelPolicy",
     "SafetyFilterPolicy",

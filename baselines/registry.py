@@ -8,6 +8,7 @@ from ewf_env.core.expert import EWFExpert
 
 from .barrier import BarrierFilterPolicy
 from .base import ObservationPolicy
+from .orca import OrcaPolicy
 from .potential_field import PotentialFieldPolicy
 from .safety_filter import SafetyFilterPolicy
 from .scripted import ConstantWeightPolicy, FormationOnlyPolicy, ModeSwitchPolicy
@@ -20,6 +21,7 @@ POLICIES: dict[str, type[ObservationPolicy]] = {
     "apf": PotentialFieldPolicy,
     "filter": SafetyFilterPolicy,
     "cbf": BarrierFilterPolicy,
+    "orca": OrcaPolicy,
 }
 
 

@@ -106,3 +106,27 @@ def test_cbf_teacher_residual_flies_the_barrier_command_on_the_env_expert():
         if not core.kin.alive.any():
             break
     assert changed > 0  # the field has encounters: the teacher acted
+
+
+def test_orca_leaves_a_free_command_alone_and_a_head_on_pair_passes_clear():
+    from ewf_env.guidance.dynamics import closest_approach
+    from ewf_env.guidance.orca import OrcaParams, orca_command
+
+    op = OrcaParams(d_uav=7.0, tau=2.0, d_sense=60.0, max_turn=np.pi, max_speed_change=20.0, v_min=0.0, v_max=40.0)
+    free = two_uavs([0.0, 10.0], [16.0, 0.0])  # side by side, the same velocity: never closer
+    heading, speed = orca_command(free, np.array([0.0]), np.array([16.0]), op)
+    assert heading[0] == 0.0 and speed[0] == 16.0
+    # a head-on pair, each filtering its own command, slightly offset: after both take half of the
+    # change, their relative velocity leaves the velocity obstacle (no approach within R before tau)
+    a = two_uavs([20.0, 1.0], [-16.0, 0.0])
+    b = two_uavs([-20.0, -1.0], [16.0, 0.0], heading=np.pi)
+    ha, sa = orca_command(a, np.array([0.0]), np.array([16.0]), op)
+    hb, sb = orca_command(b, np.array([np.pi]), np.array([16.0]), op)
+    va = np.array([np.cos(ha[0]), np.sin(ha[0])]) * sa[0]
+    vb = np.array([np.cos(hb[0]), np.sin(hb[0])]) * sb[0]
+    _, d = closest_approach(np.array([20.0, 1.0]), vb - va, op.tau)
+    assert d >= op.d_uav - 1e-6, d
+    _, d0 = closest_approach(np.array([20.0, 1.0]), np.array([-32.0, 0.0]), op.tau)
+    assert d0 < op.d_uav  # without ORCA they would have met
+    with pytest.raises(ValueError, match="tau"):
+        OrcaParams(tau=0.0)

@@ -17,6 +17,7 @@ from baselines import (
     ConstantWeightPolicy,
     FormationOnlyPolicy,
     ModeSwitchPolicy,
+    OrcaPolicy,
     PotentialFieldPolicy,
     ResidualModelPolicy,
     SafetyFilterPolicy,
@@ -123,9 +124,10 @@ def test_registry_and_errors(abs_env):
         "apf": PotentialFieldPolicy,
         "filter": SafetyFilterPolicy,
         "cbf": BarrierFilterPolicy,
+        "orca": OrcaPolicy,
     }
     assert make_policy("constant", abs_env, weight=0.3).weight == 0.3
-    with pytest.raises(KeyError, match="valid names are ewf, constant, switch, formation, apf, filter, cbf"):
+    with pytest.raises(KeyError, match="valid names are ewf, constant, switch, formation, apf, filter, cbf, orca"):
         make_policy("nope", abs_env)
     with pytest.raises(ValueError, match="weight"):
         ConstantWeightPolicy(abs_env, weight=1.5)

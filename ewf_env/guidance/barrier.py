@@ -87,6 +87,12 @@ def barrier_command(
     u_ref = np.stack([np.cos(heading), np.sin(heading)], axis=-1) * speed[:, None]
     a, b, mask = barrier_constraints(p, bp)
     u, _ = closest_in_half_planes(u_ref, a, b, mask)
+    return velocity_command(u, heading, speed, bp)
+
+
+def velocity_command(u: np.ndarray, heading: np.ndarray, speed: np.ndarray, bp) -> tuple[np.ndarray, np.ndarray]:
+    """The velocities ``u`` (N, 2) as (heading, speed), within ``bp``'s authority around the
+    command (``max_turn``, ``max_speed_change``) and its speed band (``v_min``, ``v_max``)."""
     norm = np.hypot(u[:, 0], u[:, 1])
     turn = np.where(norm > 1e-9, wrap_angle(np.arctan2(u[:, 1], u[:, 0]) - heading), 0.0)
     lo = np.maximum(bp.v_min, speed - bp.max_speed_change)

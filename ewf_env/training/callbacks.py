@@ -225,6 +225,11 @@ def make_callbacks(cfg, train_num_envs: int, eval_env, config_file: Path, eval_d
         callbacks.append(StopOnTime(cfg.time_budget))
     if cfg.critic_warmup > 0 and cfg.algo == "ppo":
         callbacks.append(CriticWarmup(cfg.critic_warmup))
+    if getattr(cfg, "teacher_bc", 0.0) > 0 and cfg.algo == "ppo":
+        from .imitation import TeacherTerm
+
+        term = TeacherTerm(cfg.teacher, cfg.teacher_bc, cfg.teacher_bc_decay, cfg.teacher_active_weight)
+        callbacks.append(term.callback())
     if cfg.checkpoint_freq > 0:
         callbacks.append(
             Checkpoints(

@@ -51,7 +51,8 @@ RANGES: dict[str, tuple] = {
     "n_epochs": (1, 10**4), "gae_lambda": (0, 1), "clip_range": (0, 10, True), "ent_coef": (0, 10),
     "vf_coef": (0, 100), "max_grad_norm": (0, 10**6, True), "target_kl": (0, 10, True), "critic_warmup": (0, 10**9),
     "teacher_decisions": (1, 10**10), "teacher_epochs": (1, 10**4), "teacher_dagger": (0, 1000),
-    "teacher_log_std": (-20, 2), "buffer_size": (1, 10**9), "learning_starts": (0, 10**12), "train_freq": (1, 10**6),
+    "teacher_log_std": (-20, 2), "teacher_active_weight": (1, 10**4), "teacher_bc": (0, 10**4),
+    "teacher_bc_decay": (0, 1), "buffer_size": (1, 10**9), "learning_starts": (0, 10**12), "train_freq": (1, 10**6),
     "gradient_steps": (1, 10**6), "tau": (0, 1, True), "env_runners": (1, 4096),
 }  # fmt: skip
 
@@ -222,6 +223,15 @@ class AlgoOptions:
     teacher_log_std: float = opt(
         -2.5, "--teacher: the actor's log std after the fit (-2.5: std 0.08, PPO explores near the teacher)"
     )
+    teacher_active_weight: float = opt(
+        1.0, "--teacher: the fit's weight on decisions where the teacher corrects (the others weigh 1)"
+    )
+    teacher_bc: float = opt(
+        0.0,
+        "--teacher: during PPO, the weight of a behaviour-cloning term toward the teacher's residual on "
+        "every rollout state (training.imitation.TeacherTerm; 0: none)",
+    )
+    teacher_bc_decay: float = opt(0.97, "--teacher-bc: its weight is multiplied by this after every PPO update")
     buffer_size: int = opt(300_000, "SAC replay buffer")
     learning_starts: int = opt(
         0, "SAC: uniform random actions before learning (0: random residuals would leave the expert)"
@@ -318,6 +328,8 @@ class TrainConfig:
             self.algo != "ppo" or self.backend != "sb3" or self.stepping != "batch" or self.subproc != 1
         ):
             raise ValueError("--teacher needs PPO on the sb3 backend with --stepping batch and --subproc 1")
+        if self.teacher_bc > 0 and self.teacher is None:
+            raise ValueError("--teacher-bc needs --teacher (the teacher whose residual the term pulls toward)")
         for name, bounds in RANGES.items():
             _check_range(name, getattr(self, name), *bounds)
 

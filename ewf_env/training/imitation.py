@@ -97,8 +97,13 @@ def collect(venv, decisions: int, model=None, teacher: str = "filter") -> tuple[
     return np.concatenate(obs), np.concatenate(act)
 
 
-def fit_actor(model, obs: np.ndarray, target: np.ndarray, epochs: int, log_std: float, seed: int) -> dict[str, Any]:
-    """Fit ``model.policy``'s action mean to ``target`` on ``obs`` (already normalised)."""
+def fit_actor(
+    model, obs: np.ndarray, target: np.ndarray, epochs: int, log_std: float, seed: int, active_weight: float = 1.0
+) -> dict[str, Any]:
+    """Fit ``model.policy``'s action mean to ``target`` on ``obs`` (already normalised); a decision
+    where the teacher corrects (a target not 0) weighs ``active_weight`` in the squared error, the
+    others 1: the corrections are rare (7 % of the cbf teacher's decisions on ``open``) and decide
+    the encounters."""
     import torch
 
     policy = model.policy
@@ -106,6 +111,9 @@ def fit_actor(model, obs: np.ndarray, target: np.ndarray, epochs: int, log_std: 
     opt = torch.optim.Adam(params, lr=1e-3)
     x = torch.as_tensor(obs, dtype=torch.float32)
     y = torch.as_tensor(target, dtype=torch.float32)
+    active = (y != 0).any(dim=1)
+    w = 1.0 + (active_weight - 1.0) * active.float()
+    w = (w / w.mean()).unsqueeze(1)  # the loss keeps its scale whatever the weight
     gen = torch.Generator().manual_seed(seed)
     batch, losses = 1024, []
     policy.set_training_mode(True)
@@ -115,7 +123,10 @@ def fit_actor(model, obs: np.ndarray, target: np.ndarray, epochs: int, log_std: 
         for s in range(0, x.shape[0], batch):
             idx = order[s : s + batch]
             mean = policy.action_net(policy.mlp_extractor.forward_actor(policy.extract_features(x[idx])))
-            loss = torch.nn.functional.mse_loss(mean, y[idx])
+            if active_weight == 1.0:  # as the shipped models were fitted, bit for bit
+                loss = torch.nn.functional.mse_loss(mean, y[idx])
+            else:
+                loss = (w[idx] * (mean - y[idx]) ** 2).mean()
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -125,12 +136,12 @@ def fit_actor(model, obs: np.ndarray, target: np.ndarray, epochs: int, log_std: 
     with torch.no_grad():
         policy.log_std.fill_(log_std)
         mean = policy.action_net(policy.mlp_extractor.forward_actor(policy.extract_features(x)))
-        active = (y[:, 0] != 0).numpy()
+        active = active.numpy()
         err = (mean.clamp(-1, 1) - y).abs().numpy()
     return {
         "teacher_loss_per_epoch": losses,
         "teacher_active_fraction": float(active.mean()),
-        "teacher_abs_error_active": float(err[active, 0].mean()) if active.any() else 0.0,
+        "teacher_abs_error_active": float(err[active].mean()) if active.any() else 0.0,
         "teacher_abs_error_idle": float(err[~active].mean()) if (~active).any() else 0.0,
     }
 
@@ -149,7 +160,9 @@ def pretrain(model, venv, cfg) -> dict[str, Any]:
         t1 = time.perf_counter()
         all_raw, all_target = np.concatenate(raws), np.concatenate(targets)
         x = venv.normalize_obs(all_raw)  # the statistics as they stand now, as PPO will see them
-        out = fit_actor(model, x, all_target, cfg.teacher_epochs, cfg.teacher_log_std, cfg.seed + k)
+        out = fit_actor(
+            model, x, all_target, cfg.teacher_epochs, cfg.teacher_log_std, cfg.seed + k, cfg.teacher_active_weight
+        )
         flown_by = "teacher" if k == 0 else "actor"
         rounds.append({"flown_by": flown_by, "collect_s": t1 - t0, "fit_s": time.perf_counter() - t1, **out})
     venv.reset()  # PPO starts on fresh fields
@@ -161,3 +174,91 @@ def pretrain(model, venv, cfg) -> dict[str, Any]:
         "teacher_rounds": rounds,
         **out,
     }
+
+
+def _actor_mean(policy, x):
+    return policy.action_net(policy.mlp_extractor.forward_actor(policy.extract_features(x)))
+
+
+class TeacherTerm:
+    """PPO with a behaviour-cloning term toward the teacher that decays (``--teacher-bc C``;
+    after DAPG, Rajeswaran et al. 2018, with the teacher's labels on the learner's own states as
+    in DAgger instead of a fixed set of demonstrations).
+
+    Every state of a rollout is labelled with the teacher's residual as it is flown
+    (``teacher_residual`` on the batch's core, before each decision). Before every optimiser step
+    of the update that follows, the gradient of ``C * decay**k * w * |mean(obs) - label|^2`` on a
+    random minibatch of the rollout (k: the updates so far; w: ``active_weight`` where the teacher
+    corrects, else 1, normalised to mean 1) is added to PPO's, after PPO's own gradient clipping.
+    Nothing is added while the actor is frozen (``--critic-warmup``).
+
+    An SB3 callback in all but name: ``callback()`` returns the ``BaseCallback`` that train.py
+    passes to ``learn`` (SB3 is imported only then).
+    """
+
+    def __init__(self, teacher: str, coef: float, decay: float, active_weight: float = 1.0, batch: int = 1024):
+        self.teacher, self.coef, self.decay, self.active_weight, self.batch = teacher, coef, decay, active_weight, batch
+        self.updates, self.losses = 0, []
+        self.history: list[float] = []  # the mean term per update, for the tests and the log
+        self.history_coef: list[float] = []
+
+    def callback(self):
+        from stable_baselines3.common.callbacks import BaseCallback
+
+        term = self
+
+        class _Callback(BaseCallback):
+            def _on_training_start(self) -> None:
+                term.start(self.model, self.training_env)
+
+            def _on_rollout_start(self) -> None:
+                term.pos = 0
+                term.label()
+
+            def _on_step(self) -> bool:
+                term.pos += 1
+                term.label()
+                return True
+
+            def _on_rollout_end(self) -> None:
+                term.rollout_end(self.logger)
+
+        return _Callback()
+
+    def start(self, model, venv) -> None:
+        import torch
+
+        self.model, self.inner, self.torch = model, _batch_env(venv), torch
+        self.labels = np.zeros((model.n_steps, venv.num_envs, 2), dtype=np.float32)
+        self.gen = torch.Generator().manual_seed(int(model.seed or 0) + 7)
+        self.x = None
+        model.policy.optimizer.register_step_pre_hook(self._pre_step)
+
+    def label(self) -> None:
+        if self.pos < self.labels.shape[0]:  # the state of the buffer's next entry
+            self.labels[self.pos] = self.inner.to_slots(teacher_residual(self.inner.core, teacher=self.teacher))
+
+    def rollout_end(self, logger) -> None:
+        torch = self.torch
+        obs = self.model.rollout_buffer.observations
+        self.x = torch.as_tensor(obs.reshape(-1, obs.shape[-1]), dtype=torch.float32)
+        self.y = torch.as_tensor(self.labels.reshape(-1, 2))
+        w = 1.0 + (self.active_weight - 1.0) * (self.y != 0).any(dim=1).float()
+        self.w = (w / w.mean()).unsqueeze(1)
+        self.scale = self.coef * self.decay**self.updates
+        self.history_coef.append(self.scale)
+        self.updates += 1
+        if self.losses:
+            self.history.append(float(np.mean(self.losses)))
+            logger.record("train/teacher_bc_loss", self.history[-1])
+        logger.record("train/teacher_bc_coef", self.scale)
+        self.losses = []
+
+    def _pre_step(self, optimizer, args, kwargs) -> None:
+        policy = self.model.policy
+        if self.x is None or self.scale <= 0.0 or not policy.log_std.requires_grad:
+            return
+        idx = self.torch.randint(0, self.x.shape[0], (self.batch,), generator=self.gen)
+        loss = (self.w[idx] * (_actor_mean(policy, self.x[idx]) - self.y[idx]) ** 2).mean()
+        (self.scale * loss).backward()
+        self.losses.append(float(loss.detach()))

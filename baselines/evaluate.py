@@ -99,12 +99,19 @@ def make_env_and_policy(
     return env, make_policy(name, env) if policy else None
 
 
-def _one_torch_thread() -> None:
+def _one_torch_thread(load: bool = False) -> None:
     """A learned policy flies on one torch intra-op thread wherever its episode runs: a matmul
     sums in another order on more threads, and a last-bit difference in an action grows into
     another flight, so local workers and Ray tasks must agree. Called after the policy is built,
     because building it is what imports torch. (It is also faster: two threads on two busy cores
-    made a 153x128 layer take milliseconds.)"""
+    made a 153x128 layer take milliseconds.)
+
+    With ``load``, torch is imported first: the main process calls it so before it builds a
+    model, because a worker forked from a process whose OpenMP pool has run hangs at its first
+    parallel operation (GNU libgomp is not fork-safe; a 256x256 layer's copy is large enough to
+    run in parallel, and every worker of the harness hung on one)."""
+    if load and "torch" not in sys.modules and importlib.util.find_spec("torch") is not None:
+        import torch  # noqa: F401
     if "torch" in sys.modules:
         sys.modules["torch"].set_num_threads(1)
 
@@ -217,6 +224,7 @@ def check_arguments(
             if missing:
                 raise ValueError(f"--policies residual:... needs {', '.join(missing)}: {INSTALL_HINT}")
             if suite == "paper" or suite in TIERS:
+                _one_torch_thread(load=True)  # before any torch op in this process, which the workers fork
                 try:  # a corrupt model fails now, not after the policies before it have flown
                     env, _ = make_env_and_policy(
                         spec, scenario_for(suite, 0 if suite == "paper" else 90_000), trust=trust

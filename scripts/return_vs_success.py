@@ -36,11 +36,21 @@ from ewf_env.training.imitation import teacher_residual
 def fly(job: tuple[str, str, int, str]) -> dict:
     run, tier, seed, policy = job
     cfg = TrainConfig.from_json(Path(run) / "config.json")
-    model = Path(run) / "model.zip" if not policy.startswith("model:") else Path(run) / policy[6:] / "model.zip"
+    name, _, std = policy.partition("@")  # model:X@0.08: its decisions with Gaussian noise, as PPO samples them
+    model = Path(run) / "model.zip" if not name.startswith("model:") else Path(run) / name[6:] / "model.zip"
     env = model_env(dict(suite_scenario(tier, seed)), model, **env_overrides(cfg))
     repeat, gamma = cfg.action_repeat, cfg.gamma
-    if policy.startswith("model:"):
-        act = ResidualModelPolicy(env, model).act
+    if name.startswith("model:"):
+        mean_act = ResidualModelPolicy(env, model).act
+        rng, noise = np.random.default_rng(seed), {}
+
+        def act(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+            a = mean_act(obs)
+            if not std:
+                return a
+            if env.field.t % repeat == 0 or not set(obs) <= set(noise):
+                noise.update({k: rng.normal(0.0, float(std), 2).astype(np.float32) for k in env.possible_agents})
+            return {k: np.clip(v + noise[k], -1.0, 1.0) for k, v in a.items()}
     else:
         held: dict[str, np.ndarray] = {}
 
@@ -75,7 +85,11 @@ def fly(job: tuple[str, str, int, str]) -> dict:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--run", required=True, help="a train.py run folder (its config.json sets the env)")
-    p.add_argument("--models", default="teacher", help="comma-separated subfolders of RUN holding models ('.': RUN)")
+    p.add_argument(
+        "--models",
+        default="teacher",
+        help="comma-separated subfolders of RUN holding models ('.': RUN); X@S flies X with Gaussian noise of std S",
+    )
     p.add_argument("--teachers", default="filter,cbf")
     p.add_argument("--tier", default="open")
     p.add_argument("--split", default="train")

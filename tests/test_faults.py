@@ -293,3 +293,16 @@ def test_train_killed_with_sigkill_resumes_from_its_last_update(tmp_path):
     assert r.returncode == 0, r.stderr
     assert (out / f"config_from{last}.json").exists()  # it went on from the last update, not from 0
     assert json.loads((out / "model.json").read_text())["num_timesteps"] >= last + 300
+
+
+def test_a_large_model_flies_on_forked_workers(tmp_path):
+    # the main process loads the model before forking its workers: a 256x256 layer's copy ran on
+    # torch's OpenMP pool there, and every forked worker then hung at its first torch operation
+    run = tmp_path / "run"
+    subprocess.run([*TRAIN, "--net-arch", "256,256", "--timesteps", "64", "--out", str(run)], cwd=ROOT, check=True,
+                   capture_output=True, timeout=300)  # fmt: skip
+    flags = ["--policies", f"residual:{run}", "--suite", "easy", "--episodes", "2", "--workers", "2"]
+    r = subprocess.run([*HARNESS, *flags, "--out", str(tmp_path / "ev")], cwd=ROOT, capture_output=True, text=True,
+                       timeout=120)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert len((tmp_path / "ev" / "episodes.jsonl").read_text().splitlines()) == 2

@@ -21,6 +21,8 @@ from ewf_env.core.formation_env import EWFFormationEnv
 from ewf_env.suite import suite_scenario, suite_seeds
 from ewf_env.training.imitation import TEACHERS, teacher_residual
 
+FORMS = [("none", 1), ("none", 5), ("threat", 1), ("threat", 5)]
+
 
 def fly(job: tuple[str, str, int, str, int]) -> tuple[str, int, int, bool]:
     teacher, tier, seed, gate, repeat = job
@@ -48,14 +50,16 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=95_100, help="offset into the split")
     p.add_argument("--episodes", type=int, default=40)
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--forms", default=",".join(f"{g}/{r}" for g, r in FORMS), help="gate/repeat, comma-separated")
     args = p.parse_args()
+    forms = [(f.split("/")[0], int(f.split("/")[1])) for f in args.forms.split(",")]
     seeds = suite_seeds(args.tier, args.split, args.episodes, offset=args.seed)
     jobs = [(args.teacher, args.tier, s, g, r) for (g, r), s in itertools.product(
-        [("none", 1), ("none", 5), ("threat", 1), ("threat", 5)], seeds)]  # fmt: skip
+        forms, seeds)]  # fmt: skip
     with ProcessPoolExecutor(args.workers) as pool:
         rows = list(pool.map(fly, jobs, chunksize=4))
     out = {}
-    for g, r in [("none", 1), ("none", 5), ("threat", 1), ("threat", 5)]:
+    for g, r in forms:
         ok = [s for gg, rr, _, s in rows if (gg, rr) == (g, r)]
         out[f"gate={g} repeat={r}"] = f"{sum(ok)}/{len(ok)}"
     print(json.dumps(out, indent=1))

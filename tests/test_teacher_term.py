@@ -1,4 +1,4 @@
-"""The behaviour-cloning term of ``train.py --teacher-bc`` (``training.imitation.TeacherTerm``):
+"""The behaviour-cloning term of ``train.py --teacher-bc`` (``training.callbacks.TeacherTerm``):
 its labels are the teacher's residual on the very states of the rollout, and it pulls the actor
 toward them."""
 
@@ -21,15 +21,15 @@ def _train(coef: float, norm_obs: bool):
     from stable_baselines3.common.vec_env import VecNormalize
 
     from ewf_env.training.algo import new_model
+    from ewf_env.training.callbacks import TeacherTerm
     from ewf_env.training.config import parse_args
     from ewf_env.training.envs import make_train_venv
-    from ewf_env.training.imitation import TeacherTerm
 
     cfg = parse_args([*ARGV, "--teacher-bc", str(coef)])
     venv = VecNormalize(make_train_venv(cfg), norm_obs=norm_obs, gamma=cfg.gamma)
     model = new_model(cfg, venv)
     term = TeacherTerm("cbf", coef, cfg.teacher_bc_decay, active_weight=10.0)
-    model.learn(cfg.n_steps * venv.num_envs * 5, callback=term.callback())
+    model.learn(cfg.n_steps * venv.num_envs * 5, callback=term)
     venv.close()
     return cfg, model, term
 

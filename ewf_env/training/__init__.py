@@ -6,7 +6,8 @@
 - ``config``: ``TrainConfig``, train.py's typed configuration and command line (round-trips to config.json);
 - ``envs``: train.py's training and validation vec envs, and the observation fields of config.json;
 - ``algo``: PPO / SAC with the residual-friendly initialisation, ``--resume`` files;
-- ``callbacks``: ``StopOnTime``, ``CriticWarmup``, ``Checkpoints``, ``PhaseTimer``, ``TimedEval``, ``SaveBest``;
+- ``callbacks``: ``StopOnTime``, ``CriticWarmup``, ``TeacherTerm``, ``Checkpoints``, ``PhaseTimer``,
+  ``TimedEval``, ``SaveBest``;
 - ``stats``: VecNormalize statistics as JSON (``vecnormalize.json``: reading it runs no code);
 - ``optional``: the install hint when torch or Stable-Baselines3 is missing;
 - ``probe``: the learnability probe's reward; ``diagnostics``: the per-run log and plot;

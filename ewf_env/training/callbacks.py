@@ -4,6 +4,7 @@
 - ``StopOnSignal``: ends learning at the next step after SIGINT or SIGTERM, so the run is saved;
 - ``LastState``: the run's state after every update in ``RUN/last/N/`` (what a SIGKILL leaves);
 - ``CriticWarmup``: the first ``--critic-warmup`` PPO updates train the critic only;
+- ``TeacherTerm``: PPO with a behaviour-cloning term toward the teacher (``--teacher-bc``);
 - ``Checkpoints``: SB3's ``CheckpointCallback``, also writing the statistics as JSON;
 - ``TimedEval``: ``EvalCallback`` that counts the wall time it spends;
 - ``SaveBest``: on a new best validation reward, ``best/{model.zip, vecnormalize.*, config.json}``;
@@ -20,6 +21,8 @@ import threading
 import time
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from .optional import train_extra
 
@@ -102,6 +105,78 @@ class CriticWarmup(BaseCallback):
 
     def _on_step(self) -> bool:
         return True
+
+
+class TeacherTerm(BaseCallback):
+    """PPO with a behaviour-cloning term toward the teacher that decays (``--teacher-bc C``;
+    after DAPG, Rajeswaran et al. 2018, with the teacher's labels on the learner's own states as
+    in DAgger instead of a fixed set of demonstrations).
+
+    Every state of a rollout is labelled with the teacher's residual as it is flown
+    (``imitation.teacher_residual`` on the batch's core, before each decision). Before every
+    optimiser step of the update that follows, the gradient of ``C * decay**k * w * |mean(obs) -
+    label|^2`` on a random minibatch of the rollout (k: the updates so far; w: ``active_weight``
+    where the teacher corrects, else 1, normalised to mean 1) is added to PPO's, after PPO's own
+    gradient clipping. Nothing is added while the actor is frozen (``CriticWarmup``).
+    """
+
+    def __init__(self, teacher: str, coef: float, decay: float, active_weight: float = 1.0, batch: int = 1024):
+        super().__init__()
+        self.teacher, self.coef, self.decay, self.active_weight, self.batch = teacher, coef, decay, active_weight, batch
+        self.updates, self.losses, self.x = 0, [], None
+        self.history: list[float] = []  # the mean term of each update
+        self.history_coef: list[float] = []  # its weight
+
+    def _on_training_start(self) -> None:
+        import torch
+
+        from .imitation import batch_env
+
+        self.inner, self.torch = batch_env(self.training_env), torch
+        self.labels = np.zeros((self.model.n_steps, self.training_env.num_envs, 2), dtype=np.float32)
+        self.gen = torch.Generator().manual_seed(int(self.model.seed or 0) + 7)
+        self.model.policy.optimizer.register_step_pre_hook(self._pre_step)
+
+    def _label(self) -> None:
+        from .imitation import teacher_residual
+
+        if self.pos < self.labels.shape[0]:  # the state of the buffer's next entry
+            self.labels[self.pos] = self.inner.to_slots(teacher_residual(self.inner.core, teacher=self.teacher))
+
+    def _on_rollout_start(self) -> None:
+        self.pos = 0
+        self._label()
+
+    def _on_step(self) -> bool:
+        self.pos += 1
+        self._label()
+        return True
+
+    def _on_rollout_end(self) -> None:
+        torch = self.torch
+        obs = self.model.rollout_buffer.observations  # (n_steps, envs, size), step-major as the labels
+        self.x = torch.as_tensor(obs.reshape(-1, obs.shape[-1]), dtype=torch.float32)
+        self.y = torch.as_tensor(self.labels.reshape(-1, 2))
+        w = 1.0 + (self.active_weight - 1.0) * (self.y != 0).any(dim=1).float()
+        self.w = (w / w.mean()).unsqueeze(1)
+        self.scale = self.coef * self.decay**self.updates
+        self.history_coef.append(self.scale)
+        self.updates += 1
+        if self.losses:
+            self.history.append(float(np.mean(self.losses)))
+            self.logger.record("train/teacher_bc_loss", self.history[-1])
+        self.logger.record("train/teacher_bc_coef", self.scale)
+        self.losses = []
+
+    def _pre_step(self, optimizer, args, kwargs) -> None:
+        policy = self.model.policy
+        if self.x is None or self.scale <= 0.0 or not policy.log_std.requires_grad:
+            return
+        idx = self.torch.randint(0, self.x.shape[0], (self.batch,), generator=self.gen)
+        mean = policy.action_net(policy.mlp_extractor.forward_actor(policy.extract_features(self.x[idx])))
+        loss = (self.w[idx] * (mean - self.y[idx]) ** 2).mean()
+        (self.scale * loss).backward()
+        self.losses.append(float(loss.detach()))
 
 
 class Checkpoints(CheckpointCallback):
@@ -226,10 +301,7 @@ def make_callbacks(cfg, train_num_envs: int, eval_env, config_file: Path, eval_d
     if cfg.critic_warmup > 0 and cfg.algo == "ppo":
         callbacks.append(CriticWarmup(cfg.critic_warmup))
     if getattr(cfg, "teacher_bc", 0.0) > 0 and cfg.algo == "ppo":
-        from .imitation import TeacherTerm
-
-        term = TeacherTerm(cfg.teacher, cfg.teacher_bc, cfg.teacher_bc_decay, cfg.teacher_active_weight)
-        callbacks.append(term.callback())
+        callbacks.append(TeacherTerm(cfg.teacher, cfg.teacher_bc, cfg.teacher_bc_decay, cfg.teacher_active_weight))
     if cfg.checkpoint_freq > 0:
         callbacks.append(
             Checkpoints(

@@ -229,7 +229,7 @@ class AlgoOptions:
     teacher_bc: float = opt(
         0.0,
         "--teacher: during PPO, the weight of a behaviour-cloning term toward the teacher's residual on "
-        "every rollout state (training.imitation.TeacherTerm; 0: none)",
+        "every rollout state (training.callbacks.TeacherTerm; 0: none)",
     )
     teacher_bc_decay: float = opt(0.97, "--teacher-bc: its weight is multiplied by this after every PPO update")
     buffer_size: int = opt(300_000, "SAC replay buffer")

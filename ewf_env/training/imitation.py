@@ -72,7 +72,7 @@ def teacher_residual(core, params: FilterParams | None = None, teacher: str = "f
     return act
 
 
-def _batch_env(venv):
+def batch_env(venv):
     inner = venv.unwrapped
     if not hasattr(inner, "core") or not hasattr(inner, "to_slots"):
         raise ValueError("--teacher needs the batched training VecEnv (--stepping batch, --subproc 1)")
@@ -83,7 +83,7 @@ def collect(venv, decisions: int, model=None, teacher: str = "filter") -> tuple[
     """Fly ``venv`` (VecNormalize on a ``BatchAgentVecEnv``) for about ``decisions`` decisions and
     label every state with the teacher's action; the teacher flies, or with ``model`` the model's
     deterministic action (DAgger). Returns the raw observations and the teacher's actions."""
-    inner = _batch_env(venv)
+    inner = batch_env(venv)
     flown = venv.reset()
     obs, act = [], []
     steps = max(1, -(-decisions // venv.num_envs))
@@ -174,91 +174,3 @@ def pretrain(model, venv, cfg) -> dict[str, Any]:
         "teacher_rounds": rounds,
         **out,
     }
-
-
-def _actor_mean(policy, x):
-    return policy.action_net(policy.mlp_extractor.forward_actor(policy.extract_features(x)))
-
-
-class TeacherTerm:
-    """PPO with a behaviour-cloning term toward the teacher that decays (``--teacher-bc C``;
-    after DAPG, Rajeswaran et al. 2018, with the teacher's labels on the learner's own states as
-    in DAgger instead of a fixed set of demonstrations).
-
-    Every state of a rollout is labelled with the teacher's residual as it is flown
-    (``teacher_residual`` on the batch's core, before each decision). Before every optimiser step
-    of the update that follows, the gradient of ``C * decay**k * w * |mean(obs) - label|^2`` on a
-    random minibatch of the rollout (k: the updates so far; w: ``active_weight`` where the teacher
-    corrects, else 1, normalised to mean 1) is added to PPO's, after PPO's own gradient clipping.
-    Nothing is added while the actor is frozen (``--critic-warmup``).
-
-    An SB3 callback in all but name: ``callback()`` returns the ``BaseCallback`` that train.py
-    passes to ``learn`` (SB3 is imported only then).
-    """
-
-    def __init__(self, teacher: str, coef: float, decay: float, active_weight: float = 1.0, batch: int = 1024):
-        self.teacher, self.coef, self.decay, self.active_weight, self.batch = teacher, coef, decay, active_weight, batch
-        self.updates, self.losses = 0, []
-        self.history: list[float] = []  # the mean term per update, for the tests and the log
-        self.history_coef: list[float] = []
-
-    def callback(self):
-        from stable_baselines3.common.callbacks import BaseCallback
-
-        term = self
-
-        class _Callback(BaseCallback):
-            def _on_training_start(self) -> None:
-                term.start(self.model, self.training_env)
-
-            def _on_rollout_start(self) -> None:
-                term.pos = 0
-                term.label()
-
-            def _on_step(self) -> bool:
-                term.pos += 1
-                term.label()
-                return True
-
-            def _on_rollout_end(self) -> None:
-                term.rollout_end(self.logger)
-
-        return _Callback()
-
-    def start(self, model, venv) -> None:
-        import torch
-
-        self.model, self.inner, self.torch = model, _batch_env(venv), torch
-        self.labels = np.zeros((model.n_steps, venv.num_envs, 2), dtype=np.float32)
-        self.gen = torch.Generator().manual_seed(int(model.seed or 0) + 7)
-        self.x = None
-        model.policy.optimizer.register_step_pre_hook(self._pre_step)
-
-    def label(self) -> None:
-        if self.pos < self.labels.shape[0]:  # the state of the buffer's next entry
-            self.labels[self.pos] = self.inner.to_slots(teacher_residual(self.inner.core, teacher=self.teacher))
-
-    def rollout_end(self, logger) -> None:
-        torch = self.torch
-        obs = self.model.rollout_buffer.observations
-        self.x = torch.as_tensor(obs.reshape(-1, obs.shape[-1]), dtype=torch.float32)
-        self.y = torch.as_tensor(self.labels.reshape(-1, 2))
-        w = 1.0 + (self.active_weight - 1.0) * (self.y != 0).any(dim=1).float()
-        self.w = (w / w.mean()).unsqueeze(1)
-        self.scale = self.coef * self.decay**self.updates
-        self.history_coef.append(self.scale)
-        self.updates += 1
-        if self.losses:
-            self.history.append(float(np.mean(self.losses)))
-            logger.record("train/teacher_bc_loss", self.history[-1])
-        logger.record("train/teacher_bc_coef", self.scale)
-        self.losses = []
-
-    def _pre_step(self, optimizer, args, kwargs) -> None:
-        policy = self.model.policy
-        if self.x is None or self.scale <= 0.0 or not policy.log_std.requires_grad:
-            return
-        idx = self.torch.randint(0, self.x.shape[0], (self.batch,), generator=self.gen)
-        loss = (self.w[idx] * (_actor_mean(policy, self.x[idx]) - self.y[idx]) ** 2).mean()
-        (self.scale * loss).backward()
-        self.losses.append(float(loss.detach()))

@@ -3,7 +3,7 @@ actor loses validation fields.)
 
 Every policy flies the same fields in the env a run trained in (its reward profile, weights,
 gate and action repeat, from the run's config.json): the expert (the zero residual), the
-scripted teachers' residuals (``training.imitation.teacher_residual``, held as the model holds
+scripted teachers' residuals (``training.imitation.teacher_act``, held as the model holds
 its decisions) and the run's fitted models. For each episode: the return (the sum of every
 UAV's reward over the episode, undiscounted, and its discounted sum at the run's gamma, per UAV,
 from the first step) and the harness's success. The question is asked on pairs: on a field
@@ -30,7 +30,7 @@ from ewf_env.analysis.rollout import run_episode
 from ewf_env.suite import suite_scenario, suite_seeds
 from ewf_env.training.config import TrainConfig
 from ewf_env.training.envs import env_overrides
-from ewf_env.training.imitation import teacher_residual
+from ewf_env.training.imitation import teacher_act
 
 
 def fly(job: tuple[str, str, int, str]) -> dict:
@@ -51,17 +51,13 @@ def fly(job: tuple[str, str, int, str]) -> dict:
             if env.field.t % repeat == 0 or not set(obs) <= set(noise):
                 noise.update({k: rng.normal(0.0, float(std), 2).astype(np.float32) for k in env.possible_agents})
             return {k: np.clip(v + noise[k], -1.0, 1.0) for k, v in a.items()}
-    else:
-        held: dict[str, np.ndarray] = {}
+    elif policy == "expert":
+        zero = np.zeros(2, dtype=np.float32)
 
         def act(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-            if env.field.t % repeat == 0 or not set(obs) <= set(held):
-                if policy == "expert":
-                    rows = np.zeros((env.n, 2), dtype=np.float32)
-                else:
-                    rows = teacher_residual(env.core, teacher=policy)
-                held.update({a: rows[int(a.split("_")[1])] for a in env.possible_agents})
-            return {a: held[a] for a in obs}
+            return {a: zero for a in obs}
+    else:
+        act = teacher_act(env, policy, repeat)
 
     try:
         traj = run_episode(env, act, seed=seed)

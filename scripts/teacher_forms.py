@@ -13,13 +13,11 @@ import itertools
 import json
 from concurrent.futures import ProcessPoolExecutor
 
-import numpy as np
-
 from baselines.metrics import episode_metrics
 from ewf_env.analysis.rollout import run_episode
 from ewf_env.core.formation_env import EWFFormationEnv
 from ewf_env.suite import suite_scenario, suite_seeds
-from ewf_env.training.imitation import TEACHERS, teacher_residual
+from ewf_env.training.imitation import TEACHERS, teacher_act
 
 FORMS = [("none", 1), ("none", 5), ("threat", 1), ("threat", 5)]
 
@@ -27,16 +25,8 @@ FORMS = [("none", 1), ("none", 5), ("threat", 1), ("threat", 5)]
 def fly(job: tuple[str, str, int, str, int]) -> tuple[str, int, int, bool]:
     teacher, tier, seed, gate, repeat = job
     env = EWFFormationEnv(dict(suite_scenario(tier, seed), residual_gate=gate), action_mode="residual")
-    held: dict[str, np.ndarray] = {}
-
-    def act(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        if env.field.t % repeat == 0 or not set(obs) <= set(held):
-            rows = teacher_residual(env.core, teacher=teacher)  # (N, 2), UAV i at row i
-            held.update({a: rows[int(a.split("_")[1])] for a in env.possible_agents})
-        return {a: held[a] for a in obs}
-
     try:
-        metrics = episode_metrics(run_episode(env, act, seed=seed), env.scenario)
+        metrics = episode_metrics(run_episode(env, teacher_act(env, teacher, repeat), seed=seed), env.scenario)
     finally:
         env.close()
     return gate, repeat, seed, bool(metrics["success"])

@@ -42,9 +42,10 @@ def _error(model, term) -> float:
     """Mean |actor mean - label| where the teacher corrects, on the last rollout."""
     import torch
 
+    from ewf_env.training.imitation import actor_mean
+
     with torch.no_grad():
-        p = model.policy
-        mean = p.action_net(p.mlp_extractor.forward_actor(p.extract_features(term.x))).clamp(-1, 1).numpy()
+        mean = actor_mean(model.policy, term.x).clamp(-1, 1).numpy()
     y = term.labels.reshape(-1, 2)
     return float(np.abs(mean - y)[_active(y)].mean())
 

@@ -153,12 +153,13 @@ class TeacherTerm(BaseCallback):
         return True
 
     def _on_rollout_end(self) -> None:
+        from .imitation import active_weights
+
         torch = self.torch
         obs = self.model.rollout_buffer.observations  # (n_steps, envs, size), step-major as the labels
         self.x = torch.as_tensor(obs.reshape(-1, obs.shape[-1]), dtype=torch.float32)
         self.y = torch.as_tensor(self.labels.reshape(-1, 2))
-        w = 1.0 + (self.active_weight - 1.0) * (self.y != 0).any(dim=1).float()
-        self.w = (w / w.mean()).unsqueeze(1)
+        self.w = active_weights(self.y, self.active_weight)
         self.scale = self.coef * self.decay**self.updates
         self.history_coef.append(self.scale)
         self.updates += 1
@@ -169,12 +170,13 @@ class TeacherTerm(BaseCallback):
         self.losses = []
 
     def _pre_step(self, optimizer, args, kwargs) -> None:
+        from .imitation import actor_mean
+
         policy = self.model.policy
         if self.x is None or self.scale <= 0.0 or not policy.log_std.requires_grad:
             return
         idx = self.torch.randint(0, self.x.shape[0], (self.batch,), generator=self.gen)
-        mean = policy.action_net(policy.mlp_extractor.forward_actor(policy.extract_features(self.x[idx])))
-        loss = (self.w[idx] * (mean - self.y[idx]) ** 2).mean()
+        loss = (self.w[idx] * (actor_mean(policy, self.x[idx]) - self.y[idx]) ** 2).mean()
         (self.scale * loss).backward()
         self.losses.append(float(loss.detach()))
 

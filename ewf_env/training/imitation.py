@@ -72,6 +72,34 @@ def teacher_residual(core, params: FilterParams | None = None, teacher: str = "f
     return act
 
 
+def teacher_act(env, teacher: str, repeat: int = 1):
+    """A policy (observations -> actions) flying ``teacher``'s residual on a residual-mode
+    ``EWFFormationEnv``, each decision held ``repeat`` steps of the field's clock (a new one also
+    when the live UAVs change), as a learned residual with that action repeat is flown."""
+    held: dict[str, np.ndarray] = {}
+    index = {a: i for i, a in enumerate(env.possible_agents)}
+
+    def act(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        if env.field.t % repeat == 0 or not set(obs) <= set(held):
+            rows = teacher_residual(env.core, teacher=teacher)  # (N, 2), UAV i at row i
+            held.update({a: rows[i] for a, i in index.items()})
+        return {a: held[a] for a in obs}
+
+    return act
+
+
+def actor_mean(policy, x):
+    """The action mean of an SB3 ``ActorCriticPolicy`` on normalised observations ``x`` (a tensor)."""
+    return policy.action_net(policy.mlp_extractor.forward_actor(policy.extract_features(x)))
+
+
+def active_weights(y, active_weight: float):
+    """(B, 1) weights of targets ``y`` (B, 2): ``active_weight`` where the teacher corrects (a target
+    not 0), 1 elsewhere, normalised to mean 1 so that a loss keeps its scale whatever the weight."""
+    w = 1.0 + (active_weight - 1.0) * (y != 0).any(dim=1).float()
+    return (w / w.mean()).unsqueeze(1)
+
+
 def batch_env(venv):
     inner = venv.unwrapped
     if not hasattr(inner, "core") or not hasattr(inner, "to_slots"):
@@ -112,8 +140,7 @@ def fit_actor(
     x = torch.as_tensor(obs, dtype=torch.float32)
     y = torch.as_tensor(target, dtype=torch.float32)
     active = (y != 0).any(dim=1)
-    w = 1.0 + (active_weight - 1.0) * active.float()
-    w = (w / w.mean()).unsqueeze(1)  # the loss keeps its scale whatever the weight
+    w = active_weights(y, active_weight)
     gen = torch.Generator().manual_seed(seed)
     batch, losses = 1024, []
     policy.set_training_mode(True)
@@ -122,7 +149,7 @@ def fit_actor(
         total = 0.0
         for s in range(0, x.shape[0], batch):
             idx = order[s : s + batch]
-            mean = policy.action_net(policy.mlp_extractor.forward_actor(policy.extract_features(x[idx])))
+            mean = actor_mean(policy, x[idx])
             if active_weight == 1.0:  # as the shipped models were fitted, bit for bit
                 loss = torch.nn.functional.mse_loss(mean, y[idx])
             else:
@@ -135,7 +162,7 @@ def fit_actor(
     policy.set_training_mode(False)
     with torch.no_grad():
         policy.log_std.fill_(log_std)
-        mean = policy.action_net(policy.mlp_extractor.forward_actor(policy.extract_features(x)))
+        mean = actor_mean(policy, x)
         active = active.numpy()
         err = (mean.clamp(-1, 1) - y).abs().numpy()
     return {

@@ -24,7 +24,7 @@ import numpy as np
 from ewf_env.core.assets import assets_dir
 from ewf_env.core.wrappers import HoldSchedule
 from ewf_env.guidance.dynamics import wrap_angle
-from ewf_env.training import policy_file
+from ewf_env.training import on_base, policy_file
 from ewf_env.training.config import TrainConfig
 from ewf_env.training.files import refuse_untrusted
 
@@ -92,6 +92,17 @@ def _train_config(folder: Path) -> dict:
         raise ValueError(f"{path}: a run's config.json is a JSON object of train.py options")
     TrainConfig.from_dict(cfg, path)  # every option in its range (action_repeat 2.7 or 1e9 flew before)
     return cfg
+
+
+def _base_folder(folder: Path) -> Path:
+    """The frozen base of a model trained with ``--base``: ``base/`` in its run's folder (the model's
+    own, or for ``RUN/best`` and ``RUN/checkpoints/N`` the run's)."""
+    for run in (folder, folder.parent, folder.parent.parent):
+        if (run / on_base.BASE_DIR).is_dir():
+            return run / on_base.BASE_DIR
+    raise FileNotFoundError(
+        f"{folder / CONFIG_FILE} names a base (train.py --base), but no {on_base.BASE_DIR}/ is beside it"
+    )
 
 
 def _stats_file(folder: Path) -> Path | None:
@@ -175,6 +186,9 @@ class ResidualModelPolicy(ObservationPolicy):
         if vecnormalize == "auto":
             vecnormalize = _stats_file(self.path.parent)
         self.normaliser = None if vecnormalize is None else self._load_normaliser(Path(vecnormalize))
+        self.base, self.base_scale = None, float(self.config.get("base_scale") or 0.0)
+        if self.config.get("base") is not None:  # trained with --base: a correction on a frozen base
+            self.base = ResidualModelPolicy(env, _base_folder(self.path.parent), trust=trust)
         self.action_repeat = int(self.config.get("action_repeat", 1))
         self._schedule = HoldSchedule(self.action_repeat)
         self._held: dict[str, np.ndarray] = {}
@@ -260,6 +274,8 @@ class ResidualModelPolicy(ObservationPolicy):
         obs = np.atleast_2d(obs)
         actions = self.actor(self.normalise(obs))
         actions = np.clip(np.asarray(actions, dtype=np.float64).reshape(obs.shape[0], 2), -1.0, 1.0)
+        if self.base is not None:  # as in training (ewf_env.training.on_base.OnBase)
+            actions = on_base.compose(self.base.act_batch(obs), actions.astype(np.float32), self.base_scale)
         if np.any(self.action_gain != 1.0):
             actions = np.clip(actions * self.action_gain, -1.0, 1.0)
         return actions.astype(np.float32)

@@ -123,6 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
+    from . import on_base
     from .callbacks import PhaseTimer, StopOnSignal, make_callbacks
     from .diagnostics import plot_diagnostics
 
@@ -149,6 +150,14 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     raw = make_train_venv(cfg)
+    if cfg.base is not None:  # residual RL on a frozen base (training.on_base); the run keeps a copy
+        try:
+            base = on_base.copy_base(on_base.base_files(cfg.base), out)
+            on_base.check_observation(base, observation_config(cfg))
+        except ValueError as exc:
+            print(f"train.py: error: {exc}", file=sys.stderr)
+            return 2
+        raw = on_base.OnBase(raw, base, cfg.base_scale)
     monitor_name = "train" if resume is None else f"train_from{start_steps}"
     venv = VecMonitor(raw, filename=str(out / monitor_name), info_keywords=("is_success", "uav_success"))
     if resume is None:
@@ -157,7 +166,9 @@ def main(argv: list[str] | None = None) -> int:
         venv = load_vecnormalize(resume.stats, venv, training=True, trust=cfg.trust_model)  # .json, or trusted .pkl
     eval_env = None
     if cfg.eval_freq > 0:
-        eval_env = VecNormalize(VecMonitor(make_eval_venv(cfg)), training=False, norm_reward=False, gamma=cfg.gamma)
+        evals = make_eval_venv(cfg)
+        evals = evals if cfg.base is None else on_base.OnBase(evals, out / on_base.BASE_DIR, cfg.base_scale)
+        eval_env = VecNormalize(VecMonitor(evals), training=False, norm_reward=False, gamma=cfg.gamma)
 
     config_name = "config.json" if resume is None else f"config_from{start_steps}.json"  # the first stays
     config_file = cfg.to_json(

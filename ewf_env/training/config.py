@@ -52,8 +52,8 @@ RANGES: dict[str, tuple] = {
     "vf_coef": (0, 100), "max_grad_norm": (0, 10**6, True), "target_kl": (0, 10, True), "critic_warmup": (0, 10**9),
     "teacher_decisions": (1, 10**10), "teacher_epochs": (1, 10**4), "teacher_dagger": (0, 1000),
     "teacher_log_std": (-20, 2), "teacher_active_weight": (1, 10**4), "teacher_bc": (0, 10**4),
-    "teacher_bc_decay": (0, 1), "buffer_size": (1, 10**9), "learning_starts": (0, 10**12), "train_freq": (1, 10**6),
-    "gradient_steps": (1, 10**6), "tau": (0, 1, True), "env_runners": (1, 4096),
+    "teacher_bc_decay": (0, 1), "base_scale": (0, 1, True), "buffer_size": (1, 10**9), "learning_starts": (0, 10**12),
+    "train_freq": (1, 10**6), "gradient_steps": (1, 10**6), "tau": (0, 1, True), "env_runners": (1, 4096),
 }  # fmt: skip
 
 
@@ -232,6 +232,12 @@ class AlgoOptions:
         "every rollout state (training.callbacks.TeacherTerm; 0: none)",
     )
     teacher_bc_decay: float = opt(0.97, "--teacher-bc: its weight is multiplied by this after every PPO update")
+    base: Path | None = opt(
+        None,
+        "a trained model's folder (e.g. RUN/teacher, a distilled actor): frozen, the learner's action "
+        "corrects it by at most --base-scale (training.on_base; residual RL on a base policy)",
+    )
+    base_scale: float = opt(0.25, "--base: the largest correction, in residual units, on the base's action")
     buffer_size: int = opt(300_000, "SAC replay buffer")
     learning_starts: int = opt(
         0, "SAC: uniform random actions before learning (0: random residuals would leave the expert)"
@@ -328,6 +334,8 @@ class TrainConfig:
             self.algo != "ppo" or self.backend != "sb3" or self.stepping != "batch" or self.subproc != 1
         ):
             raise ValueError("--teacher needs PPO on the sb3 backend with --stepping batch and --subproc 1")
+        if self.base is not None and (self.teacher is not None or self.algo != "ppo" or self.backend != "sb3"):
+            raise ValueError("--base trains PPO on the sb3 backend from a fresh learner: leave out --teacher")
         if self.teacher_bc > 0 and self.teacher is None:
             raise ValueError("--teacher-bc needs --teacher (the teacher whose residual the term pulls toward)")
         for name, bounds in RANGES.items():

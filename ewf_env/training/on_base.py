@@ -1,0 +1,98 @@
+"""Residual RL on a frozen base policy: ``train.py --base RUN --base-scale S``.
+
+After residual RL on a base controller (Silver et al. 2018; ResiP, Ankile et al. 2024): the
+actor ``RUN`` trained (a distilled teacher, say) is frozen, and the learner's action ``a`` in
+[-1, 1]^2 is a correction of at most ``S`` on it; the env flies ``clip(base(obs) + S a, -1, 1)``.
+This answers the two causes measured for PPO losing fields from a distilled actor
+(docs/training.md): a run starts at the base (SB3's action head starts near zero), cannot leave
+it by more than ``S`` anywhere, and its exploration noise is scaled by ``S``, so its rollouts stay
+near the deterministic base instead of a noisy copy of it.
+
+The base flies on raw observations with its own statistics, frozen: the learner's
+``VecNormalize`` sits above this wrapper. Its files are copied to ``OUT/base/`` and
+``baselines.learned.ResidualModelPolicy`` flies the same composition from there.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+try:
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+except ModuleNotFoundError:  # flying a model trained on a base needs torch alone (compose, FrozenActor)
+    VecEnvWrapper = object  # type: ignore[assignment,misc]
+
+from . import policy_file
+from .stats import read_stats
+
+BASE_DIR = "base"  # beside a model trained with --base: the frozen base's files
+BASE_FILES = ("model.json", "model.safetensors", "vecnormalize.json", "config.json")
+
+
+def compose(base: np.ndarray, correction: np.ndarray, scale: float) -> np.ndarray:
+    """The residual the env flies: the base's plus ``scale`` times the clipped correction, clipped."""
+    return np.clip(base + scale * np.clip(correction, -1.0, 1.0), -1.0, 1.0).astype(np.float32)
+
+
+def base_files(folder: str | Path) -> Path:
+    """``folder`` if it holds a base's safe files and was not itself trained on a base; else ValueError."""
+    folder = Path(folder)
+    missing = [name for name in BASE_FILES if not (folder / name).is_file()]
+    if missing:
+        raise ValueError(f"--base {folder}: not a trained model's folder (missing {', '.join(missing)})")
+    if (folder / BASE_DIR).exists():
+        raise ValueError(f"--base {folder}: trained on a base itself; give its base or a model without one")
+    return folder
+
+
+def check_observation(folder: Path, observation: dict) -> None:
+    """The base must see the observations this run's envs give (config.json's ``"observation"``)."""
+    from .files import read_json
+
+    have = read_json(folder / "config.json").get("observation", {})
+    if have != observation:
+        raise ValueError(f"--base {folder}: trained on observations {have}, this run's are {observation}")
+
+
+class FrozenActor:
+    """A model folder's deterministic residual on raw observations (its statistics applied)."""
+
+    def __init__(self, folder: str | Path) -> None:
+        folder = base_files(folder)
+        self.actor = policy_file.Actor(policy_file.PolicyFile(folder / "model.json"))
+        self.stats = read_stats(folder / "vecnormalize.json")
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return np.clip(self.actor(self.stats.normalize_obs(obs)), -1.0, 1.0)
+
+
+class OnBase(VecEnvWrapper):
+    """The learner's actions as corrections of at most ``scale`` on a frozen base (module docstring)."""
+
+    def __init__(self, venv, folder: str | Path, scale: float) -> None:
+        super().__init__(venv)
+        self.base, self.scale, self.obs = FrozenActor(folder), float(scale), None
+
+    def reset(self):
+        self.obs = self.venv.reset()
+        return self.obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self.venv.step_async(compose(self.base(self.obs), actions, self.scale))
+
+    def step_wait(self):
+        self.obs, rewards, dones, infos = self.venv.step_wait()  # after an auto-reset: the new episode's
+        return self.obs, rewards, dones, infos
+
+
+def copy_base(folder: str | Path, out: Path) -> Path:
+    """The base's files into ``out/base/`` (a run flies from its own folder alone)."""
+    dest = out / BASE_DIR
+    dest.mkdir(parents=True, exist_ok=True)
+    for name in BASE_FILES:
+        if Path(folder).resolve() != dest.resolve():
+            shutil.copyfile(Path(folder) / name, dest / name)
+    return dest

@@ -1,0 +1,114 @@
+"""Residual RL on a frozen base (``train.py --base RUN --base-scale S``, ``training.on_base``): the
+env flies the base's residual plus at most S of the learner's, in training and in the harness."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.skipif(importlib.util.find_spec("stable_baselines3") is None, reason="needs the train extra")
+
+SMALL = ["--tier", "easy", "--n-uavs", "3", "--max-cycles", "60", "--envs", "2", "--timesteps", "300",
+         "--n-steps", "32", "--batch-size", "64", "--n-epochs", "1", "--eval-freq", "0", "--checkpoint-freq", "0",
+         "--net-arch", "16,16", "--verbose", "0", "--no-progress-bar"]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    from ewf_env.training.cli import main
+
+    root = tmp_path_factory.mktemp("on_base")
+    base, on = root / "base_run", root / "on"
+    assert main([*SMALL, "--log-std-init", "0", "--seed", "1", "--out", str(base)]) == 0
+    assert main([*SMALL, "--base", str(base), "--base-scale", "0.3", "--log-std-init", "0", "--out", str(on)]) == 0
+    # a learner far from zero (300 steps barely move SB3's small action head): its part must show
+    from safetensors.torch import load_file, save_file
+
+    weights = load_file(str(on / "model.safetensors"))
+    weights["policy/action_net.weight"] = weights["policy/action_net.weight"] * 300.0
+    save_file(weights, str(on / "model.safetensors"))
+    return base, on
+
+
+def _fields_obs(cfg_out, n=40):
+    """Raw observations of a few steps of an easy field, and its env (residual mode)."""
+    from baselines.learned import model_env
+    from ewf_env.suite import suite_scenario
+
+    env = model_env(suite_scenario("easy", 3), cfg_out)
+    obs, _ = env.reset(seed=0)
+    rows = []
+    for _ in range(n):
+        rows.append(np.stack([obs[a] for a in env.agents]))
+        obs, *_ = env.step({a: np.array([0.3, -0.2], dtype=np.float32) for a in env.agents})
+    return env, np.concatenate(rows)
+
+
+def test_the_harness_flies_the_base_plus_at_most_the_scale(runs):
+    from baselines.learned import ResidualModelPolicy
+    from ewf_env.training import on_base, policy_file
+    from ewf_env.training.stats import read_stats
+
+    base, on = runs
+    assert sorted(p.name for p in (on / "base").iterdir()) == sorted(on_base.BASE_FILES)
+    cfg = json.loads((on / "config.json").read_text())
+    assert cfg["base"] == str(base) and cfg["base_scale"] == 0.3
+    env, obs = _fields_obs(on)
+    flown = ResidualModelPolicy(env, on).act_batch(obs)
+    from_base = ResidualModelPolicy(env, base).act_batch(obs)
+    own = policy_file.Actor(policy_file.PolicyFile(on / "model.json"))(
+        read_stats(on / "vecnormalize.json").normalize_obs(obs)
+    )
+    np.testing.assert_array_equal(flown, on_base.compose(from_base, own, 0.3))
+    assert np.all(np.abs(flown - from_base) <= 0.3 + 1e-6)
+    assert np.abs(flown - from_base).max() > 0.2  # the learner's part is there
+    best = ResidualModelPolicy(env, on / "model.json")
+    np.testing.assert_array_equal(best.act_batch(obs), flown)
+    env.close()
+
+
+def test_training_flies_the_same_composition(runs):
+    from ewf_env.training import on_base
+    from ewf_env.training.config import parse_args
+    from ewf_env.training.envs import make_train_venv
+
+    base, on = runs
+    venv = make_train_venv(parse_args([*SMALL, "--base", str(base), "--out", str(on)]))
+    sent = []
+    step_async = venv.step_async
+    venv.step_async = lambda a: (sent.append(a.copy()), step_async(a))[1]
+    wrapped = on_base.OnBase(venv, on / "base", 0.3)
+    obs = wrapped.reset()
+    frozen = on_base.FrozenActor(on / "base")
+    rng = np.random.default_rng(0)
+    for _ in range(12):
+        a = rng.uniform(-1.5, 1.5, (wrapped.num_envs, 2)).astype(np.float32)
+        wrapped.step_async(a)
+        np.testing.assert_array_equal(sent[-1], on_base.compose(frozen(obs), a, 0.3))
+        obs, *_ = wrapped.step_wait()
+    wrapped.close()
+
+
+def _rc(argv) -> int:
+    from ewf_env.training.cli import main
+
+    try:
+        return main(argv)
+    except SystemExit as exc:  # argparse's usage errors
+        return int(exc.code)
+
+
+def test_bad_bases_are_usage_errors(runs, tmp_path, capsys):
+    base, on = runs
+    for extra, words in (
+        (["--base", str(tmp_path / "none")], "not a trained model's folder"),
+        (["--base", str(on)], "trained on a base itself"),
+        (["--base", str(base), "--observation-frame", "body"], "trained on observations"),
+        (["--base", str(base), "--base-scale", "0"], "--base-scale must be in (0, 1]"),
+        (["--base", str(base), "--teacher", "cbf"], "leave out --teacher"),
+    ):
+        assert _rc([*SMALL, *extra, "--out", str(tmp_path / "x")]) == 2, extra
+        assert words in capsys.readouterr().err, extra

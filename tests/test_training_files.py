@@ -88,7 +88,15 @@ def test_config_fields_are_the_keys_of_a_shipped_config_json():
     shipped = json.loads((ROOT / "assets" / "models" / "recommended" / "config.json").read_text())
     options = [k for k in shipped if k not in ("observation", "resolved")]
     # options newer than the shipped model (their defaults apply to it)
-    added: set[str] = {"trust_model", "teacher_active_weight", "teacher_bc", "teacher_bc_decay", "base", "base_scale"}
+    added: set[str] = {
+        "trust_model",
+        "teacher_active_weight",
+        "teacher_bc",
+        "teacher_bc_decay",
+        "base",
+        "base_scale",
+        "success_bonus",
+    }
     assert [k for k in TrainConfig().to_dict() if k not in added] == options  # same keys, same order
     cfg = TrainConfig.from_json(ROOT / "assets" / "models" / "recommended" / "config.json")
     assert cfg.observation_frame == "body" and cfg.n_uavs == [5, 6, 7, 8, 9, 10] and cfg.batch_size == 2304

@@ -52,7 +52,8 @@ RANGES: dict[str, tuple] = {
     "vf_coef": (0, 100), "max_grad_norm": (0, 10**6, True), "target_kl": (0, 10, True), "critic_warmup": (0, 10**9),
     "teacher_decisions": (1, 10**10), "teacher_epochs": (1, 10**4), "teacher_dagger": (0, 1000),
     "teacher_log_std": (-20, 2), "teacher_active_weight": (1, 10**4), "teacher_bc": (0, 10**4),
-    "teacher_bc_decay": (0, 1), "base_scale": (0, 1, True), "buffer_size": (1, 10**9), "learning_starts": (0, 10**12),
+    "teacher_bc_decay": (0, 1), "base_scale": (0, 1, True), "success_bonus": (0, 10**6),
+    "buffer_size": (1, 10**9), "learning_starts": (0, 10**12),
     "train_freq": (1, 10**6), "gradient_steps": (1, 10**6), "tau": (0, 1, True), "env_runners": (1, 4096),
 }  # fmt: skip
 
@@ -232,6 +233,11 @@ class AlgoOptions:
         "every rollout state (training.callbacks.TeacherTerm; 0: none)",
     )
     teacher_bc_decay: float = opt(0.97, "--teacher-bc: its weight is multiplied by this after every PPO update")
+    success_bonus: float = opt(
+        0.0,
+        "added to the last reward of each UAV-episode that succeeded (training.shaping; the env's "
+        "reward and the harness are unchanged; 0: none)",
+    )
     base: Path | None = opt(
         None,
         "a trained model's folder (e.g. RUN/teacher, a distilled actor): frozen, the learner's action "

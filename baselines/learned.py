@@ -188,7 +188,7 @@ class ResidualModelPolicy(ObservationPolicy):
         self.normaliser = None if vecnormalize is None else self._load_normaliser(Path(vecnormalize))
         self.base, self.base_scale = None, float(self.config.get("base_scale") or 0.0)
         if self.config.get("base") is not None:  # trained with --base: a correction on a frozen base
-            self.base = ResidualModelPolicy(env, _base_folder(self.path.parent), trust=trust)
+            self.base = on_base.FrozenActor(_base_folder(self.path.parent))
         self.action_repeat = int(self.config.get("action_repeat", 1))
         self._schedule = HoldSchedule(self.action_repeat)
         self._held: dict[str, np.ndarray] = {}
@@ -275,7 +275,7 @@ class ResidualModelPolicy(ObservationPolicy):
         actions = self.actor(self.normalise(obs))
         actions = np.clip(np.asarray(actions, dtype=np.float64).reshape(obs.shape[0], 2), -1.0, 1.0)
         if self.base is not None:  # as in training (ewf_env.training.on_base.OnBase)
-            actions = on_base.compose(self.base.act_batch(obs), actions.astype(np.float32), self.base_scale)
+            actions = on_base.compose(self.base(obs), actions.astype(np.float32), self.base_scale)
         if np.any(self.action_gain != 1.0):
             actions = np.clip(actions * self.action_gain, -1.0, 1.0)
         return actions.astype(np.float32)

@@ -126,7 +126,6 @@ def main(argv: list[str] | None = None) -> int:
     from . import on_base
     from .callbacks import PhaseTimer, StopOnSignal, make_callbacks
     from .diagnostics import plot_diagnostics
-    from .shaping import SuccessBonus
 
     out: Path = cfg.out
     out.mkdir(parents=True, exist_ok=True)
@@ -150,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    raw = make_train_venv(cfg)
+    base = None
     if cfg.base is not None:  # residual RL on a frozen base (training.on_base); the run keeps a copy
         try:
             base = on_base.copy_base(on_base.base_files(cfg.base), out)
@@ -158,9 +157,7 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError as exc:
             print(f"train.py: error: {exc}", file=sys.stderr)
             return 2
-        raw = on_base.OnBase(raw, base, cfg.base_scale)
-    if cfg.success_bonus > 0:  # what the learner sees only (training.shaping)
-        raw = SuccessBonus(raw, cfg.success_bonus)
+    raw = on_base.learner_view(make_train_venv(cfg), cfg, base)
     monitor_name = "train" if resume is None else f"train_from{start_steps}"
     venv = VecMonitor(raw, filename=str(out / monitor_name), info_keywords=("is_success", "uav_success"))
     if resume is None:
@@ -169,9 +166,7 @@ def main(argv: list[str] | None = None) -> int:
         venv = load_vecnormalize(resume.stats, venv, training=True, trust=cfg.trust_model)  # .json, or trusted .pkl
     eval_env = None
     if cfg.eval_freq > 0:
-        evals = make_eval_venv(cfg)
-        evals = evals if cfg.base is None else on_base.OnBase(evals, out / on_base.BASE_DIR, cfg.base_scale)
-        evals = evals if cfg.success_bonus == 0 else SuccessBonus(evals, cfg.success_bonus)
+        evals = on_base.learner_view(make_eval_venv(cfg), cfg, base)
         eval_env = VecNormalize(VecMonitor(evals), training=False, norm_reward=False, gamma=cfg.gamma)
 
     config_name = "config.json" if resume is None else f"config_from{start_steps}.json"  # the first stays

@@ -26,6 +26,7 @@ except ModuleNotFoundError:  # flying a model trained on a base needs torch alon
     VecEnvWrapper = object  # type: ignore[assignment,misc]
 
 from . import policy_file
+from .files import read_json
 from .stats import read_stats
 
 BASE_DIR = "base"  # beside a model trained with --base: the frozen base's files
@@ -50,15 +51,14 @@ def base_files(folder: str | Path) -> Path:
 
 def check_observation(folder: Path, observation: dict) -> None:
     """The base must see the observations this run's envs give (config.json's ``"observation"``)."""
-    from .files import read_json
-
     have = read_json(folder / "config.json").get("observation", {})
     if have != observation:
         raise ValueError(f"--base {folder}: trained on observations {have}, this run's are {observation}")
 
 
 class FrozenActor:
-    """A model folder's deterministic residual on raw observations (its statistics applied)."""
+    """A model folder's deterministic residual on raw observations (its statistics applied): the
+    one way a base flies, in training (``OnBase``) and in the harness (``ResidualModelPolicy``)."""
 
     def __init__(self, folder: str | Path) -> None:
         folder = base_files(folder)
@@ -66,7 +66,7 @@ class FrozenActor:
         self.stats = read_stats(folder / "vecnormalize.json")
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return np.clip(self.actor(self.stats.normalize_obs(obs)), -1.0, 1.0)
+        return np.clip(self.actor(self.stats.normalize_obs(np.asarray(obs, dtype=np.float32))), -1.0, 1.0)
 
 
 class OnBase(VecEnvWrapper):
@@ -92,7 +92,17 @@ def copy_base(folder: str | Path, out: Path) -> Path:
     """The base's files into ``out/base/`` (a run flies from its own folder alone)."""
     dest = out / BASE_DIR
     dest.mkdir(parents=True, exist_ok=True)
-    for name in BASE_FILES:
-        if Path(folder).resolve() != dest.resolve():
+    if Path(folder).resolve() != dest.resolve():
+        for name in BASE_FILES:
             shutil.copyfile(Path(folder) / name, dest / name)
     return dest
+
+
+def learner_view(venv, cfg, base: Path | None):
+    """``venv`` as the learner sees it, in training and validation alike: its actions a correction
+    on ``base`` (with ``--base``), its rewards with ``--success-bonus`` (``training.shaping``)."""
+    from .shaping import SuccessBonus
+
+    if base is not None:
+        venv = OnBase(venv, base, cfg.base_scale)
+    return venv if cfg.success_bonus == 0 else SuccessBonus(venv, cfg.success_bonus)

@@ -275,7 +275,9 @@ class ResidualModelPolicy(ObservationPolicy):
         actions = self.actor(self.normalise(obs))
         actions = np.clip(np.asarray(actions, dtype=np.float64).reshape(obs.shape[0], 2), -1.0, 1.0)
         if self.base is not None:  # as in training (ewf_env.training.on_base.OnBase)
-            actions = on_base.compose(self.base(obs), actions.astype(np.float32), self.base_scale)
+            actions = on_base.compose(
+                self.base(obs), actions.astype(np.float32), self.base_scale, obs, self.config.get("base_gate", "none")
+            )
         if np.any(self.action_gain != 1.0):
             actions = np.clip(actions * self.action_gain, -1.0, 1.0)
         return actions.astype(np.float32)

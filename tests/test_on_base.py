@@ -70,6 +70,36 @@ def test_the_harness_flies_the_base_plus_at_most_the_scale(runs):
     env.close()
 
 
+def test_the_threat_gate_leaves_the_base_alone_where_no_threat_is_sensed(runs, tmp_path):
+    import shutil
+
+    from baselines.learned import ResidualModelPolicy
+    from ewf_env.core.observation import make_layout
+    from ewf_env.core.scenario import Scenario
+    from ewf_env.training import on_base
+
+    base, on = runs
+    gated = tmp_path / "gated"
+    shutil.copytree(on, gated)
+    cfg = json.loads((gated / "config.json").read_text())
+    (gated / "config.json").write_text(json.dumps({**cfg, "base_gate": "threat"}))
+    env, obs = _fields_obs(on)
+    free_policy = ResidualModelPolicy(env, on)
+    e_column = free_policy.layout.slices["expert"].start + 3
+    assert e_column == obs.shape[1] - 1 and on_base.E_UAV_COLUMN == -1  # the layout ends with E_uav
+    for frame in ("inertial", "body"):
+        layout = make_layout(Scenario(observation_frame=frame))
+        assert layout.slices["expert"].stop == layout.size  # E_uav last in either frame
+    obs[:, e_column] = np.clip(np.linspace(-0.2, 1.2, len(obs)), 0, 1)  # open air (1) to inside (0)
+    e_uav = obs[:, e_column]
+    flown = ResidualModelPolicy(env, gated).act_batch(obs)
+    from_base = ResidualModelPolicy(env, base).act_batch(obs)
+    free = free_policy.act_batch(obs)
+    np.testing.assert_array_equal(flown[e_uav == 1], from_base[e_uav == 1])
+    np.testing.assert_allclose(flown - from_base, (1 - e_uav)[:, None] * (free - from_base), atol=1e-6)
+    env.close()
+
+
 def test_training_flies_the_same_composition(runs):
     from ewf_env.training import on_base
     from ewf_env.training.config import parse_args
@@ -80,16 +110,17 @@ def test_training_flies_the_same_composition(runs):
     sent = []
     step_async = venv.step_async
     venv.step_async = lambda a: (sent.append(a.copy()), step_async(a))[1]
-    wrapped = on_base.OnBase(venv, on / "base", 0.3)
-    obs = wrapped.reset()
     frozen = on_base.FrozenActor(on / "base")
     rng = np.random.default_rng(0)
-    for _ in range(12):
-        a = rng.uniform(-1.5, 1.5, (wrapped.num_envs, 2)).astype(np.float32)
-        wrapped.step_async(a)
-        np.testing.assert_array_equal(sent[-1], on_base.compose(frozen(obs), a, 0.3))
-        obs, *_ = wrapped.step_wait()
-    wrapped.close()
+    for gate in on_base.BASE_GATES:
+        wrapped = on_base.OnBase(venv, on / "base", 0.3, gate)
+        obs = wrapped.reset()
+        for _ in range(12):
+            a = rng.uniform(-1.5, 1.5, (wrapped.num_envs, 2)).astype(np.float32)
+            wrapped.step_async(a)
+            np.testing.assert_array_equal(sent[-1], on_base.compose(frozen(obs), a, 0.3, obs, gate))
+            obs, *_ = wrapped.step_wait()
+    venv.close()
 
 
 def _rc(argv) -> int:
@@ -109,6 +140,8 @@ def test_bad_bases_are_usage_errors(runs, tmp_path, capsys):
         (["--base", str(base), "--observation-frame", "body"], "trained on observations"),
         (["--base", str(base), "--base-scale", "0"], "--base-scale must be in (0, 1]"),
         (["--base", str(base), "--teacher", "cbf"], "leave out --teacher"),
+        (["--base-gate", "threat"], "give --base too"),
+        (["--base", str(base), "--base-gate", "far"], "--base-gate"),
     ):
         assert _rc([*SMALL, *extra, "--out", str(tmp_path / "x")]) == 2, extra
         assert words in capsys.readouterr().err, extra

@@ -95,6 +95,7 @@ def test_config_fields_are_the_keys_of_a_shipped_config_json():
         "teacher_bc_decay",
         "base",
         "base_scale",
+        "base_gate",
         "success_bonus",
     }
     assert [k for k in TrainConfig().to_dict() if k not in added] == options  # same keys, same order

@@ -39,6 +39,8 @@ ALGO_DEFAULTS = {  # options whose default depends on the algorithm (None on the
 JSON_EXTRAS = ("observation", "resolved")  # what a saved config.json holds beside the options
 
 
+BASE_GATES = ("none", "threat")  # --base-gate (training.on_base)
+
 # Every numeric option's allowed values: (low, high[, low excluded]); a list's entries each. A
 # value outside, NaN included, is a usage error naming the option and the range.
 RANGES: dict[str, tuple] = {
@@ -244,6 +246,12 @@ class AlgoOptions:
         "corrects it by at most --base-scale (training.on_base; residual RL on a base policy)",
     )
     base_scale: float = opt(0.25, "--base: the largest correction, in residual units, on the base's action")
+    base_gate: str = opt(
+        "none",
+        "--base: 'threat' multiplies the correction by 1 - E_uav (the observation's EWF), so it is zero "
+        "where no threat is sensed and the base alone flies the formation there",
+        list(BASE_GATES),
+    )
     buffer_size: int = opt(300_000, "SAC replay buffer")
     learning_starts: int = opt(
         0, "SAC: uniform random actions before learning (0: random residuals would leave the expert)"
@@ -340,8 +348,10 @@ class TrainConfig:
             self.algo != "ppo" or self.backend != "sb3" or self.stepping != "batch" or self.subproc != 1
         ):
             raise ValueError("--teacher needs PPO on the sb3 backend with --stepping batch and --subproc 1")
-        if self.base is not None and (self.teacher is not None or self.algo != "ppo" or self.backend != "sb3"):
-            raise ValueError("--base trains PPO on the sb3 backend from a fresh learner: leave out --teacher")
+        if self.base is not None and (self.teacher is not None or self.backend != "sb3"):
+            raise ValueError("--base trains a fresh learner on the sb3 backend: leave out --teacher")
+        if self.base is None and self.base_gate != "none":
+            raise ValueError("--base-gate gates a correction on a base: give --base too")
         if self.teacher_bc > 0 and self.teacher is None:
             raise ValueError("--teacher-bc needs --teacher (the teacher whose residual the term pulls toward)")
         for name, bounds in RANGES.items():

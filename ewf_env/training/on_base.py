@@ -6,7 +6,10 @@ actor ``RUN`` trained (a distilled teacher, say) is frozen, and the learner's ac
 This answers the two causes measured for PPO losing fields from a distilled actor
 (docs/training.md): a run starts at the base (SB3's action head starts near zero), cannot leave
 it by more than ``S`` anywhere, and its exploration noise is scaled by ``S``, so its rollouts stay
-near the deterministic base instead of a noisy copy of it.
+near the deterministic base instead of a noisy copy of it. With ``--base-gate threat`` the
+correction is also multiplied by ``1 - E_uav``, the EWF the observation carries: zero where no
+threat is sensed, so the learner cannot move the base's formation flight in open air (a free
+correction traded the formation recovery away there, docs/training.md).
 
 The base flies on raw observations with its own statistics, frozen: the learner's
 ``VecNormalize`` sits above this wrapper. Its files are copied to ``OUT/base/`` and
@@ -26,16 +29,24 @@ except ModuleNotFoundError:  # flying a model trained on a base needs torch alon
     VecEnvWrapper = object  # type: ignore[assignment,misc]
 
 from . import policy_file
+from .config import BASE_GATES
 from .files import read_json
 from .stats import read_stats
 
 BASE_DIR = "base"  # beside a model trained with --base: the frozen base's files
 BASE_FILES = ("model.json", "model.safetensors", "vecnormalize.json", "config.json")
+E_UAV_COLUMN = -1  # every observation layout ends with the expert's E_uav (ewf_env.core.observation)
 
 
-def compose(base: np.ndarray, correction: np.ndarray, scale: float) -> np.ndarray:
-    """The residual the env flies: the base's plus ``scale`` times the clipped correction, clipped."""
-    return np.clip(base + scale * np.clip(correction, -1.0, 1.0), -1.0, 1.0).astype(np.float32)
+def compose(base: np.ndarray, correction: np.ndarray, scale: float, obs=None, gate: str = "none") -> np.ndarray:
+    """The residual the env flies: the base's plus ``scale`` times the clipped correction (times
+    ``1 - E_uav`` of the raw observations ``obs`` with ``gate="threat"``), clipped."""
+    if gate not in BASE_GATES:
+        raise ValueError(f"base gate must be one of {BASE_GATES}, got {gate!r}")
+    step = scale * np.clip(correction, -1.0, 1.0)
+    if gate == "threat":
+        step = step * (1.0 - np.asarray(obs, dtype=np.float32)[:, E_UAV_COLUMN])[:, None]
+    return np.clip(base + step, -1.0, 1.0).astype(np.float32)
 
 
 def base_files(folder: str | Path) -> Path:
@@ -72,16 +83,16 @@ class FrozenActor:
 class OnBase(VecEnvWrapper):
     """The learner's actions as corrections of at most ``scale`` on a frozen base (module docstring)."""
 
-    def __init__(self, venv, folder: str | Path, scale: float) -> None:
+    def __init__(self, venv, folder: str | Path, scale: float, gate: str = "none") -> None:
         super().__init__(venv)
-        self.base, self.scale, self.obs = FrozenActor(folder), float(scale), None
+        self.base, self.scale, self.gate, self.obs = FrozenActor(folder), float(scale), gate, None
 
     def reset(self):
         self.obs = self.venv.reset()
         return self.obs
 
     def step_async(self, actions: np.ndarray) -> None:
-        self.venv.step_async(compose(self.base(self.obs), actions, self.scale))
+        self.venv.step_async(compose(self.base(self.obs), actions, self.scale, self.obs, self.gate))
 
     def step_wait(self):
         self.obs, rewards, dones, infos = self.venv.step_wait()  # after an auto-reset: the new episode's
@@ -104,5 +115,5 @@ def learner_view(venv, cfg, base: Path | None):
     from .shaping import SuccessBonus
 
     if base is not None:
-        venv = OnBase(venv, base, cfg.base_scale)
+        venv = OnBase(venv, base, cfg.base_scale, cfg.base_gate)
     return venv if cfg.success_bonus == 0 else SuccessBonus(venv, cfg.success_bonus)

@@ -96,6 +96,7 @@ def test_config_fields_are_the_keys_of_a_shipped_config_json():
         "base",
         "base_scale",
         "base_gate",
+        "sac_ent_coef_init",
         "success_bonus",
     }
     assert [k for k in TrainConfig().to_dict() if k not in added] == options  # same keys, same order
@@ -146,6 +147,16 @@ def test_config_defaults_and_checks():
             TrainConfig(**bad)
     with pytest.raises(ValueError, match=r"cfg.json: unknown option\(s\) \['bogus'\]"):
         TrainConfig.from_dict({"bogus": 1}, "cfg.json")
+
+
+def test_sac_entropy_coefficient_starts_where_asked():
+    pytest.importorskip("torch")
+    from ewf_env.training.algo import algo_kwargs
+
+    assert algo_kwargs(TrainConfig(algo="sac"))["ent_coef"] == "auto_1"  # SB3's "auto": tuned from 1
+    assert algo_kwargs(TrainConfig(algo="sac", sac_ent_coef_init=0.02))["ent_coef"] == "auto_0.02"
+    with pytest.raises(ValueError, match=r"--sac-ent-coef-init must be in \(0, 10\]"):
+        TrainConfig(algo="sac", sac_ent_coef_init=0)
 
 
 def test_every_numeric_option_has_a_range_and_bad_values_are_usage_errors(capsys):

@@ -51,6 +51,7 @@ def algo_kwargs(cfg) -> dict[str, Any]:
         buffer_size=cfg.buffer_size,
         learning_starts=cfg.learning_starts,
         tau=cfg.tau,
+        ent_coef=f"auto_{cfg.sac_ent_coef_init:g}",
         train_freq=cfg.train_freq,
         gradient_steps=cfg.gradient_steps,
         policy_kwargs=policy,

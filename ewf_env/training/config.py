@@ -56,7 +56,8 @@ RANGES: dict[str, tuple] = {
     "teacher_log_std": (-20, 2), "teacher_active_weight": (1, 10**4), "teacher_bc": (0, 10**4),
     "teacher_bc_decay": (0, 1), "base_scale": (0, 1, True), "success_bonus": (0, 10**6),
     "buffer_size": (1, 10**9), "learning_starts": (0, 10**12),
-    "train_freq": (1, 10**6), "gradient_steps": (1, 10**6), "tau": (0, 1, True), "env_runners": (1, 4096),
+    "train_freq": (1, 10**6), "gradient_steps": (1, 10**6), "tau": (0, 1, True), "sac_ent_coef_init": (0, 10, True),
+    "env_runners": (1, 4096),
 }  # fmt: skip
 
 
@@ -259,6 +260,9 @@ class AlgoOptions:
     train_freq: int = opt(1, "SAC: vec-env steps between updates")
     gradient_steps: int = opt(2, "SAC: gradient steps per update")
     tau: float = opt(0.005, "SAC: target smoothing")
+    sac_ent_coef_init: float = opt(
+        1.0, "SAC: the entropy coefficient's start (SB3 tunes it from there toward an entropy of -2)"
+    )
 
 
 @dataclass

@@ -97,6 +97,8 @@ def test_config_fields_are_the_keys_of_a_shipped_config_json():
         "base_scale",
         "base_gate",
         "sac_ent_coef_init",
+        "failed_fields",
+        "failed_share",
         "success_bonus",
     }
     assert [k for k in TrainConfig().to_dict() if k not in added] == options  # same keys, same order

@@ -87,8 +87,11 @@ class SuiteFieldSampler:
 
     Draws seeds uniformly from ``split[start:stop]`` with ``default_rng(episode_seed)`` and keeps
     the first whose field has ``n_uavs`` UAVs (an int, a set of ints, or None for any), so the
-    field stream is reproducible from the episode seeds and never leaves the window. ``overrides``
-    (e.g. ``max_cycles``) are applied to every field. Picklable (for ``SubprocAgentVecEnv``)."""
+    field stream is reproducible from the episode seeds and never leaves the window. With a
+    ``pool`` of seeds (inside the window), a share ``pool_share`` of the episodes flies one of
+    those with the stream's UAV count instead (``train.py --failed-fields``: the fields a base
+    failed, drawn again). ``overrides`` (e.g. ``max_cycles``) are applied to every field.
+    Picklable (for ``SubprocAgentVecEnv``)."""
 
     def __init__(
         self,
@@ -97,6 +100,8 @@ class SuiteFieldSampler:
         n_uavs: int | Iterable[int] | None = None,
         start: int | None = None,
         stop: int | None = None,
+        pool: Iterable[int] = (),
+        pool_share: float = 0.0,
         **overrides: Any,
     ) -> None:
         if tier not in TIERS:
@@ -108,10 +113,22 @@ class SuiteFieldSampler:
         lo, hi = tier_n_uavs(tier)
         if self.counts is not None and not self.counts & set(range(lo, hi + 1)):
             raise ValueError(f"tier {tier!r} draws {lo}..{hi} UAVs; n_uavs={sorted(self.counts)} never occurs")
+        pool = sorted({int(s) for s in pool})
+        outside = [s for s in pool if s not in self.window]
+        if outside:
+            raise ValueError(
+                f"pool seeds {outside[:3]} are outside the seed window {self.window.start}..{self.window.stop - 1}"
+            )
+        if not 0.0 <= pool_share <= 1.0:
+            raise ValueError(f"pool_share must be in [0, 1], got {pool_share!r}")
+        self.pool = [s for s in pool if self.counts is None or suite_n_uavs(tier, s) in self.counts]
+        self.pool_share = float(pool_share)
         self.last_seed: int | None = None
 
     def field_seed(self, episode_seed: int) -> int:
         rng = np.random.default_rng(int(episode_seed))
+        if self.pool and rng.random() < self.pool_share:
+            return self.pool[int(rng.integers(len(self.pool)))]
         for _ in range(100_000):
             seed = int(rng.integers(self.window.start, self.window.stop))
             if self.counts is None or suite_n_uavs(self.tier, seed) in self.counts:

@@ -59,7 +59,7 @@ from . import config as train_config
 from . import policy_file
 from .algo import algo_class, algo_kwargs, new_model, resume_files
 from .config import TrainConfig
-from .envs import env_overrides, make_eval_venv, make_train_venv, observation_config, validation_seeds
+from .envs import env_overrides, failed_seeds, make_eval_venv, make_train_venv, observation_config, validation_seeds
 from .files import write_text
 from .optional import require_train
 from .runlog import plot_learning_curve
@@ -150,13 +150,15 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     base = None
-    if cfg.base is not None:  # residual RL on a frozen base (training.on_base); the run keeps a copy
-        try:
+    try:
+        if cfg.failed_fields is not None:
+            failed_seeds(cfg.failed_fields, cfg.tier, cfg.val_start)
+        if cfg.base is not None:  # residual RL on a frozen base (training.on_base); the run keeps a copy
             base = on_base.copy_base(on_base.base_files(cfg.base), out)
             on_base.check_observation(base, observation_config(cfg))
-        except ValueError as exc:
-            print(f"train.py: error: {exc}", file=sys.stderr)
-            return 2
+    except ValueError as exc:
+        print(f"train.py: error: {exc}", file=sys.stderr)
+        return 2
     raw = on_base.learner_view(make_train_venv(cfg), cfg, base)
     monitor_name = "train" if resume is None else f"train_from{start_steps}"
     venv = VecMonitor(raw, filename=str(out / monitor_name), info_keywords=("is_success", "uav_success"))

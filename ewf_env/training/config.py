@@ -54,7 +54,7 @@ RANGES: dict[str, tuple] = {
     "vf_coef": (0, 100), "max_grad_norm": (0, 10**6, True), "target_kl": (0, 10, True), "critic_warmup": (0, 10**9),
     "teacher_decisions": (1, 10**10), "teacher_epochs": (1, 10**4), "teacher_dagger": (0, 1000),
     "teacher_log_std": (-20, 2), "teacher_active_weight": (1, 10**4), "teacher_bc": (0, 10**4),
-    "teacher_bc_decay": (0, 1), "base_scale": (0, 1, True), "success_bonus": (0, 10**6),
+    "teacher_bc_decay": (0, 1), "base_scale": (0, 1, True), "success_bonus": (0, 10**6), "failed_share": (0, 1),
     "buffer_size": (1, 10**9), "learning_starts": (0, 10**12),
     "train_freq": (1, 10**6), "gradient_steps": (1, 10**6), "tau": (0, 1, True), "sac_ent_coef_init": (0, 10, True),
     "env_runners": (1, 4096),
@@ -173,6 +173,13 @@ class EnvOptions:
     )
     subproc: int = opt(1, "processes running envs, --envs each (1: this process only; N>1: this one + N-1 workers)")
     val_start: int = opt(90_000, "train-split seeds below it train, from it up validate (EvalCallback)")
+    failed_fields: Path | None = opt(
+        None,
+        "a harness results folder (python -m baselines.evaluate --policies P --suite TIER --split train "
+        "--out F) of one policy: the training fields it failed are flown again, in --failed-share of "
+        "the training episodes (training.envs.failed_seeds)",
+    )
+    failed_share: float = opt(0.5, "--failed-fields: the share of training episodes that fly one of those fields")
 
 
 @dataclass

@@ -1,7 +1,8 @@
 """train.py's environments: training fields (a new one every episode) and fixed validation fields.
 
 Training draws a new suite field of ``cfg.tier`` at every episode from the train split's seeds
-below ``cfg.val_start``; validation flies ``cfg.eval_episodes`` fixed fields from the train
+below ``cfg.val_start`` (with ``cfg.failed_fields``, a share of them from the fields a policy
+failed there); validation flies ``cfg.eval_episodes`` fixed fields from the train
 split's seeds at and above it. Every field has one of ``cfg.n_uavs`` counts (SB3 needs a fixed
 number of sub-environments). ``cfg`` is a ``TrainConfig`` (or anything with its attributes).
 """
@@ -55,6 +56,37 @@ def observation_config(cfg) -> dict[str, Any]:
     return {k: (sc.neighbours if k == "k_neighbours" else getattr(sc, k)) for k in OBSERVATION_KEYS}
 
 
+def failed_seeds(folder, tier: str, stop: int) -> list[int]:
+    """The seeds of the fields the one policy of a harness results ``folder`` failed, checked to
+    be training fields of ``tier`` (its train split, below ``stop``, the validation start)."""
+    import csv
+    from pathlib import Path
+
+    from .files import read_json
+
+    folder = Path(folder)
+    for name in ("run.json", "episodes.csv"):
+        if not (folder / name).is_file():
+            raise ValueError(f"--failed-fields {folder}: no {name} (a python -m baselines.evaluate --out folder)")
+    run = read_json(folder / "run.json")
+    if (run.get("suite"), run.get("split")) != (tier, "train"):
+        raise ValueError(
+            f"--failed-fields {folder}: flown on {run.get('suite')}/{run.get('split')}, this run trains on {tier}/train"
+        )
+    with open(folder / "episodes.csv", newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    policies = sorted({r["policy"] for r in rows})
+    if len(policies) != 1:
+        raise ValueError(f"--failed-fields {folder}: holds {len(policies)} policies ({policies}); give one's")
+    seeds = sorted(int(r["seed"]) for r in rows if r["success"] != "True")
+    late = [s for s in seeds if s >= stop]
+    if late:
+        raise ValueError(f"--failed-fields {folder}: fields {late[:3]} are at or above --val-start {stop} (validation)")
+    if not seeds:
+        raise ValueError(f"--failed-fields {folder}: the policy failed no field")
+    return seeds
+
+
 def _factory(cfg):
     from ewf_env.core.wrappers import FormationEnvFactory
 
@@ -68,10 +100,15 @@ def make_train_venv(cfg):
     from .subproc import SubprocAgentVecEnv
 
     factory = _factory(cfg)
+    failed = failed_seeds(cfg.failed_fields, cfg.tier, cfg.val_start) if cfg.failed_fields is not None else []
+    share = cfg.failed_share if failed else 0.0
 
     def samplers(process: int) -> list[SuiteFieldSampler]:
         counts = [cfg.n_uavs[(process * cfg.envs + k) % len(cfg.n_uavs)] for k in range(cfg.envs)]
-        return [SuiteFieldSampler(cfg.tier, "train", n_uavs=n, stop=cfg.val_start) for n in counts]
+        return [
+            SuiteFieldSampler(cfg.tier, "train", n_uavs=n, stop=cfg.val_start, pool=failed, pool_share=share)
+            for n in counts
+        ]
 
     make = partial(_process_venv, cfg, factory)
     if cfg.subproc == 1:

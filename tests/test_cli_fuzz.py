@@ -1,4 +1,4 @@
-"""Bad command lines for every command but train.py (tests/test_training_files.py has its 377):
+"""Bad command lines for every command but train.py (tests/test_training_files.py has its 440):
 each is a usage error, rc 2 with a message and no traceback, before anything is flown or written.
 
 The commands run in this process with their work replaced by a tripwire, so a bad value that

@@ -187,6 +187,7 @@ class ResidualModelPolicy(ObservationPolicy):
             vecnormalize = _stats_file(self.path.parent)
         self.normaliser = None if vecnormalize is None else self._load_normaliser(Path(vecnormalize))
         self.base, self.base_scale = None, float(self.config.get("base_scale") or 0.0)
+        self.base_gate = self.config.get("base_gate", "none")
         if self.config.get("base") is not None:  # trained with --base: a correction on a frozen base
             self.base = on_base.FrozenActor(_base_folder(self.path.parent))
         self.action_repeat = int(self.config.get("action_repeat", 1))
@@ -275,9 +276,7 @@ class ResidualModelPolicy(ObservationPolicy):
         actions = self.actor(self.normalise(obs))
         actions = np.clip(np.asarray(actions, dtype=np.float64).reshape(obs.shape[0], 2), -1.0, 1.0)
         if self.base is not None:  # as in training (ewf_env.training.on_base.OnBase)
-            actions = on_base.compose(
-                self.base(obs), actions.astype(np.float32), self.base_scale, obs, self.config.get("base_gate", "none")
-            )
+            actions = on_base.compose(self.base(obs), actions.astype(np.float32), self.base_scale, obs, self.base_gate)
         if np.any(self.action_gain != 1.0):
             actions = np.clip(actions * self.action_gain, -1.0, 1.0)
         return actions.astype(np.float32)

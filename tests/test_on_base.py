@@ -101,6 +101,7 @@ def test_the_threat_gate_leaves_the_base_alone_where_no_threat_is_sensed(runs, t
 
 
 def test_training_flies_the_same_composition(runs):
+    from ewf_env.core.scenario import RESIDUAL_GATES
     from ewf_env.training import on_base
     from ewf_env.training.config import parse_args
     from ewf_env.training.envs import make_train_venv
@@ -112,7 +113,7 @@ def test_training_flies_the_same_composition(runs):
     venv.step_async = lambda a: (sent.append(a.copy()), step_async(a))[1]
     frozen = on_base.FrozenActor(on / "base")
     rng = np.random.default_rng(0)
-    for gate in on_base.BASE_GATES:
+    for gate in RESIDUAL_GATES:
         wrapped = on_base.OnBase(venv, on / "base", 0.3, gate)
         obs = wrapped.reset()
         for _ in range(12):

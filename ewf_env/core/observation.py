@@ -35,6 +35,8 @@ from ..guidance.dynamics import closest_approach, closing_speed
 from ..guidance.expert import Perception
 from .rewards import CPA_HORIZON
 
+E_UAV_COLUMN = -1  # both layouts end with the expert's four columns, E_uav last (a test checks)
+
 
 @dataclass(frozen=True)
 class ObservationBounds:

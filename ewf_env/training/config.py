@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from ewf_env.core.parts import flat_fields, set_parts
+from ewf_env.core.scenario import RESIDUAL_GATES
 
 from .files import write_text
 
@@ -38,8 +39,6 @@ ALGO_DEFAULTS = {  # options whose default depends on the algorithm (None on the
 }
 JSON_EXTRAS = ("observation", "resolved")  # what a saved config.json holds beside the options
 
-
-BASE_GATES = ("none", "threat")  # --base-gate (training.on_base)
 
 # Every numeric option's allowed values: (low, high[, low excluded]); a list's entries each. A
 # value outside, NaN included, is a usage error naming the option and the range.
@@ -258,7 +257,7 @@ class AlgoOptions:
         "none",
         "--base: 'threat' multiplies the correction by 1 - E_uav (the observation's EWF), so it is zero "
         "where no threat is sensed and the base alone flies the formation there",
-        list(BASE_GATES),
+        list(RESIDUAL_GATES),
     )
     buffer_size: int = opt(300_000, "SAC replay buffer")
     learning_starts: int = opt(

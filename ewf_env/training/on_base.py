@@ -28,21 +28,22 @@ try:
 except ModuleNotFoundError:  # flying a model trained on a base needs torch alone (compose, FrozenActor)
     VecEnvWrapper = object  # type: ignore[assignment,misc]
 
+from ewf_env.core.observation import E_UAV_COLUMN
+from ewf_env.core.scenario import RESIDUAL_GATES
+
 from . import policy_file
-from .config import BASE_GATES
 from .files import read_json
 from .stats import read_stats
 
 BASE_DIR = "base"  # beside a model trained with --base: the frozen base's files
 BASE_FILES = ("model.json", "model.safetensors", "vecnormalize.json", "config.json")
-E_UAV_COLUMN = -1  # every observation layout ends with the expert's E_uav (ewf_env.core.observation)
 
 
 def compose(base: np.ndarray, correction: np.ndarray, scale: float, obs=None, gate: str = "none") -> np.ndarray:
     """The residual the env flies: the base's plus ``scale`` times the clipped correction (times
     ``1 - E_uav`` of the raw observations ``obs`` with ``gate="threat"``), clipped."""
-    if gate not in BASE_GATES:
-        raise ValueError(f"base gate must be one of {BASE_GATES}, got {gate!r}")
+    if gate not in RESIDUAL_GATES:  # the env's gates (--residual-gate), here on the correction alone
+        raise ValueError(f"base gate must be one of {RESIDUAL_GATES}, got {gate!r}")
     step = scale * np.clip(correction, -1.0, 1.0)
     if gate == "threat":
         step = step * (1.0 - np.asarray(obs, dtype=np.float32)[:, E_UAV_COLUMN])[:, None]

@@ -198,3 +198,35 @@ def test_dagger_collection_flies_the_actor_and_labels_its_states_with_the_teache
     turned = wrap_angle(core.kin.heading.ravel() - core.expert.heading)[core.kin.alive.ravel()]
     assert np.median(turned) > 0.5 * core.sc.residual_heading_scale
     venv.close()
+
+
+@pytest.mark.skipif(not HAS_SB3, reason="needs the train extra")
+def test_fit_step_size_falls_along_a_cosine_and_a_constant_one_is_the_default_fit():
+    import torch
+
+    from ewf_env.training.algo import new_model
+    from ewf_env.training.config import parse_args
+    from ewf_env.training.envs import make_train_venv
+    from ewf_env.training.imitation import cosine_step_size, fit_actor
+
+    sizes = [cosine_step_size(1e-3, 1e-5, k / 10) for k in range(11)]
+    assert sizes[0] == pytest.approx(1e-3) and sizes[-1] == pytest.approx(1e-5) and sizes[5] == pytest.approx(5.05e-4)
+    assert all(a > b for a, b in zip(sizes, sizes[1:]))
+    cfg = parse_args(["--tier", "open", "--n-uavs", "5", "--envs", "1", "--net-arch", "16,16", "--out", "/nonexistent"])
+    venv = make_train_venv(cfg)
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(3000, venv.observation_space.shape[0])).astype(np.float32)
+    target = np.clip(obs[:, :2] * 0.3, -1, 1).astype(np.float32)
+
+    def fitted(**kw):
+        torch.manual_seed(0)
+        model = new_model(cfg, venv)
+        out = fit_actor(model, obs, target, epochs=4, log_std=-2.5, seed=0, **kw)
+        return out["teacher_loss_per_epoch"], [p.detach().clone() for p in model.policy.action_net.parameters()]
+
+    constant, w_constant = fitted()
+    same, w_same = fitted(lr=1e-3, lr_end=1e-3)  # a cosine from a rate to itself is that rate
+    assert constant == same and all(torch.equal(a, b) for a, b in zip(w_constant, w_same))
+    decayed, _ = fitted(lr=1e-3, lr_end=0.0)
+    assert decayed != constant and decayed[-1] < decayed[0]  # the schedule is flown, and the fit learns
+    venv.close()

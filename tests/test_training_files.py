@@ -91,6 +91,8 @@ def test_config_fields_are_the_keys_of_a_shipped_config_json():
     added: set[str] = {
         "trust_model",
         "teacher_active_weight",
+        "teacher_lr",
+        "teacher_lr_end",
         "teacher_bc",
         "teacher_bc_decay",
         "base",

@@ -53,6 +53,7 @@ RANGES: dict[str, tuple] = {
     "vf_coef": (0, 100), "max_grad_norm": (0, 10**6, True), "target_kl": (0, 10, True), "critic_warmup": (0, 10**9),
     "teacher_decisions": (1, 10**10), "teacher_epochs": (1, 10**4), "teacher_dagger": (0, 1000),
     "teacher_log_std": (-20, 2), "teacher_active_weight": (1, 10**4), "teacher_bc": (0, 10**4),
+    "teacher_lr": (0, 1, True), "teacher_lr_end": (0, 1),
     "teacher_bc_decay": (0, 1), "base_scale": (0, 1, True), "success_bonus": (0, 10**6), "failed_share": (0, 1),
     "buffer_size": (1, 10**9), "learning_starts": (0, 10**12),
     "train_freq": (1, 10**6), "gradient_steps": (1, 10**6), "tau": (0, 1, True), "sac_ent_coef_init": (0, 10, True),
@@ -227,6 +228,12 @@ class AlgoOptions:
     )
     teacher_decisions: int = opt(600_000, "--teacher: decisions flown by the teacher for the fit")
     teacher_epochs: int = opt(8, "--teacher: passes over the teacher's decisions")
+    teacher_lr: float = opt(1e-3, "--teacher: the fit's Adam learning rate")
+    teacher_lr_end: float | None = opt(
+        None,
+        "--teacher: the fit's learning rate falls from --teacher-lr to this along a cosine over each "
+        "round's passes (None: constant)",
+    )
     teacher_dagger: int = opt(
         0, "--teacher: DAgger rounds after the first fit (the actor flies, the teacher labels; 0: none)"
     )

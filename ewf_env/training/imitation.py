@@ -31,6 +31,7 @@ recovery.
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
 
@@ -125,29 +126,47 @@ def collect(venv, decisions: int, model=None, teacher: str = "filter") -> tuple[
     return np.concatenate(obs), np.concatenate(act)
 
 
+def cosine_step_size(lr: float, lr_end: float, done: float) -> float:
+    """The step size a share ``done`` (0 to 1) of the way along a cosine from ``lr`` to ``lr_end``."""
+    return lr_end + 0.5 * (lr - lr_end) * (1.0 + math.cos(math.pi * done))
+
+
 def fit_actor(
-    model, obs: np.ndarray, target: np.ndarray, epochs: int, log_std: float, seed: int, active_weight: float = 1.0
+    model,
+    obs: np.ndarray,
+    target: np.ndarray,
+    epochs: int,
+    log_std: float,
+    seed: int,
+    active_weight: float = 1.0,
+    lr: float = 1e-3,
+    lr_end: float | None = None,
 ) -> dict[str, Any]:
     """Fit ``model.policy``'s action mean to ``target`` on ``obs`` (already normalised); a decision
     where the teacher corrects (a target not 0) weighs ``active_weight`` in the squared error, the
     others 1: the corrections are rare (7 % of the cbf teacher's decisions on ``open``) and decide
-    the encounters."""
+    the encounters. With ``lr_end`` the step size falls from ``lr`` to it along a cosine over the
+    ``epochs`` passes: at a constant 1e-3 the loss still fell at every pass of every round of the
+    cbf fits (docs/training.md, issue 23, fifth look)."""
     import torch
 
     policy = model.policy
     params = list(policy.mlp_extractor.policy_net.parameters()) + list(policy.action_net.parameters())
-    opt = torch.optim.Adam(params, lr=1e-3)
+    opt = torch.optim.Adam(params, lr=lr)
     x = torch.as_tensor(obs, dtype=torch.float32)
     y = torch.as_tensor(target, dtype=torch.float32)
     active = (y != 0).any(dim=1)
     w = active_weights(y, active_weight)
     gen = torch.Generator().manual_seed(seed)
     batch, losses = 1024, []
+    per_epoch = -(-x.shape[0] // batch)
     policy.set_training_mode(True)
-    for _ in range(epochs):
+    for epoch in range(epochs):
         order = torch.randperm(x.shape[0], generator=gen)
         total = 0.0
-        for s in range(0, x.shape[0], batch):
+        for j, s in enumerate(range(0, x.shape[0], batch)):
+            if lr_end is not None:
+                opt.param_groups[0]["lr"] = cosine_step_size(lr, lr_end, (epoch * per_epoch + j) / (epochs * per_epoch))
             idx = order[s : s + batch]
             mean = actor_mean(policy, x[idx])
             if active_weight == 1.0:  # as the shipped models were fitted, bit for bit
@@ -188,7 +207,15 @@ def pretrain(model, venv, cfg) -> dict[str, Any]:
         all_raw, all_target = np.concatenate(raws), np.concatenate(targets)
         x = venv.normalize_obs(all_raw)  # the statistics as they stand now, as PPO will see them
         out = fit_actor(
-            model, x, all_target, cfg.teacher_epochs, cfg.teacher_log_std, cfg.seed + k, cfg.teacher_active_weight
+            model,
+            x,
+            all_target,
+            cfg.teacher_epochs,
+            cfg.teacher_log_std,
+            cfg.seed + k,
+            cfg.teacher_active_weight,
+            cfg.teacher_lr,
+            cfg.teacher_lr_end,
         )
         flown_by = "teacher" if k == 0 else "actor"
         rounds.append({"flown_by": flown_by, "collect_s": t1 - t0, "fit_s": time.perf_counter() - t1, **out})

@@ -1,5 +1,6 @@
-"""BatchAgentVecEnv (SB3 on the batched core) against AgentVecEnv (one env after another): the
-same observations, rewards, dones and infos bit for bit, action repeat and episode cuts included."""
+"""BatchAgentVecEnv (SB3 on the batched core) and ConcatVecEnv (several batches, e.g. of several
+tiers) against AgentVecEnv (one env after another): the same observations, rewards, dones and
+infos bit for bit, action repeat and episode cuts included."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ pytest.importorskip("stable_baselines3")
 
 from ewf_env.core.wrappers import FormationEnvFactory
 from ewf_env.suite import SuiteFieldSampler
-from ewf_env.training.batch_vec_env import BatchAgentVecEnv
+from ewf_env.training.batch_vec_env import BatchAgentVecEnv, ConcatVecEnv
 from ewf_env.training.vec_env import AgentVecEnv
 
 
@@ -86,6 +87,47 @@ def test_batched_eval_env_fixed_fields():
     fixed = [suite_scenario("open", s) for s in (95_100, 95_101)]
     dones, _ = _compare(make, None, 60, fixed=fixed)
     assert dones > 0
+
+
+def _tier_batches(make, counts):
+    return [
+        BatchAgentVecEnv(make, [SuiteFieldSampler(t, "train", n_uavs=n, stop=95_000) for n in ns]) for t, ns in counts
+    ]
+
+
+def test_batches_of_several_tiers_side_by_side_are_each_batch_alone():
+    # the tiers' obstacle ranges differ, so they cannot share a FieldBatch (train.py --tier open,medium,hard);
+    # each batch alone is AgentVecEnv's bit for bit (above)
+    make = FormationEnvFactory(action_repeat=5, observation_frame="body", k_neighbours=9, max_cycles=150)
+    counts = [("open", (5, 6)), ("medium", (8,)), ("hard", (10,))]
+    alone, joined = _tier_batches(make, counts), ConcatVecEnv(_tier_batches(make, counts))
+    bounds = [0, 11, 19, 29]
+    assert [p.num_envs for p in joined.parts] == [11, 8, 10] and joined.get_attr("n", [10, 11, 28]) == [6, 8, 10]
+    joined.seed(3)
+    for k, venv in enumerate(alone):
+        venv.seed(3 + bounds[k])  # SB3's seeds run on across the parts
+    assert np.array_equal(joined.reset(), np.concatenate([v.reset() for v in alone]))
+    rng, dones = np.random.default_rng(3), 0
+    for t in range(90):
+        act = rng.uniform(-1, 1, size=(29, 2)).astype(np.float32)
+        o, r, d, i = joined.step(act)
+        ref = [v.step(act[a:b]) for v, a, b in zip(alone, bounds, bounds[1:])]
+        assert all(np.array_equal(x, np.concatenate([y[k] for y in ref])) for k, x in enumerate((o, r, d))), t
+        assert all(_same_info(a, b) for a, b in zip(i, [x for y in ref for x in y[3]])), t
+        assert all(_same_info(a, b) for a, b in zip(joined.reset_infos, [x for v in alone for x in v.reset_infos]))
+        dones += int(d.sum())
+    assert dones >= 29 and joined.episode_seeds == [s for v in alone for s in v.episode_seeds]
+    low, high = joined.observation_space.low, joined.observation_space.high  # every part's bounds joined
+    assert all(np.all(low <= p.observation_space.low) and np.all(high >= p.observation_space.high) for p in alone)
+    rows = joined.per_slot(lambda core: np.arange(core.E * core.N, dtype=float) + 100 * core.N)
+    assert rows.shape == (29,) and rows[0] == 600 and rows[11] == 800 and rows[19] == 1000
+    with pytest.raises(NotImplementedError, match="AgentVecEnv"):
+        joined.env_method("render")
+    other = BatchAgentVecEnv(FormationEnvFactory(k_neighbours=3), [SuiteFieldSampler("medium", "train", n_uavs=8)])
+    with pytest.raises(ValueError, match="part 1's spaces differ"):
+        ConcatVecEnv([alone[0], other])
+    for venv in (*alone, joined, other):
+        venv.close()
 
 
 def test_unsupported_calls_say_what_to_use():

@@ -23,6 +23,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from typing import Any
 
+import gymnasium
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
@@ -71,6 +72,10 @@ class BatchAgentVecEnv(SlotVecEnv):
     @property
     def episode_seeds(self) -> list[int | None]:
         return self.slot_env.episode_seeds
+
+    def per_slot(self, fn: Callable[[Any], np.ndarray]) -> np.ndarray:
+        """``fn(core)`` (a per-UAV array of the batch, e.g. a teacher's residual) by sub-env."""
+        return self.to_slots(fn(self.core))
 
     def to_slots(self, per_uav: np.ndarray) -> np.ndarray:
         """The rows of a per-UAV array of the batch, (E * N, ...) in ``core``'s field-major order,
@@ -132,6 +137,73 @@ class BatchAgentVecEnv(SlotVecEnv):
 
     def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
         raise NotImplementedError("BatchAgentVecEnv has no env per field to call methods of: use AgentVecEnv")
+
+    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
+        return [False] * len(self._get_indices(indices))
+
+
+class ConcatVecEnv(SlotVecEnv):
+    """Several ``BatchAgentVecEnv``s as one VecEnv, their slots in order: for fields that cannot
+    share a ``FieldBatch`` (``core.batch.check_batch``), as the tiers of ``train.py --tier
+    open,medium,hard`` (their obstacle ranges differ), each part one batch. Seeds, resets, steps,
+    ``per_slot`` and ``get_attr`` are the parts' in turn; the parts' observations must have one
+    shape (their bounds are joined) and their actions one space."""
+
+    def __init__(self, parts: Sequence[BatchAgentVecEnv]) -> None:
+        if not parts:
+            raise ValueError("ConcatVecEnv needs at least one part")
+        first = parts[0]
+        for k, part in enumerate(parts[1:], start=1):
+            if (part.observation_space.shape, part.action_space) != (first.observation_space.shape, first.action_space):
+                raise ValueError(f"part {k}'s spaces differ from part 0's (give every part one observation layout)")
+        low = np.min([p.observation_space.low for p in parts], axis=0)  # the bounds of every part's
+        high = np.max([p.observation_space.high for p in parts], axis=0)
+        self.parts = list(parts)
+        self.bounds = np.cumsum([0] + [p.num_envs for p in self.parts]).tolist()
+        space = gymnasium.spaces.Box(low, high, dtype=first.observation_space.dtype)
+        super().__init__(self.bounds[-1], space, first.action_space)
+
+    def _spans(self):
+        return [(p, slice(a, b)) for p, a, b in zip(self.parts, self.bounds, self.bounds[1:])]
+
+    @property
+    def episode_seeds(self) -> list[int | None]:
+        return [s for p in self.parts for s in p.episode_seeds]
+
+    def per_slot(self, fn: Callable[[Any], np.ndarray]) -> np.ndarray:
+        return np.concatenate([p.per_slot(fn) for p in self.parts])
+
+    def reset(self):
+        for p, span in self._spans():
+            p._seeds, p._options = self._seeds[span], self._options[span]
+        obs = np.concatenate([p.reset() for p in self.parts])
+        self.reset_infos = [i for p in self.parts for i in p.reset_infos]
+        return self._reset_done(obs)
+
+    def _step(self, actions: np.ndarray) -> VecEnvStepReturn:
+        out = [p._step(actions[span]) for p, span in self._spans()]
+        self.reset_infos = [i for p in self.parts for i in p.reset_infos]
+        obs, reward, dones = (np.concatenate([o[k] for o in out]) for k in range(3))
+        return obs, reward, dones, [i for o in out for i in o[3]]
+
+    def close(self) -> None:
+        for p in self.parts:
+            p.close()
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        if not hasattr(self, "parts"):  # VecEnv.__init__ asks for render_mode before the parts are set
+            raise AttributeError(attr_name)
+        out = []
+        for j in self._get_indices(indices):
+            k = int(np.searchsorted(self.bounds, j, side="right")) - 1
+            out.extend(self.parts[k].get_attr(attr_name, [j - self.bounds[k]]))
+        return out
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        raise NotImplementedError("ConcatVecEnv has no env per field to set attributes on: use AgentVecEnv")
+
+    def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
+        raise NotImplementedError("ConcatVecEnv has no env per field to call methods of: use AgentVecEnv")
 
     def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
         return [False] * len(self._get_indices(indices))

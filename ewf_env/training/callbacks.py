@@ -19,6 +19,7 @@ import signal
 import sys
 import threading
 import time
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -141,7 +142,7 @@ class TeacherTerm(BaseCallback):
         from .imitation import teacher_residual
 
         if self.pos < self.labels.shape[0]:  # the state of the buffer's next entry
-            self.labels[self.pos] = self.inner.to_slots(teacher_residual(self.inner.core, teacher=self.teacher))
+            self.labels[self.pos] = self.inner.per_slot(partial(teacher_residual, teacher=self.teacher))
 
     def _on_rollout_start(self) -> None:
         self.pos = 0

@@ -29,7 +29,10 @@ Fields: training draws a new suite field of ``--tier`` at every episode from the
 seeds below ``--val-start``; evaluation (EvalCallback) flies ``--eval-episodes`` fixed fields from
 the train split's seeds at and above ``--val-start`` (a validation window disjoint from training).
 The test split is never used here. Every field has exactly one of the ``--n-uavs`` counts (SB3
-needs a fixed number of sub-environments, see ewf_env/training/vec_env.py).
+needs a fixed number of sub-environments, see ewf_env/training/vec_env.py). ``--tier
+open,medium,hard`` trains one model on several tiers: each field flies one of the tiers that draw
+its count, in turn (``envs.slot_plan``), validation takes the tiers in turn, and every tier flies
+the first tier's observation size.
 
 Outputs in --out: model.json + model.safetensors + vecnormalize.json (what
 ``baselines.learned.ResidualModelPolicy`` loads, ``ewf_env.training.policy_file``; the same model and
@@ -59,7 +62,7 @@ from . import config as train_config
 from . import policy_file
 from .algo import algo_class, algo_kwargs, new_model, resume_files
 from .config import TrainConfig
-from .envs import env_overrides, failed_seeds, make_eval_venv, make_train_venv, observation_config, validation_seeds
+from .envs import env_overrides, failed_seeds, make_eval_venv, make_train_venv, observation_config, validation_fields
 from .files import write_text
 from .optional import require_train
 from .runlog import plot_learning_curve
@@ -80,7 +83,7 @@ def parse_args(argv: list[str] | None = None) -> TrainConfig:
 # 2. What config.json records beside the options
 # ------------------------------------------------------------------------------------------------
 def resolved_config(
-    cfg: TrainConfig, train_num_envs: int, val_seeds: list[int], command: list[str] | None = None
+    cfg: TrainConfig, train_num_envs: int, val_fields: list[tuple[str, int]], command: list[str] | None = None
 ) -> dict[str, Any]:
     """config.json's ``"observation"`` (the fields a model needs in every env it flies) and
     ``"resolved"`` (everything derived from the options, and the versions)."""
@@ -92,7 +95,8 @@ def resolved_config(
         **env_overrides(cfg),
         "num_envs": train_num_envs,
         "train_seed_window": [0, cfg.val_start],
-        "validation_seeds": val_seeds,
+        "validation_seeds": [s for _, s in val_fields],
+        **({"validation_tiers": [t for t, _ in val_fields]} if "," in cfg.tier else {}),
         "algo_kwargs": {k: (repr(v) if k == "policy_kwargs" else v) for k, v in algo_kwargs(cfg).items()},
         "command": command,
         "versions": {
@@ -174,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
     config_name = "config.json" if resume is None else f"config_from{start_steps}.json"  # the first stays
     config_file = cfg.to_json(
         out / config_name,
-        **resolved_config(cfg, venv.num_envs, validation_seeds(cfg) if cfg.eval_freq > 0 else [], command),
+        **resolved_config(cfg, venv.num_envs, validation_fields(cfg) if cfg.eval_freq > 0 else [], command),
     )
     print(
         f"{venv.num_envs} sub-environments ({cfg.subproc} process(es) x {cfg.envs} envs, UAV counts "

@@ -30,6 +30,7 @@ from typing import Any
 
 from ewf_env.core.parts import flat_fields, set_parts
 from ewf_env.core.scenario import RESIDUAL_GATES
+from ewf_env.suite.tiers import TIERS
 
 from .files import write_text
 
@@ -118,7 +119,9 @@ class RunOptions:
 class EnvOptions:
     """The fields trained on and how the envs are stepped."""
 
-    tier: str = opt("hard", "suite tier of the fields", ["easy", "medium", "hard", "open"])
+    tier: str = opt(
+        "hard", "suite tier of the fields (easy, medium, hard, open), or several: open,medium,hard (envs.slot_plan)"
+    )
     observation_frame: str = opt(
         "inertial",
         "observation layout (ewf_env.core.observation): inertial, or body (egocentric, O(1), closest approach)",
@@ -230,13 +233,9 @@ class AlgoOptions:
     teacher_epochs: int = opt(8, "--teacher: passes over the teacher's decisions")
     teacher_lr: float = opt(1e-3, "--teacher: the fit's Adam learning rate")
     teacher_lr_end: float | None = opt(
-        None,
-        "--teacher: the fit's learning rate falls from --teacher-lr to this along a cosine over each "
-        "round's passes (None: constant)",
+        None, "--teacher: the fit's step size falls to this along a cosine over each round (None: constant)"
     )
-    teacher_dagger: int = opt(
-        0, "--teacher: DAgger rounds after the first fit (the actor flies, the teacher labels; 0: none)"
-    )
+    teacher_dagger: int = opt(0, "--teacher: DAgger rounds after the first fit (the actor flies, the teacher labels)")
     teacher_log_std: float = opt(
         -2.5, "--teacher: the actor's log std after the fit (-2.5: std 0.08, PPO explores near the teacher)"
     )
@@ -348,11 +347,16 @@ class TrainConfig:
         except ValueError as exc:
             raise ValueError(f"--reward: {exc}") from None
         if self.out is None:
-            self.out = Path("runs") / f"{self.algo}_{self.tier}_s{self.seed}"
+            self.out = Path("runs") / f"{self.algo}_{self.tier.replace(',', '+')}_s{self.seed}"
         for f in options():
             choices = f.metadata["choices"]
             if choices is not None and getattr(self, f.name) not in choices:
                 raise ValueError(f"--{_flag(f.name)}: {getattr(self, f.name)!r} is not one of {choices}")
+        tiers = self.tier.split(",")
+        if len(set(tiers)) != len(tiers) or not set(tiers) <= set(TIERS):
+            raise ValueError(f"--tier: {self.tier!r} is not one of {list(TIERS)} or several of them, comma-separated")
+        if len(tiers) > 1 and (self.failed_fields is not None or self.backend != "sb3"):
+            raise ValueError("--tier: a mix of tiers trains on the sb3 backend, without --failed-fields")
         if not self.n_uavs:
             raise ValueError("--n-uavs: give at least one UAV count")
         if self.backend == "rllib" and self.algo != "ppo":

@@ -3,8 +3,11 @@
 Training draws a new suite field of ``cfg.tier`` at every episode from the train split's seeds
 below ``cfg.val_start`` (with ``cfg.failed_fields``, a share of them from the fields a policy
 failed there); validation flies ``cfg.eval_episodes`` fixed fields from the train
-split's seeds at and above it. Every field has one of ``cfg.n_uavs`` counts (SB3 needs a fixed
-number of sub-environments). ``cfg`` is a ``TrainConfig`` (or anything with its attributes).
+split's seeds at and above it. A mix of tiers (``--tier open,medium,hard``) gives each field a
+tier (``slot_plan``), validates on the tiers in turn, and flies one observation layout, the first
+tier's.
+Every field has one of ``cfg.n_uavs`` counts (SB3 needs a fixed number of sub-environments).
+``cfg`` is a ``TrainConfig`` (or anything with its attributes).
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ OBSERVATION_KEYS = ("observation_frame", "k_neighbours", "k_obstacles", "n_rays"
 def env_overrides(cfg) -> dict[str, Any]:
     """Scenario fields every env gets (the residual scales, reward weights and, if given, max_cycles)."""
     from ewf_env.core.scenario import residual_scales
+    from ewf_env.suite import suite_scenario
 
     out: dict[str, Any] = {
         "action_mode": "residual",
@@ -28,6 +32,8 @@ def env_overrides(cfg) -> dict[str, Any]:
     }
     if cfg.k_neighbours is not None:
         out["k_neighbours"] = cfg.k_neighbours
+    elif len(tiers(cfg)) > 1:  # one observation size for every tier of a mix
+        out["k_neighbours"] = suite_scenario(tiers(cfg)[0], cfg.val_start)["k_neighbours"]
     if cfg.max_cycles is not None:
         out["max_cycles"] = cfg.max_cycles
     out.update(cfg.reward)
@@ -41,10 +47,27 @@ def probe_target(cfg) -> float | None:
     return PROBE_TARGET if cfg.objective == "heading-offset" else None
 
 
-def validation_seeds(cfg) -> list[int]:
-    from ewf_env.suite import suite_field_seeds
+def tiers(cfg) -> list[str]:
+    return cfg.tier.split(",")
 
-    return suite_field_seeds(cfg.tier, "train", n_uavs=cfg.n_uavs, n=cfg.eval_episodes, start=cfg.val_start)
+
+def validation_fields(cfg) -> list[tuple[str, int]]:
+    """``cfg.eval_episodes`` (tier, seed) validation fields: the tiers of a mix in turn, each
+    field with one of ``cfg.n_uavs`` that its tier draws."""
+    from ewf_env.suite import suite_field_seeds, tier_n_uavs
+
+    if len(tiers(cfg)) == 1:
+        return [
+            (cfg.tier, s) for s in suite_field_seeds(cfg.tier, "train", cfg.n_uavs, cfg.eval_episodes, cfg.val_start)
+        ]
+    held = {t: [n for n in cfg.n_uavs if tier_n_uavs(t)[0] <= n <= tier_n_uavs(t)[1]] for t in tiers(cfg)}
+    each = -(-cfg.eval_episodes // max(1, sum(1 for t in held if held[t])))
+    per_tier = [
+        [(t, s) for s in suite_field_seeds(t, "train", n_uavs=counts, n=each, start=cfg.val_start)]
+        for t, counts in held.items()
+        if counts
+    ]
+    return [f for group in zip(*per_tier) for f in group][: cfg.eval_episodes]
 
 
 def observation_config(cfg) -> dict[str, Any]:
@@ -52,7 +75,7 @@ def observation_config(cfg) -> dict[str, Any]:
     from ewf_env.core.scenario import load_scenario
     from ewf_env.suite import suite_scenario
 
-    sc = load_scenario(suite_scenario(cfg.tier, validation_seeds(cfg)[0]), **env_overrides(cfg))
+    sc = load_scenario(suite_scenario(*validation_fields(cfg)[0]), **env_overrides(cfg))
     return {k: (sc.neighbours if k == "k_neighbours" else getattr(sc, k)) for k in OBSERVATION_KEYS}
 
 
@@ -93,6 +116,21 @@ def _factory(cfg):
     return FormationEnvFactory(action_repeat=cfg.action_repeat, probe_target=probe_target(cfg), **env_overrides(cfg))
 
 
+def slot_plan(cfg, process: int = 0) -> list[tuple[str, int]]:
+    """(tier, UAV count) of each of a process's ``cfg.envs`` training fields: the counts are
+    ``cfg.n_uavs`` in turn; in a mix, the k-th field of a count flies the k-th tier (in turn) of
+    those that draw that count (``hard`` alone draws 13-20 UAVs; ``open`` and ``medium`` 5)."""
+    from ewf_env.suite import tier_n_uavs
+
+    plan, seen = [], {}
+    for k in range(cfg.envs):
+        n = cfg.n_uavs[(process * cfg.envs + k) % len(cfg.n_uavs)]
+        held = [t for t in tiers(cfg) if tier_n_uavs(t)[0] <= n <= tier_n_uavs(t)[1]] or tiers(cfg)[:1]
+        plan.append((held[seen.get(n, 0) % len(held)], n))  # a count no tier draws: the sampler says so
+        seen[n] = seen.get(n, 0) + 1
+    return plan
+
+
 def make_train_venv(cfg):
     """``cfg.subproc`` processes x ``cfg.envs`` formation envs, one slot per UAV."""
     from ewf_env.suite import SuiteFieldSampler
@@ -104,10 +142,9 @@ def make_train_venv(cfg):
     share = cfg.failed_share if failed else 0.0
 
     def samplers(process: int) -> list[SuiteFieldSampler]:
-        counts = [cfg.n_uavs[(process * cfg.envs + k) % len(cfg.n_uavs)] for k in range(cfg.envs)]
         return [
-            SuiteFieldSampler(cfg.tier, "train", n_uavs=n, stop=cfg.val_start, pool=failed, pool_share=share)
-            for n in counts
+            SuiteFieldSampler(tier, "train", n_uavs=n, stop=cfg.val_start, pool=failed, pool_share=share)
+            for tier, n in slot_plan(cfg, process)
         ]
 
     make = partial(_process_venv, cfg, factory)
@@ -117,12 +154,20 @@ def make_train_venv(cfg):
     return SubprocAgentVecEnv([partial(make, samplers(p)) for p in range(cfg.subproc)], in_main=True)
 
 
-def _process_venv(cfg, factory, fields: list):
-    """One process's VecEnv over ``fields`` (scenario functions or fixed scenarios), by ``cfg.stepping``."""
+def _process_venv(cfg, factory, fields: list, field_tiers: list[str] | None = None):
+    """One process's VecEnv over ``fields`` (scenario functions or fixed scenarios), by
+    ``cfg.stepping``; the fields of a mix's tiers, which cannot share a ``FieldBatch`` (their
+    obstacle ranges differ), in one batch per tier (``ConcatVecEnv``)."""
     if getattr(cfg, "stepping", "batch") == "batch":
-        from .batch_vec_env import BatchAgentVecEnv
+        from .batch_vec_env import BatchAgentVecEnv, ConcatVecEnv
 
-        return BatchAgentVecEnv(factory, fields)
+        field_tiers = field_tiers or [getattr(f, "tier", None) for f in fields]
+        groups = list(dict.fromkeys(field_tiers))
+        if len(groups) == 1:
+            return BatchAgentVecEnv(factory, fields)
+        return ConcatVecEnv(
+            [BatchAgentVecEnv(factory, [f for f, t in zip(fields, field_tiers) if t == g]) for g in groups]
+        )
     from .vec_env import AgentVecEnv
 
     if all(callable(f) for f in fields):
@@ -134,4 +179,5 @@ def make_eval_venv(cfg):
     """One env per validation field, each always that field: every evaluation flies the same episodes."""
     from ewf_env.suite import suite_scenario
 
-    return _process_venv(cfg, _factory(cfg), [suite_scenario(cfg.tier, s) for s in validation_seeds(cfg)])
+    fields = validation_fields(cfg)
+    return _process_venv(cfg, _factory(cfg), [suite_scenario(t, s) for t, s in fields], [t for t, _ in fields])

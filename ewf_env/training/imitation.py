@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 import time
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -103,7 +104,7 @@ def active_weights(y, active_weight: float):
 
 def batch_env(venv):
     inner = venv.unwrapped
-    if not hasattr(inner, "core") or not hasattr(inner, "to_slots"):
+    if not hasattr(inner, "per_slot"):
         raise ValueError("--teacher needs the batched training VecEnv (--stepping batch, --subproc 1)")
     return inner
 
@@ -117,7 +118,7 @@ def collect(venv, decisions: int, model=None, teacher: str = "filter") -> tuple[
     obs, act = [], []
     steps = max(1, -(-decisions // venv.num_envs))
     for _ in range(steps):
-        a = inner.to_slots(teacher_residual(inner.core, teacher=teacher))
+        a = inner.per_slot(partial(teacher_residual, teacher=teacher))
         obs.append(venv.get_original_obs().copy())
         act.append(a)
         if model is not None:

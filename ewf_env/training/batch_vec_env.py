@@ -37,7 +37,20 @@ with train_extra("ewf_env.training.batch_vec_env (BatchAgentVecEnv)"):
     from .vec_env import SlotVecEnv
 
 
-class BatchAgentVecEnv(SlotVecEnv):
+class _NoEnvPerField(SlotVecEnv):
+    """The VecEnv calls that need an env object per field, which a batch has not."""
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        raise NotImplementedError(f"{type(self).__name__} has no env per field to set attributes on: use AgentVecEnv")
+
+    def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
+        raise NotImplementedError(f"{type(self).__name__} has no env per field to call methods of: use AgentVecEnv")
+
+    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
+        return [False] * len(self._get_indices(indices))
+
+
+class BatchAgentVecEnv(_NoEnvPerField):
     """K fields of one ``FieldBatch`` as an SB3 VecEnv with one slot per UAV (module docstring).
 
     Args:
@@ -132,17 +145,8 @@ class BatchAgentVecEnv(SlotVecEnv):
 
         return [value(int(self.slot_env.slot_field[s])) for s in self._get_indices(indices)]
 
-    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        raise NotImplementedError("BatchAgentVecEnv has no env per field to set attributes on: use AgentVecEnv")
 
-    def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
-        raise NotImplementedError("BatchAgentVecEnv has no env per field to call methods of: use AgentVecEnv")
-
-    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
-        return [False] * len(self._get_indices(indices))
-
-
-class ConcatVecEnv(SlotVecEnv):
+class ConcatVecEnv(_NoEnvPerField):
     """Several ``BatchAgentVecEnv``s as one VecEnv, their slots in order: for fields that cannot
     share a ``FieldBatch`` (``core.batch.check_batch``), as the tiers of ``train.py --tier
     open,medium,hard`` (their obstacle ranges differ), each part one batch. Seeds, resets, steps,
@@ -198,12 +202,3 @@ class ConcatVecEnv(SlotVecEnv):
             k = int(np.searchsorted(self.bounds, j, side="right")) - 1
             out.extend(self.parts[k].get_attr(attr_name, [j - self.bounds[k]]))
         return out
-
-    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        raise NotImplementedError("ConcatVecEnv has no env per field to set attributes on: use AgentVecEnv")
-
-    def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
-        raise NotImplementedError("ConcatVecEnv has no env per field to call methods of: use AgentVecEnv")
-
-    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
-        return [False] * len(self._get_indices(indices))

@@ -195,8 +195,6 @@ class ConcatVecEnv(_NoEnvPerField):
             p.close()
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        if not hasattr(self, "parts"):  # VecEnv.__init__ asks for render_mode before the parts are set
-            raise AttributeError(attr_name)
         out = []
         for j in self._get_indices(indices):
             k = int(np.searchsorted(self.bounds, j, side="right")) - 1

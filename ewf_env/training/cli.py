@@ -62,7 +62,15 @@ from . import config as train_config
 from . import policy_file
 from .algo import algo_class, algo_kwargs, new_model, resume_files
 from .config import TrainConfig
-from .envs import env_overrides, failed_seeds, make_eval_venv, make_train_venv, observation_config, validation_fields
+from .envs import (
+    env_overrides,
+    failed_seeds,
+    make_eval_venv,
+    make_train_venv,
+    observation_config,
+    tiers,
+    validation_fields,
+)
 from .files import write_text
 from .optional import require_train
 from .runlog import plot_learning_curve
@@ -96,7 +104,7 @@ def resolved_config(
         "num_envs": train_num_envs,
         "train_seed_window": [0, cfg.val_start],
         "validation_seeds": [s for _, s in val_fields],
-        **({"validation_tiers": [t for t, _ in val_fields]} if "," in cfg.tier else {}),
+        **({"validation_tiers": [t for t, _ in val_fields]} if len(tiers(cfg)) > 1 else {}),
         "algo_kwargs": {k: (repr(v) if k == "policy_kwargs" else v) for k, v in algo_kwargs(cfg).items()},
         "command": command,
         "versions": {

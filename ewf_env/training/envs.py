@@ -51,22 +51,22 @@ def tiers(cfg) -> list[str]:
     return cfg.tier.split(",")
 
 
+def tiers_drawing(cfg, n: int) -> list[str]:
+    """The tiers of ``cfg.tier`` whose fields can have ``n`` UAVs."""
+    from ewf_env.suite import tier_n_uavs
+
+    return [t for t in tiers(cfg) if tier_n_uavs(t)[0] <= n <= tier_n_uavs(t)[1]]
+
+
 def validation_fields(cfg) -> list[tuple[str, int]]:
     """``cfg.eval_episodes`` (tier, seed) validation fields: the tiers of a mix in turn, each
     field with one of ``cfg.n_uavs`` that its tier draws."""
-    from ewf_env.suite import suite_field_seeds, tier_n_uavs
+    from ewf_env.suite import suite_field_seeds
 
-    if len(tiers(cfg)) == 1:
-        return [
-            (cfg.tier, s) for s in suite_field_seeds(cfg.tier, "train", cfg.n_uavs, cfg.eval_episodes, cfg.val_start)
-        ]
-    held = {t: [n for n in cfg.n_uavs if tier_n_uavs(t)[0] <= n <= tier_n_uavs(t)[1]] for t in tiers(cfg)}
-    each = -(-cfg.eval_episodes // max(1, sum(1 for t in held if held[t])))
-    per_tier = [
-        [(t, s) for s in suite_field_seeds(t, "train", n_uavs=counts, n=each, start=cfg.val_start)]
-        for t, counts in held.items()
-        if counts
-    ]
+    held = {t: [n for n in cfg.n_uavs if t in tiers_drawing(cfg, n)] for t in tiers(cfg)}
+    groups = [(t, c) for t, c in held.items() if c] or [(tiers(cfg)[0], cfg.n_uavs)]  # none: the suite says so
+    each = -(-cfg.eval_episodes // len(groups))
+    per_tier = [[(t, s) for s in suite_field_seeds(t, "train", c, each, cfg.val_start)] for t, c in groups]
     return [f for group in zip(*per_tier) for f in group][: cfg.eval_episodes]
 
 
@@ -120,13 +120,11 @@ def slot_plan(cfg, process: int = 0) -> list[tuple[str, int]]:
     """(tier, UAV count) of each of a process's ``cfg.envs`` training fields: the counts are
     ``cfg.n_uavs`` in turn; in a mix, the k-th field of a count flies the k-th tier (in turn) of
     those that draw that count (``hard`` alone draws 13-20 UAVs; ``open`` and ``medium`` 5)."""
-    from ewf_env.suite import tier_n_uavs
-
     plan, seen = [], {}
     for k in range(cfg.envs):
         n = cfg.n_uavs[(process * cfg.envs + k) % len(cfg.n_uavs)]
-        held = [t for t in tiers(cfg) if tier_n_uavs(t)[0] <= n <= tier_n_uavs(t)[1]] or tiers(cfg)[:1]
-        plan.append((held[seen.get(n, 0) % len(held)], n))  # a count no tier draws: the sampler says so
+        held = tiers_drawing(cfg, n) or tiers(cfg)[:1]  # a count no tier draws: the sampler says so
+        plan.append((held[seen.get(n, 0) % len(held)], n))
         seen[n] = seen.get(n, 0) + 1
     return plan
 
@@ -141,27 +139,28 @@ def make_train_venv(cfg):
     failed = failed_seeds(cfg.failed_fields, cfg.tier, cfg.val_start) if cfg.failed_fields is not None else []
     share = cfg.failed_share if failed else 0.0
 
-    def samplers(process: int) -> list[SuiteFieldSampler]:
-        return [
+    def fields(process: int) -> tuple[list[SuiteFieldSampler], list[str]]:
+        plan = slot_plan(cfg, process)
+        samplers = [
             SuiteFieldSampler(tier, "train", n_uavs=n, stop=cfg.val_start, pool=failed, pool_share=share)
-            for tier, n in slot_plan(cfg, process)
+            for tier, n in plan
         ]
+        return samplers, [tier for tier, _ in plan]
 
     make = partial(_process_venv, cfg, factory)
     if cfg.subproc == 1:
-        return make(samplers(0))
+        return make(*fields(0))
     # N-1 worker processes + this one (its envs step while the workers step theirs)
-    return SubprocAgentVecEnv([partial(make, samplers(p)) for p in range(cfg.subproc)], in_main=True)
+    return SubprocAgentVecEnv([partial(make, *fields(p)) for p in range(cfg.subproc)], in_main=True)
 
 
-def _process_venv(cfg, factory, fields: list, field_tiers: list[str] | None = None):
-    """One process's VecEnv over ``fields`` (scenario functions or fixed scenarios), by
-    ``cfg.stepping``; the fields of a mix's tiers, which cannot share a ``FieldBatch`` (their
-    obstacle ranges differ), in one batch per tier (``ConcatVecEnv``)."""
+def _process_venv(cfg, factory, fields: list, field_tiers: list[str]):
+    """One process's VecEnv over ``fields`` (scenario functions or fixed scenarios) of the tiers
+    ``field_tiers``, by ``cfg.stepping``; the fields of a mix's tiers, which cannot share a
+    ``FieldBatch`` (their obstacle ranges differ), in one batch per tier (``ConcatVecEnv``)."""
     if getattr(cfg, "stepping", "batch") == "batch":
         from .batch_vec_env import BatchAgentVecEnv, ConcatVecEnv
 
-        field_tiers = field_tiers or [getattr(f, "tier", None) for f in fields]
         groups = list(dict.fromkeys(field_tiers))
         if len(groups) == 1:
             return BatchAgentVecEnv(factory, fields)

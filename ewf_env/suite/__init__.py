@@ -41,6 +41,11 @@ uav_radius) is the narrowest gap the solvability rule allows.
 reproducible from (tier, seed) alone and the same seed in two tiers gives unrelated fields. Every
 tier has the same disjoint ``SPLITS``: train seeds 0..99,999 and test seeds 100,000..100,999.
 
+**Variants.** ``VARIANTS`` are fields for a generalisation row, never trained on: ``open_large``
+(open's fields with 11-16 UAVs, six more than the same seed of open) and ``medium_short_sense``
+(medium's fields, sensed from 25 m instead of 50 m). Each draws from its base tier's seed stream;
+``suite_scenario``, ``SuiteFieldSampler`` and the harness's ``--suite`` take them like tiers.
+
 Modules: ``tiers`` (the tiers as data, splits), ``generate`` (fields from concrete choices),
 ``scenarios`` (fields from (tier, seed)), ``solvability`` (the rule), ``sampling`` (fixed-N field
 streams for training), ``cli`` (``python -m ewf_env.suite``). Numpy only, except ``cli --fly``.
@@ -53,7 +58,18 @@ from .generate import generate, open_field
 from .sampling import SuiteFieldSampler, suite_field_seeds, suite_fields, suite_n_uavs
 from .scenarios import suite_scenario, suite_seeds, swarm_scenario
 from .solvability import formation_width, is_solvable, min_gap, solvability_violations, surface_gaps
-from .tiers import COMMON, OPEN_TIER, SPLITS, SUITE_TIERS, TIER_INDEX, TIERS, tier_n_uavs, tier_spec
+from .tiers import (
+    COMMON,
+    OPEN_TIER,
+    SPLITS,
+    SUITE_TIERS,
+    TIER_INDEX,
+    TIERS,
+    VARIANTS,
+    tier_base,
+    tier_n_uavs,
+    tier_spec,
+)
 
 __all__ = [
     "COMMON",
@@ -62,6 +78,7 @@ __all__ = [
     "SUITE_TIERS",
     "TIERS",
     "TIER_INDEX",
+    "VARIANTS",
     "SuiteFieldSampler",
     "fly_expert",
     "formation_width",
@@ -77,6 +94,7 @@ __all__ = [
     "suite_seeds",
     "surface_gaps",
     "swarm_scenario",
+    "tier_base",
     "tier_n_uavs",
     "tier_spec",
     "to_json",

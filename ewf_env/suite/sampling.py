@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from .scenarios import suite_scenario
-from .tiers import SPLITS, TIER_INDEX, TIERS, tier_n_uavs
+from .tiers import SPLITS, TIER_INDEX, tier_base, tier_n_uavs
 
 
 def suite_n_uavs(tier: str, seed: int) -> int:
@@ -18,7 +18,7 @@ def suite_n_uavs(tier: str, seed: int) -> int:
     ``suite_scenario`` draws N first from ``default_rng(SeedSequence([TIER_INDEX[tier], seed]))``;
     this repeats that one draw (a test checks it against ``suite_scenario``)."""
     lo, hi = tier_n_uavs(tier)
-    rng = np.random.default_rng(np.random.SeedSequence([TIER_INDEX[tier], int(seed)]))
+    rng = np.random.default_rng(np.random.SeedSequence([TIER_INDEX[tier_base(tier)], int(seed)]))
     return int(rng.integers(lo, hi + 1))
 
 
@@ -104,8 +104,7 @@ class SuiteFieldSampler:
         pool_share: float = 0.0,
         **overrides: Any,
     ) -> None:
-        if tier not in TIERS:
-            raise ValueError(f"tier must be one of {list(TIERS)}, got {tier!r}")
+        tier_base(tier)  # raises naming the tiers and variants
         self.tier, self.split = tier, split
         self.counts = _as_counts(n_uavs)
         self.window = _window(split, SPLITS[split].start if start is None else start, stop)

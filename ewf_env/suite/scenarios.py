@@ -8,17 +8,29 @@ from typing import Any
 import numpy as np
 
 from .generate import generate, open_field
-from .tiers import SPLITS, SWARM_STREAM, TIER_INDEX, tier_spec
+from .tiers import SPLITS, SWARM_STREAM, TIER_INDEX, VARIANTS, tier_base, tier_spec
 
 
 def suite_scenario(tier: str, seed: int) -> dict[str, Any]:
-    """The scenario of ``tier`` for ``seed``: a plain dict, reproducible from (tier, seed) alone."""
+    """The scenario of ``tier`` (a tier or a variant) for ``seed``: a plain dict, reproducible from
+    (tier, seed) alone."""
     spec = tier_spec(tier)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-    rng = np.random.default_rng(np.random.SeedSequence([TIER_INDEX[tier], int(seed)]))
+    sc = _drawn(tier, spec, int(seed))
+    fly = VARIANTS[tier]["fly"] if tier in VARIANTS else {}
+    if fly:
+        changed = ", ".join(f"{k} {v:g} (the base's {sc[k]:g})" for k, v in fly.items())
+        sc.update(fly)
+        sc["description"] += f" Variant {tier}: {changed}."
+    return sc
+
+
+def _drawn(tier: str, spec: dict[str, Any], seed: int) -> dict[str, Any]:
+    base = tier_base(tier)
+    rng = np.random.default_rng(np.random.SeedSequence([TIER_INDEX[base], seed]))
     n = int(rng.integers(spec["n_uavs"][0], spec["n_uavs"][1] + 1))
-    if tier == "open":
+    if base == "open":
         count = int(rng.integers(spec["n_obstacles"][0], spec["n_obstacles"][1] + 1))
         return open_field(rng, n, count, float(rng.uniform(-math.pi, math.pi)), name=f"{tier}_{seed}")
     shape = spec["shapes"][int(rng.integers(len(spec["shapes"])))]

@@ -89,6 +89,18 @@ OPEN_TIER: dict[str, Any] = {
     "k_neighbours": 9,  # every other UAV of the largest field: one observation size for 5-10 UAVs
 }
 
+# Generalisation variants (issue 23's generalisation row): a tier's fields with one thing no
+# training run draws. ``draw`` replaces ranges the field is drawn from; ``fly`` replaces scenario
+# entries once the field is drawn, so the layout stays the base tier's, seed for seed. Both draw
+# from the base tier's seed stream. open_large seed s is open seed s's heading and obstacle count
+# with six more UAVs (its range is as wide as open's: the draws that follow N are the same; only
+# obstacles that the wider V's start clearance rejects move). medium_short_sense seed s is medium
+# seed s, obstacle for obstacle, sensed from half as far: 25 m where medium senses 50 m.
+VARIANTS: dict[str, dict[str, Any]] = {
+    "open_large": {"base": "open", "draw": {"n_uavs": (11, 16)}, "fly": {}},
+    "medium_short_sense": {"base": "medium", "draw": {}, "fly": {"d_sense_obstacle": 25.0}},
+}
+
 # Fields shared by every suite scenario (UAV ranges and speeds are the paper's).
 COMMON: dict[str, Any] = {
     "dt": 0.02,
@@ -113,13 +125,21 @@ ROUND = 3  # decimals kept in the JSON
 MARGIN = 0.01  # m of slack in the generator's checks, more than rounding to ROUND decimals can eat
 
 
+def tier_base(tier: str) -> str:
+    """The tier whose generator and seed stream ``tier`` uses: itself, or a variant's base."""
+    if tier in TIER_INDEX:
+        return tier
+    if tier in VARIANTS:
+        return VARIANTS[tier]["base"]
+    raise ValueError(f"tier must be one of {list(TIERS)} or a variant {list(VARIANTS)}, got {tier!r}")
+
+
 def tier_spec(tier: str) -> dict[str, Any]:
-    """The ranges of ``tier`` (``OPEN_TIER`` for "open", else ``SUITE_TIERS[tier]``)."""
-    if tier == "open":
-        return OPEN_TIER
-    if tier not in SUITE_TIERS:
-        raise ValueError(f"tier must be one of {list(TIERS)}, got {tier!r}")
-    return SUITE_TIERS[tier]
+    """The ranges of ``tier`` (``OPEN_TIER`` for "open", ``SUITE_TIERS[tier]`` for the others; a
+    variant's base ranges with its ``draw`` entries)."""
+    base = tier_base(tier)
+    spec = OPEN_TIER if base == "open" else SUITE_TIERS[base]
+    return {**spec, **VARIANTS[tier]["draw"]} if tier in VARIANTS else spec
 
 
 def tier_n_uavs(tier: str) -> tuple[int, int]:

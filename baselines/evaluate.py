@@ -201,7 +201,7 @@ def check_arguments(
     (one episode for the paper suite, its one deterministic field), and that neither ``out`` nor a
     folder above it is a file."""
     from baselines import POLICIES
-    from ewf_env.suite import TIERS, VARIANTS
+    from ewf_env.suite import SUITE_NAMES
 
     if not policies:
         raise ValueError("--policies: give at least one policy name (e.g. ewf) or residual:PATH")
@@ -223,7 +223,7 @@ def check_arguments(
             missing = [m for m in ("torch", "safetensors") if importlib.util.find_spec(m) is None]
             if missing:
                 raise ValueError(f"--policies residual:... needs {', '.join(missing)}: {INSTALL_HINT}")
-            if suite == "paper" or suite in TIERS or suite in VARIANTS:
+            if suite == "paper" or suite in SUITE_NAMES:
                 _one_torch_thread(load=True)  # before any torch op in this process, which the workers fork
                 try:  # a corrupt model fails now, not after the policies before it have flown
                     env, _ = make_env_and_policy(
@@ -252,10 +252,8 @@ def check_arguments(
             raise ValueError(
                 f"--policies: unknown policy {spec!r}; use {', '.join(POLICIES)}, residual:PATH or rllib:PATH"
             )
-    if suite != "paper" and suite not in TIERS and suite not in VARIANTS:
-        raise ValueError(
-            f"--suite must be paper, one of {', '.join(TIERS)} or a variant ({', '.join(VARIANTS)}), got {suite!r}"
-        )
+    if suite != "paper" and suite not in SUITE_NAMES:
+        raise ValueError(f"--suite must be paper or one of {', '.join(SUITE_NAMES)}, got {suite!r}")
     if isinstance(episodes, bool) or episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {episodes}")
     if suite == "paper" and episodes != 1:
@@ -387,7 +385,7 @@ def _cannot_write(exc: OSError, journal: Journal, out: Path) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from ewf_env.suite import TIERS, VARIANTS
+    from ewf_env.suite import SUITE_NAMES
 
     parser = argparse.ArgumentParser(
         prog=_prog(),
@@ -400,11 +398,7 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help=f"comma-separated policy names, residual:PATH or rllib:PATH (default {DEFAULT_POLICIES})",
     )
-    parser.add_argument(
-        "--suite",
-        default=None,
-        help=f"{', '.join(TIERS)}, paper, or a generalisation variant ({', '.join(VARIANTS)}) (default hard)",
-    )
+    parser.add_argument("--suite", default=None, help=f"{', '.join(SUITE_NAMES)} or paper (default hard)")
     parser.add_argument("--split", default=None, choices=["train", "test"], help="default test")
     parser.add_argument(
         "--episodes",

@@ -129,14 +129,13 @@ def test_cli_rejects_an_out_folder_under_a_file(tmp_path, capsys):
 
 
 def test_cli_help_lists_every_tier_and_errors_name_the_command(capsys, monkeypatch):
-    from ewf_env.suite import TIERS, VARIANTS
+    from ewf_env.suite import SUITE_NAMES, TIERS, VARIANTS
 
     with pytest.raises(SystemExit) as exc:
         main(["--help"])
     assert exc.value.code == 0
     help_text = " ".join(capsys.readouterr().out.split())
-    assert f"{', '.join(TIERS)}, paper, or a generalisation variant ({', '.join(VARIANTS)})" in help_text
-    assert "open" in TIERS
+    assert f"{', '.join(SUITE_NAMES)} or paper" in help_text and "open" in TIERS and "open_large" in VARIANTS
     for argv0, prog in (
         ("/somewhere/baselines/evaluate.py", "python -m baselines.evaluate"),
         ("/venv/bin/ewf-evaluate", "ewf-evaluate"),

@@ -63,6 +63,6 @@ def test_the_harness_flies_a_variant_and_training_refuses_one(tmp_path, capsys):
     assert json.loads((out / "results.json").read_text())["suite"] == "medium_short_sense"
     with pytest.raises(SystemExit):
         evaluate([*argv[:3], "medium_short", "--out", str(tmp_path / "x")])
-    assert "a variant (open_large, medium_short_sense), got 'medium_short'" in capsys.readouterr().err
+    assert "open, open_large, medium_short_sense, got 'medium_short'" in capsys.readouterr().err
     with pytest.raises(ValueError, match="--tier: 'open_large' is not one of"):
         TrainConfig(tier="open_large")

@@ -100,6 +100,7 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "open_large": {"base": "open", "draw": {"n_uavs": (11, 16)}, "fly": {}},
     "medium_short_sense": {"base": "medium", "draw": {}, "fly": {"d_sense_obstacle": 25.0}},
 }
+SUITE_NAMES = (*TIERS, *VARIANTS)  # what suite_scenario and the harness's --suite take (and "paper")
 
 # Fields shared by every suite scenario (UAV ranges and speeds are the paper's).
 COMMON: dict[str, Any] = {

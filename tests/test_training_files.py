@@ -87,27 +87,16 @@ def test_config_round_trips_through_config_json(tmp_path, argv):
 def test_config_fields_are_the_keys_of_a_shipped_config_json():
     shipped = json.loads((ROOT / "assets" / "models" / "recommended" / "config.json").read_text())
     options = [k for k in shipped if k not in ("observation", "resolved")]
-    # options newer than the shipped model (their defaults apply to it)
-    added: set[str] = {
-        "trust_model",
-        "teacher_active_weight",
-        "teacher_lr",
-        "teacher_lr_end",
-        "teacher_bc",
-        "teacher_bc_decay",
-        "base",
-        "base_scale",
-        "base_gate",
-        "sac_ent_coef_init",
-        "failed_fields",
-        "failed_share",
-        "success_bonus",
-    }
-    assert [k for k in TrainConfig().to_dict() if k not in added] == options  # same keys, same order
+    assert list(TrainConfig().to_dict()) == options  # same keys, same order
     cfg = TrainConfig.from_json(ROOT / "assets" / "models" / "recommended" / "config.json")
-    assert cfg.observation_frame == "body" and cfg.n_uavs == [5, 6, 7, 8, 9, 10] and cfg.batch_size == 2304
-    for folder in MODELS:  # older configs (fewer keys) read too
-        assert TrainConfig.from_json(folder / "config.json").tier in ("hard", "open")
+    assert cfg.tier == "open,medium,hard" and cfg.observation_frame == "body" and len(cfg.n_uavs) == cfg.envs == 18
+    # an older config (fewer keys: those added since take their defaults) reads too
+    older = json.loads((ROOT / "assets" / "models" / "open_dagger_s0" / "config.json").read_text())
+    assert "teacher_lr_end" not in older and TrainConfig.from_json(
+        ROOT / "assets" / "models" / "open_dagger_s0" / "config.json"
+    ).n_uavs == [5, 6, 7, 8, 9, 10]
+    for folder in MODELS:
+        assert set(TrainConfig.from_json(folder / "config.json").tier.split(",")) <= {"hard", "open", "medium"}
 
 
 def test_config_parts_nest_the_options_and_a_config_may_be_written_by_part(tmp_path):

@@ -9,7 +9,7 @@
 A cell is success (% of fields) / mean per-UAV success / contact (% of fields). Every policy of a
 suite must have flown the same fields (as in ``compare_runs.py``, whose reader this uses); a
 policy absent from a suite gets "-". A ``--mean`` row gives the mean over the named rows, with the
-lowest and highest success in brackets.
+lowest and highest success in brackets; ``--skip POLICY`` leaves a policy's rows out.
 """
 
 from __future__ import annotations
@@ -27,9 +27,10 @@ _spec.loader.exec_module(compare_runs)
 Cell = tuple[float, float, float]  # success %, mean per-UAV success, contact %
 
 
-def cells(folders: list[Path]) -> dict[str, Cell]:
-    """policy -> its cell on the fields these folders flew (the same fields for every policy)."""
-    runs = compare_runs.load(folders)
+def cells(folders: list[Path], skip: frozenset[str] = frozenset()) -> dict[str, Cell]:
+    """policy -> its cell on the fields these folders flew (the same fields for every policy), but
+    for the policies in ``skip``."""
+    runs = {name: rows for name, rows in compare_runs.load(folders).items() if name not in skip}
     fields = {name: set(rows) for name, rows in runs.items()}
     first = next(iter(fields.values()))
     for name, seeds in fields.items():
@@ -85,13 +86,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--suite", nargs="+", action="append", required=True, metavar=("NAME", "FOLDER"))
     parser.add_argument("--label", action="append", default=[], metavar="POLICY=LABEL")
     parser.add_argument("--mean", action="append", default=[], metavar="NAME=LABEL,LABEL,...")
+    parser.add_argument("--skip", action="append", default=[], metavar="POLICY", help="leave this policy out")
     args = parser.parse_args(argv)
     labels = dict(_pair(t, "--label") for t in args.label)
     suites: dict[str, dict[str, Cell]] = {}
     for name, *folders in args.suite:
         if not folders:
             raise SystemExit(f"--suite {name}: give at least one harness folder")
-        suites[name] = {labels.get(p, p): c for p, c in cells([Path(f) for f in folders]).items()}
+        suites[name] = {labels.get(p, p): c for p, c in cells([Path(f) for f in folders], frozenset(args.skip)).items()}
     means = {}
     for text in args.mean:
         name, members = _pair(text, "--mean")

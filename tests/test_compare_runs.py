@@ -66,6 +66,8 @@ def test_the_learning_table_has_a_cell_per_suite_and_mean_rows(tmp_path, capsys)
     assert "| **both** | **87.5%** [75.0, 100.0] / 0.975 / 0% | - |" in lines
     with pytest.raises(SystemExit, match="not among the policies"):
         learning_table.main([*argv, "--mean", "x=seed 9"])
+    assert learning_table.main([*argv, "--skip", "ewf"]) == 0
+    assert "| ewf |" not in capsys.readouterr().out
     _write(tmp_path / "o4", "r2", {1: True})
     with pytest.raises(SystemExit, match="r2 flew other fields than ewf"):
         learning_table.main(["--suite", "open", str(tmp_path / "o1"), str(tmp_path / "o4")])

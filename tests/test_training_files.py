@@ -91,10 +91,9 @@ def test_config_fields_are_the_keys_of_a_shipped_config_json():
     cfg = TrainConfig.from_json(ROOT / "assets" / "models" / "recommended" / "config.json")
     assert cfg.tier == "open,medium,hard" and cfg.observation_frame == "body" and len(cfg.n_uavs) == cfg.envs == 18
     # an older config (fewer keys: those added since take their defaults) reads too
-    older = json.loads((ROOT / "assets" / "models" / "open_dagger_s0" / "config.json").read_text())
-    assert "teacher_lr_end" not in older and TrainConfig.from_json(
-        ROOT / "assets" / "models" / "open_dagger_s0" / "config.json"
-    ).n_uavs == [5, 6, 7, 8, 9, 10]
+    older = ROOT / "assets" / "models" / "open_dagger_s0" / "config.json"
+    assert "teacher_lr_end" not in json.loads(older.read_text())
+    assert TrainConfig.from_json(older).n_uavs == [5, 6, 7, 8, 9, 10]
     for folder in MODELS:
         assert set(TrainConfig.from_json(folder / "config.json").tier.split(",")) <= {"hard", "open", "medium"}
 

@@ -16,7 +16,8 @@ def suite_n_uavs(tier: str, seed: int) -> int:
     """The number of UAVs of ``suite_scenario(tier, seed)``, without generating the field.
 
     ``suite_scenario`` draws N first from ``default_rng(SeedSequence([TIER_INDEX[tier_base(tier)],
-    seed]))`` (a variant draws from its base's stream); this repeats that one draw (a test checks it against ``suite_scenario``)."""
+    seed]))`` (a variant draws from its base's stream); this repeats that one draw (a test checks
+    it against ``suite_scenario``)."""
     lo, hi = tier_n_uavs(tier)
     rng = np.random.default_rng(np.random.SeedSequence([TIER_INDEX[tier_base(tier)], int(seed)]))
     return int(rng.integers(lo, hi + 1))

@@ -15,7 +15,9 @@ of workers. Metric definitions: ``baselines.metrics``.
 A run survives faults (``baselines.runs``): every finished episode is written to
 ``OUT/episodes.jsonl`` as it lands; Ctrl-C or SIGTERM stops the workers within seconds (rc 130 /
 143) and ``--resume OUT`` flies only what is missing, giving the tables of one uninterrupted run; a
-task whose worker dies is flown once more, then reported (rc 1, ``OUT/failures.json``).
+task whose worker dies is flown once more, then reported (rc 1, ``OUT/failures.json``). Each
+``residual:`` model's files are pinned by digest when the run starts (``run.json``): a model
+replaced mid-run fails the tasks that would load it, and ``--resume`` refuses it.
 
 Models: ``residual:PATH`` reads model.json + model.safetensors and vecnormalize.json, which run no
 code. An SB3 model.zip or a pickle (runs of ewf-env 0.4 and older) is read only with
@@ -27,7 +29,6 @@ always need ``--trust-model``.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import os
 import sys
@@ -44,28 +45,24 @@ from baselines.runs import (
     Interrupted,
     Journal,
     as_saved,
+    cannot_write,
+    changed_models,
+    command_name,
+    pin_models,
     progress_bar,
     run_on_ray,
     run_tasks,
     signals_interrupt,
     uav_count_buckets,
 )
+from baselines.specs import check_policy, make_env_and_policy, one_torch_thread, scenario_for
 from ewf_env.analysis.outputs import prepare_folder
 from ewf_env.analysis.rollout import Trajectory, run_episode
-from ewf_env.core.formation_env import EWFFormationEnv
 
 DEFAULT_POLICIES = "ewf,constant,switch,apf,formation"
 DEFAULT_EPISODES = 100  # per policy, for the tiers; the paper suite is one episode
 DEFAULT_BATCH = 16  # fields flown at once by one worker (core.batch)
 TASK_FIELDS = 2  # a batched task flies this many batches of fields: a fault loses at most that
-
-
-def scenario_for(suite: str, seed: int) -> Any:
-    if suite == "paper":
-        return "paper"
-    from ewf_env.suite import suite_scenario
-
-    return suite_scenario(suite, seed)
 
 
 def episode_seeds(suite: str, split: str, episodes: int, offset: int) -> list[int]:
@@ -76,50 +73,12 @@ def episode_seeds(suite: str, split: str, episodes: int, offset: int) -> list[in
     return list(suite_seeds(suite, split, episodes, offset=offset))
 
 
-def make_env_and_policy(
-    spec: str, scenario: Any, policy: bool = True, trust: bool = False
-) -> tuple[EWFFormationEnv, Any]:
-    """``spec`` is a policy name (see ``baselines.POLICIES``), ``residual:PATH`` or ``rllib:PATH``;
-    with ``policy=False`` the env alone (its scenario, as the policy needs it) and None. ``trust``
-    lets a model's pickles be read (see the module docstring)."""
-    from baselines import make_policy
-
-    name, _, arg = spec.partition(":")
-    if name == "residual":  # the env gets the observation fields the model was trained with
-        from baselines.learned import ResidualModelPolicy, model_env
-
-        env = model_env(scenario, arg)
-        return env, ResidualModelPolicy(env, arg, trust=trust) if policy else None
-    if name == "rllib":  # a run of train.py --backend rllib (baselines.rllib_policy)
-        from baselines.rllib_policy import RLlibModelPolicy, rllib_env
-
-        env = rllib_env(scenario, arg)
-        return env, RLlibModelPolicy(env, arg, trust=trust) if policy else None
-    env = EWFFormationEnv(scenario, action_mode="absolute")
-    return env, make_policy(name, env) if policy else None
-
-
-def _one_torch_thread(load: bool = False) -> None:
-    """A learned policy flies on one torch intra-op thread wherever its episode runs: a matmul
-    sums in another order on more threads, and a last-bit difference in an action grows into
-    another flight, so local workers and Ray tasks must agree. Called after the policy is built,
-    because building it is what imports torch. (It is also faster: two threads on two busy cores
-    made a 153x128 layer take milliseconds.)
-
-    With ``load``, torch is imported first: the main process calls it so before it builds a
-    model, because a worker forked from a process whose OpenMP pool has run hangs at its first
-    parallel operation (GNU libgomp is not fork-safe; a 256x256 layer's copy is large enough to
-    run in parallel, and every worker of the harness hung on one)."""
-    if load and "torch" not in sys.modules and importlib.util.find_spec("torch") is not None:
-        import torch  # noqa: F401
-    if "torch" in sys.modules:
-        sys.modules["torch"].set_num_threads(1)
-
-
-def fly(spec: str, suite: str, seed: int, trust: bool = False) -> tuple[dict[str, Any], Trajectory]:
+def fly(
+    spec: str, suite: str, seed: int, trust: bool = False, pin: str | None = None
+) -> tuple[dict[str, Any], Trajectory]:
     """One episode of one policy: its metrics and its trajectory."""
-    env, policy = make_env_and_policy(spec, scenario_for(suite, seed), trust=trust)
-    _one_torch_thread()
+    env, policy = make_env_and_policy(spec, scenario_for(suite, seed), trust=trust, pin=pin)
+    one_torch_thread()
     try:
         traj = run_episode(env, policy.act, seed=seed)
         metrics = episode_metrics(traj, env.scenario)
@@ -129,14 +88,20 @@ def fly(spec: str, suite: str, seed: int, trust: bool = False) -> tuple[dict[str
     return as_saved(metrics), traj
 
 
-def run_one(task: tuple[str, str, int, bool]) -> tuple[str, int, dict[str, Any]]:
+def run_one(task: tuple[str, str, int, bool, str | None]) -> tuple[str, int, dict[str, Any]]:
     """Worker entry point: metrics only (trajectories are large; the worst ones are re-flown)."""
-    spec, suite, seed, trust = task
-    return spec, seed, fly(spec, suite, seed, trust)[0]
+    spec, suite, seed, trust, pin = task
+    return spec, seed, fly(spec, suite, seed, trust, pin)[0]
 
 
 def fly_batch(
-    spec: str, suite: str, seeds: list[int], batch: int | None = None, worst: list | None = None, trust: bool = False
+    spec: str,
+    suite: str,
+    seeds: list[int],
+    batch: int | None = None,
+    worst: list | None = None,
+    trust: bool = False,
+    pin: str | None = None,
 ) -> list[tuple[str, int, dict[str, Any]]]:
     """The episodes of ``seeds``, ``batch`` fields at a time (default all) in one
     ``core.batch.FieldBatch`` per group of fields that can share one
@@ -155,8 +120,8 @@ def fly_batch(
     out = []
     kept = None  # (rank, seed, trajectory) of the worst episode so far
     for group in buckets:
-        _, policy = make_env_and_policy(spec, scenario_for(suite, group[0]), trust=trust)
-        _one_torch_thread()
+        _, policy = make_env_and_policy(spec, scenario_for(suite, group[0]), trust=trust, pin=pin)
+        one_torch_thread()
         trajs = run_episodes([envs[s].scenario for s in group], policy, group, batch=batch)
         for s, traj in zip(group, trajs):
             metrics = episode_metrics(traj, envs[s].scenario)
@@ -170,12 +135,14 @@ def fly_batch(
     return out
 
 
-def run_batch(task: tuple[str, str, list[int], int, bool]) -> tuple[list[tuple[str, int, dict[str, Any]]], tuple]:
+def run_batch(
+    task: tuple[str, str, list[int], int, bool, str | None],
+) -> tuple[list[tuple[str, int, dict[str, Any]]], tuple]:
     """Worker entry point of the batched harness (``fly_batch``): the metrics, and the seed and
     trajectory of the task's worst episode (so that ``evaluate`` need not fly it again)."""
-    spec, suite, seeds, batch, trust = task
+    spec, suite, seeds, batch, trust, pin = task
     worst: list = []
-    rows = fly_batch(spec, suite, seeds, batch, worst=worst, trust=trust)
+    rows = fly_batch(spec, suite, seeds, batch, worst=worst, trust=trust, pin=pin)
     return rows, worst[0]
 
 
@@ -200,7 +167,6 @@ def check_arguments(
     ``trust``), suite, seed range, episode and worker counts
     (one episode for the paper suite, its one deterministic field), and that neither ``out`` nor a
     folder above it is a file."""
-    from baselines import POLICIES
     from ewf_env.suite import SUITE_NAMES
 
     if not policies:
@@ -209,49 +175,7 @@ def check_arguments(
     if repeated:
         raise ValueError(f"--policies: {', '.join(repeated)} given more than once; name each policy once")
     for spec in policies:
-        name, _, arg = spec.partition(":")
-        if name == "residual":
-            if not arg:
-                raise ValueError("--policies: residual needs a model path, residual:PATH")
-            from baselines.learned import _model_file
-            from ewf_env.training.optional import INSTALL_HINT
-
-            try:
-                _model_file(Path(arg))
-            except FileNotFoundError as exc:
-                raise ValueError(f"--policies: {exc}") from None
-            missing = [m for m in ("torch", "safetensors") if importlib.util.find_spec(m) is None]
-            if missing:
-                raise ValueError(f"--policies residual:... needs {', '.join(missing)}: {INSTALL_HINT}")
-            if suite == "paper" or suite in SUITE_NAMES:
-                _one_torch_thread(load=True)  # before any torch op in this process, which the workers fork
-                try:  # a corrupt model fails now, not after the policies before it have flown
-                    env, _ = make_env_and_policy(
-                        spec, scenario_for(suite, 0 if suite == "paper" else 90_000), trust=trust
-                    )
-                    env.close()
-                except (OSError, ValueError) as exc:
-                    raise ValueError(f"--policies {spec}: {exc}") from None
-        elif name == "rllib":
-            from ewf_env.training.rllib import run_files
-
-            try:
-                run_files(arg or ".")
-            except FileNotFoundError as exc:
-                raise ValueError(f"--policies: {exc}") from None
-            if importlib.util.find_spec("ray") is None:
-                from ewf_env.training.rllib import RLLIB_HINT
-
-                raise ValueError(f"--policies rllib:... needs ray[rllib]: {RLLIB_HINT}")
-            if not trust:
-                raise ValueError(
-                    f"--policies {spec}: an RLlib checkpoint holds pickled data, and reading it runs whatever code "
-                    "the file names: pass --trust-model for a run you trust"
-                )
-        elif name not in POLICIES:
-            raise ValueError(
-                f"--policies: unknown policy {spec!r}; use {', '.join(POLICIES)}, residual:PATH or rllib:PATH"
-            )
+        check_policy(spec, suite, trust)
     if suite != "paper" and suite not in SUITE_NAMES:
         raise ValueError(f"--suite must be paper or one of {', '.join(SUITE_NAMES)}, got {suite!r}")
     if isinstance(episodes, bool) or episodes < 1:
@@ -280,16 +204,18 @@ def _worst_rank(m: dict[str, Any]) -> tuple:
     return (_badness(m), -m["seed"])
 
 
-def _tasks(policy: str, suite: str, seeds: list[int], batch: int, trust: bool, workers: int) -> list[tuple]:
+def _tasks(
+    policy: str, suite: str, seeds: list[int], batch: int, trust: bool, workers: int, pin: str | None
+) -> list[tuple]:
     """Small tasks, so that a fault loses little: one episode each (``batch`` 1), else at most
     ``TASK_FIELDS`` x ``batch`` fields and at most a worker's share, neighbouring UAV counts
     together (the order in which fields fly changes no metric: ``fly_batch``)."""
     if batch <= 1:
-        return [(policy, suite, s, trust) for s in seeds]
+        return [(policy, suite, s, trust, pin) for s in seeds]
     if suite != "paper":
         seeds = sorted(seeds, key=lambda s: _n_uavs(suite, s))
     size = max(min(TASK_FIELDS * batch, -(-len(seeds) // max(workers, 1))), 1)
-    return [(policy, suite, seeds[i : i + size], batch, trust) for i in range(0, len(seeds), size)]
+    return [(policy, suite, seeds[i : i + size], batch, trust, pin) for i in range(0, len(seeds), size)]
 
 
 def _n_uavs(suite: str, seed: int) -> int:
@@ -309,6 +235,7 @@ def evaluate(
     batch: int = DEFAULT_BATCH,
     journal: Journal | None = None,
     trust: bool = False,
+    pins: dict[str, str] | None = None,
 ) -> dict[str, Any]:
     """Run every policy on the same episodes; returns per-episode metrics, summaries and, per
     policy, the trajectory of its worst episode (collision first, then deepest safety intrusion,
@@ -317,7 +244,10 @@ def evaluate(
     ``EWFFormationEnv`` per episode, ``fly``): the same metrics either way.
 
     With a ``journal``, the episodes it holds are not flown again and every new one is appended
-    as its task lands. Tasks that fail twice raise ``EpisodesFailed`` (the journal keeps the rest)."""
+    as its task lands. Tasks that fail twice raise ``EpisodesFailed`` (the journal keeps the rest).
+    ``pins`` (spec: ``model_digest``, as ``pin_models`` gives) makes every load of a residual model
+    check its files, so that a model replaced mid-run fails its tasks instead of flying them."""
+    pins = pins or {}
     seeds = episode_seeds(suite, split, episodes, seed)
     wanted = {(p, s) for p in policies for s in seeds}
     done = {k: m for k, m in (journal.read() if journal is not None else {}).items() if k in wanted}
@@ -325,7 +255,7 @@ def evaluate(
     results: list[tuple[str, int, dict]] = [(p, s, m) for (p, s), m in done.items()]
     bar = progress_bar(len(wanted), progress)
     bar.update(len(done))
-    tasks = [t for p in policies for t in _tasks(p, suite, todo_seeds[p], batch, trust, workers)]
+    tasks = [t for p in policies for t in _tasks(p, suite, todo_seeds[p], batch, trust, workers, pins.get(p))]
     batched = batch > 1
     flown: dict[tuple[str, int], Trajectory] = {}  # trajectories the tasks sent back
 
@@ -357,7 +287,10 @@ def evaluate(
         for spec in policies:
             m = max(per_policy[spec], key=_worst_rank)
             traj = flown.get((spec, m["seed"]))
-            worst[spec] = (traj if traj is not None else fly(spec, suite, m["seed"], trust)[1], m["seed"])
+            worst[spec] = (
+                traj if traj is not None else fly(spec, suite, m["seed"], trust, pins.get(spec))[1],
+                m["seed"],
+            )
     return {
         "suite": suite,
         "split": split,
@@ -369,26 +302,11 @@ def evaluate(
     }
 
 
-def _prog() -> str:
-    """The command as typed: the console script's name (``ewf-evaluate``), else the module form."""
-    name = Path(sys.argv[0]).name if sys.argv and sys.argv[0] else ""
-    return "ewf-evaluate" if name.startswith("ewf-evaluate") else "python -m baselines.evaluate"
-
-
-def _cannot_write(exc: OSError, journal: Journal, out: Path) -> int:
-    print(
-        f"cannot write in {out}: {exc.strerror or exc}; {len(journal.read())} episode(s) kept in {journal.path}. "
-        f"Make room, then {_prog()} --resume {out}",
-        file=sys.stderr,
-    )
-    return 1
-
-
 def main(argv: list[str] | None = None) -> int:
     from ewf_env.suite import SUITE_NAMES
 
     parser = argparse.ArgumentParser(
-        prog=_prog(),
+        prog=command_name(),
         description=__doc__.split("\n\n")[0],
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog=__doc__,
@@ -477,9 +395,15 @@ def main(argv: list[str] | None = None) -> int:
         check_arguments(policies, args.suite, args.split, args.episodes, args.seed, args.workers, out, args.trust_model)
     except ValueError as exc:
         parser.error(str(exc))
+    pins = pin_models(policies)
+    if args.resume is not None and (changed := changed_models(saved.get("models", {}), pins)):
+        parser.error(
+            f"--resume {out}: {', '.join(changed)} changed since the run started ({RUN_FILE}'s digest): a row "
+            "flown by two models is refused; fly it again into a new --out"
+        )
     journal = Journal(out / JOURNAL)
     if args.resume is None:  # a new run: its own record, an empty journal
-        record = {k: getattr(args, k) for k in run_args}
+        record = {**{k: getattr(args, k) for k in run_args}, "models": pins}
         (out / RUN_FILE).write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8")
         journal.path.unlink(missing_ok=True)
     t0 = time.perf_counter()
@@ -497,6 +421,7 @@ def main(argv: list[str] | None = None) -> int:
                 batch=args.batch,
                 journal=journal,
                 trust=args.trust_model,
+                pins=pins,
             )
     except ConnectionError as exc:  # --ray-address with no cluster there: nothing was written
         parser.error(str(exc))
@@ -504,7 +429,7 @@ def main(argv: list[str] | None = None) -> int:
         name = "SIGTERM" if isinstance(exc, Interrupted) else "SIGINT"
         print(
             f"\n{name}: stopped; {len(journal.read())} episode(s) kept in {journal.path}. "
-            f"{_prog()} --resume {out} flies the rest",
+            f"{command_name()} --resume {out} flies the rest",
             file=sys.stderr,
         )
         return 143 if name == "SIGTERM" else 130
@@ -516,18 +441,20 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 1
     except OSError as exc:  # the journal cannot be written (a full disk): what it holds is whole
-        return _cannot_write(exc, journal, out)
+        return cannot_write(exc, journal, out)
     wall = time.perf_counter() - t0
     try:
         for path in write_outputs(result, out):
             print("wrote", path)
     except OSError as exc:
-        return _cannot_write(exc, journal, out)
+        return cannot_write(exc, journal, out)
     if args.paper_figure or args.suite == "paper":
         from baselines.plots import trajectories_grid
 
         paper = (
-            result if args.suite == "paper" else evaluate(policies, "paper", "test", 1, 0, args.workers, progress=False)
+            result
+            if args.suite == "paper"
+            else evaluate(policies, "paper", "test", 1, 0, args.workers, progress=False, pins=pins)
         )
         path = trajectories_grid(
             {spec: t for spec, (t, _) in paper["worst"].items()},

@@ -14,6 +14,7 @@ convert them. Every loading error names the file.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import warnings
@@ -113,6 +114,31 @@ def _stats_file(folder: Path) -> Path | None:
     return None
 
 
+def model_files(path: str | Path) -> list[Path]:
+    """Every file the model at ``path`` is flown from: the model, its statistics and config.json
+    beside it, and a ``--base`` run's frozen base."""
+    stem = _model_file(Path(path))
+    folder = stem.parent
+    names = [stem.with_suffix(s) for s in (".json", ".safetensors", ".zip")]
+    names += [folder / n for n in (CONFIG_FILE, VECNORMALIZE_JSON, VECNORMALIZE_FILE)]
+    if _train_config(folder).get("base") is not None:
+        names += sorted(_base_folder(folder).rglob("*"))
+    return [p for p in names if p.is_file()]
+
+
+def model_digest(path: str | Path) -> str:
+    """SHA-256 over the names and bytes of ``model_files(path)``: what the harness pins at the start
+    of a run, so that a model replaced mid-run is refused instead of flying part of its row."""
+    h = hashlib.sha256()
+    for f in model_files(path):
+        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+class ModelChangedError(ValueError):
+    """The model's files are not those a harness run pinned when it started."""
+
+
 class ResidualModelPolicy(ObservationPolicy):
     """A PPO (or SAC) model's deterministic residual actions: SB3's ``predict(normalised obs, deterministic=True)``.
 
@@ -132,6 +158,8 @@ class ResidualModelPolicy(ObservationPolicy):
         trust: read an SB3 ``X.zip`` where no ``X.json`` is beside it, and a ``vecnormalize.pkl``
             where no JSON is: both unpickle, which runs whatever code the file names. Without it
             they raise ``UntrustedFileError`` (a ``ValueError``) naming the converter.
+        pin: a ``model_digest`` the files must still have once read (the harness's pin of the
+            run); otherwise ``ModelChangedError``. ``self.digest`` is theirs, taken after loading.
 
     A missing model or statistics file raises ``FileNotFoundError``, a corrupt one ``ValueError``,
     both naming the file; without torch a ``ModuleNotFoundError`` says what to install.
@@ -154,7 +182,13 @@ class ResidualModelPolicy(ObservationPolicy):
     rows_independent = False  # a torch matrix product over another batch size rounds differently
 
     def __init__(
-        self, env, path: str | Path, vecnormalize: str | Path | None = "auto", device: str = "cpu", trust: bool = False
+        self,
+        env,
+        path: str | Path,
+        vecnormalize: str | Path | None = "auto",
+        device: str = "cpu",
+        trust: bool = False,
+        pin: str | None = None,
     ) -> None:
         super().__init__(env)
         if self.mode != "residual":
@@ -193,6 +227,12 @@ class ResidualModelPolicy(ObservationPolicy):
         self.action_repeat = int(self.config.get("action_repeat", 1))
         self._schedule = HoldSchedule(self.action_repeat)
         self._held: dict[str, np.ndarray] = {}
+        self.digest = model_digest(self.path)  # after reading: a file replaced meanwhile shows here
+        if pin is not None and self.digest != pin:
+            raise ModelChangedError(
+                f"model {self.path} changed after the run started (files {self.digest[:12]}, pinned "
+                f"{pin[:12]}): a row flown by two models is refused; fly it again into a new --out"
+            )
 
     def _load_actor(self, algo: str, device: str):
         """(actions of normalised observations, observation shape, action shape): from the safe

@@ -12,6 +12,9 @@
 - ``run_on_ray``: the same tasks as Ray tasks on a cluster (``--ray-address``);
 - ``signals_interrupt``: SIGTERM raises ``Interrupted`` as SIGINT raises ``KeyboardInterrupt``,
   so the harness stops its workers and exits within seconds, the journal whole.
+- ``pin_models``: each residual model's digest, taken once when a run starts and kept in
+  ``run.json``; every load in a worker checks it (``baselines.learned.ModelChangedError``), and
+  ``--resume`` refuses a run whose model changed, so no row mixes two models.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import ctypes
 import json
 import os
 import signal
+import sys
 import threading
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -247,3 +251,30 @@ def uav_count_buckets(seeds: list[int], n_uavs: list[int], size: int) -> list[li
         else:
             runs.append(current)
     return [sorted(r, key=seeds.index) for r in runs]
+
+
+def pin_models(policies: list[str]) -> dict[str, str]:
+    """``{spec: model_digest}`` of the ``residual:PATH`` specs among ``policies``."""
+    from baselines.learned import model_digest
+
+    return {p: model_digest(p.partition(":")[2]) for p in policies if p.startswith("residual:")}
+
+
+def changed_models(saved: dict[str, str], pins: dict[str, str]) -> list[str]:
+    """The specs whose digest in a run's record (``saved``) is not their files' now."""
+    return [p for p, d in saved.items() if pins.get(p) != d]
+
+
+def command_name() -> str:
+    """The command as typed: the console script's name (``ewf-evaluate``), else the module form."""
+    name = Path(sys.argv[0]).name if sys.argv and sys.argv[0] else ""
+    return "ewf-evaluate" if name.startswith("ewf-evaluate") else "python -m baselines.evaluate"
+
+
+def cannot_write(exc: OSError, journal: Journal, out: Path) -> int:
+    print(
+        f"cannot write in {out}: {exc.strerror or exc}; {len(journal.read())} episode(s) kept in {journal.path}. "
+        f"Make room, then {command_name()} --resume {out}",
+        file=sys.stderr,
+    )
+    return 1

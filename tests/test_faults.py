@@ -306,3 +306,59 @@ def test_a_large_model_flies_on_forked_workers(tmp_path):
                        timeout=120)  # fmt: skip
     assert r.returncode == 0, r.stderr
     assert len((tmp_path / "ev" / "episodes.jsonl").read_text().splitlines()) == 2
+
+
+# -- a model replaced mid-run ------------------------------------------------------------------------
+def _model_copy(tmp_path: Path) -> Path:
+    import shutil
+
+    folder = tmp_path / "model"
+    shutil.copytree(ROOT / "assets" / "models" / "recommended", folder)
+    return folder
+
+
+def test_model_digest_covers_every_file_a_model_is_flown_from(tmp_path):
+    from baselines.learned import model_digest, model_files
+
+    folder = _model_copy(tmp_path)
+    assert {p.name for p in model_files(folder)} == {"model.json", "model.safetensors", "config.json",
+                                                     "vecnormalize.json"}  # fmt: skip
+    before = model_digest(folder)
+    assert model_digest(folder / "model.json") == before  # the same model however it is named
+    for name in ("model.safetensors", "vecnormalize.json", "config.json"):
+        f = folder / name
+        data = f.read_bytes()
+        f.write_bytes(data.replace(b"0", b"1", 1))
+        assert model_digest(folder) != before, name
+        f.write_bytes(data)
+    assert model_digest(folder) == before
+
+
+def test_a_task_refuses_a_model_replaced_after_the_run_pinned_it(tmp_path):
+    from baselines.evaluate import run_batch, run_one
+    from baselines.learned import ModelChangedError, model_digest
+
+    folder = _model_copy(tmp_path)
+    spec, pin = f"residual:{folder}", model_digest(folder)
+    assert run_one((spec, "easy", 0, False, pin))[1] == 0  # unchanged: it flies
+    stats = json.loads((folder / "vecnormalize.json").read_text())
+    (folder / "vecnormalize.json").write_text(json.dumps({**stats, "clip_obs": 5.0}))  # replaced by another run's
+    for task, runner in (((spec, "easy", 0, False, pin), run_one), ((spec, "easy", [0, 1], 2, False, pin), run_batch)):
+        with pytest.raises(ModelChangedError, match="changed after the run started"):
+            runner(task)
+
+
+def test_resume_refuses_a_run_whose_model_changed(tmp_path):
+    folder = _model_copy(tmp_path)
+    out = tmp_path / "ev"
+    flags = ["--policies", f"residual:{folder}", "--suite", "easy", "--episodes", "1", "--workers", "1"]
+    r = subprocess.run([*HARNESS, *flags, "--out", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    record = json.loads((out / "run.json").read_text())
+    assert list(record["models"]) == [f"residual:{folder}"]
+    r = subprocess.run([*HARNESS, "--resume", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr  # the same model: resumes (nothing left to fly)
+    cfg = folder / "config.json"
+    cfg.write_text(cfg.read_text().replace('"seed": 1', '"seed": 2', 1))
+    r = subprocess.run([*HARNESS, "--resume", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and "changed since the run started" in r.stderr and "Traceback" not in r.stderr, r.stderr

@@ -10,6 +10,7 @@ name               class                       heading command (speed: V_c of Eq
 ``apf``            ``PotentialFieldPolicy``    Khatib's attractive + repulsive potentials
 ``filter``         ``SafetyFilterPolicy``      ``ewf`` with its heading turned (<= 45 deg) to keep 7 m from neighbours
 ``cbf``            ``BarrierFilterPolicy``     ``ewf``'s velocity filtered by pairwise barriers (UAVs, obstacles)
+``cbf_tight``      ``TightBarrierPolicy``      ``cbf`` on the law with half its look-ahead K (sooner recovery)
 ``orca``           ``OrcaPolicy``              ``ewf``'s velocity, the nearest ORCA's half-planes permit
 (not listed)       ``ResidualModelPolicy``     a trained SB3 PPO residual (residual mode only)
 =================  ==========================  ===============================================
@@ -26,7 +27,7 @@ expert):
 
 from ewf_env.core.expert import EWFExpert
 
-from .barrier import BarrierFilterPolicy
+from .barrier import BarrierFilterPolicy, TightBarrierPolicy
 from .base import ObservationPolicy, Threats, sense_threats
 from .learned import ResidualModelPolicy
 from .orca import OrcaPolicy
@@ -49,6 +50,7 @@ __all__ = [
     "ResidualModelPolicy",
     "SafetyFilterPolicy",
     "Threats",
+    "TightBarrierPolicy",
     "make_policy",
     "sense_threats",
 ]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ewf_env.guidance.barrier import BarrierParams, barrier_command
+from ewf_env.guidance.barrier import BarrierParams, barrier_command, tight_barrier_command
 from ewf_env.guidance.expert import Perception, expert_command
 
 from .base import ObservationPolicy
@@ -42,3 +42,16 @@ class BarrierFilterPolicy(ObservationPolicy):
     def __repr__(self) -> str:
         b = self.barrier
         return f"BarrierFilterPolicy(gamma={b.gamma}, d_uav={b.d_uav}, d_obstacle={b.d_obstacle}, {self.mode} mode)"
+
+
+class TightBarrierPolicy(BarrierFilterPolicy):
+    """``cbf`` on the EWF law with half its look-ahead K (``guidance.barrier.tight_barrier_command``):
+    the formation recovers sooner after an avoidance. Kept within the filter's authority of the
+    paper's law (K itself), so that it is a correction a residual could fly, and a teacher
+    (``train.py --teacher cbf_tight``)."""
+
+    name = "cbf_tight"
+
+    def command(self, p: Perception) -> tuple[np.ndarray, np.ndarray]:
+        cmd = expert_command(p, self.params)
+        return tight_barrier_command(p, self.params, self.barrier, cmd.heading, cmd.speed)

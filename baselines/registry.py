@@ -6,7 +6,7 @@ from typing import Any
 
 from ewf_env.core.expert import EWFExpert
 
-from .barrier import BarrierFilterPolicy
+from .barrier import BarrierFilterPolicy, TightBarrierPolicy
 from .base import ObservationPolicy
 from .orca import OrcaPolicy
 from .potential_field import PotentialFieldPolicy
@@ -21,6 +21,7 @@ POLICIES: dict[str, type[ObservationPolicy]] = {
     "apf": PotentialFieldPolicy,
     "filter": SafetyFilterPolicy,
     "cbf": BarrierFilterPolicy,
+    "cbf_tight": TightBarrierPolicy,
     "orca": OrcaPolicy,
 }
 

@@ -80,13 +80,15 @@ def test_cbf_baseline_flies_the_paper_scenario_within_the_residual_authority():
     env.close()
 
 
-def test_cbf_teacher_residual_flies_the_barrier_command_on_the_env_expert():
+@pytest.mark.parametrize("teacher, tier, seed", [("cbf", "open", 95_105), ("cbf_tight", "medium", 95_101)])
+def test_cbf_teacher_residuals_fly_their_baselines_command_on_the_env_expert(teacher, tier, seed):
     from ewf_env.core.batch import FieldBatch
     from ewf_env.core.scenario import load_scenario
+    from ewf_env.guidance.barrier import tight_barrier_command
     from ewf_env.suite import suite_scenario
     from ewf_env.training.imitation import teacher_residual
 
-    core = FieldBatch([load_scenario(dict(suite_scenario("open", 95_105), residual_gate="none"))])
+    core = FieldBatch([load_scenario(dict(suite_scenario(tier, seed), residual_gate="none"))])
     core.reset_fields([0], [0])
     sc = core.sc
     bp = BarrierParams(d_uav=sc.d_safe_uav + 2.0, d_obstacle=sc.d_safe_obstacle + 2.0, d_sense=sc.d_sense_uav,
@@ -94,9 +96,13 @@ def test_cbf_teacher_residual_flies_the_barrier_command_on_the_env_expert():
                        v_min=sc.v_min, v_max=sc.v_max)  # fmt: skip
     changed = 0
     for _ in range(1500):
-        a = teacher_residual(core, teacher="cbf")
+        a = teacher_residual(core, teacher=teacher)
         assert a.dtype == np.float32 and np.all(np.abs(a) <= 1.0)
-        want_heading, want_speed = barrier_command(core.perception, core.expert.heading, core.expert.speed, bp)
+        e = core.expert
+        if teacher == "cbf":
+            want_heading, want_speed = barrier_command(core.perception, e.heading, e.speed, bp)
+        else:
+            want_heading, want_speed = tight_barrier_command(core.perception, core.guidance, bp, e.heading, e.speed)
         heading, speed = core.commands(a.astype(float))
         live = core.kin.alive.reshape(-1)
         assert np.allclose(np.angle(np.exp(1j * (heading - want_heading)))[live], 0.0, atol=1e-5)
@@ -130,3 +136,35 @@ def test_orca_leaves_a_free_command_alone_and_a_head_on_pair_passes_clear():
     assert d0 < op.d_uav  # without ORCA they would have met
     with pytest.raises(ValueError, match="tau"):
         OrcaParams(tau=0.0)
+
+
+def test_cbf_tight_turns_harder_toward_the_slot_within_the_authority_of_the_paper_law():
+    from ewf_env.guidance.barrier import TIGHT_LOOK_AHEAD
+    from ewf_env.guidance.dynamics import wrap_angle
+    from ewf_env.guidance.expert import expert_command
+    from ewf_env.suite import suite_scenario
+
+    env = EWFFormationEnv(suite_scenario("medium", 95_100), action_mode="absolute")
+    tight, plain = make_policy("cbf_tight", env), make_policy("cbf", env)
+    assert 0.0 < TIGHT_LOOK_AHEAD < 1.0
+    obs, _ = env.reset(seed=0)
+    sc, harder, both = env.scenario, 0, 0
+    for _ in range(1500):
+        if not env.agents:
+            break
+        p = tight.perceive(np.stack([obs[a] for a in env.agents]))
+        ref = expert_command(p, tight.params)
+        heading, speed = tight.command(p)
+        assert np.all(np.abs(wrap_angle(heading - ref.heading)) <= sc.residual_heading_scale + 1e-9)
+        assert np.all(np.abs(speed - ref.speed) <= sc.residual_speed_scale + 1e-9)
+        # where nothing is sensed and the UAV is off its track, the shorter look-ahead aims nearer the slot
+        cross = np.abs(p.to_formation[:, 0] * p.direction[:, 1] - p.to_formation[:, 1] * p.direction[:, 0])
+        free = (ref.e_uav == 1.0) & (cross > 1.0)
+        slot = np.arctan2(p.to_formation[:, 1], p.to_formation[:, 0])
+        h_plain, _ = plain.command(p)
+        closer = np.abs(wrap_angle(heading - slot)) < np.abs(wrap_angle(h_plain - slot)) - 1e-6
+        harder += int(np.count_nonzero(closer & free))
+        both += int(np.count_nonzero(free))
+        obs, *_ = env.step(tight.act(obs))
+    env.close()
+    assert both > 0 and harder > 0.9 * both, (harder, both)

@@ -29,12 +29,12 @@ model, named here and in docs/evaluation.md:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .dynamics import wrap_angle
-from .expert import Perception
+from .expert import GuidanceParams, Perception, expert_command
 from .half_planes import closest_in_half_planes
 
 
@@ -98,3 +98,24 @@ def velocity_command(u: np.ndarray, heading: np.ndarray, speed: np.ndarray, bp) 
     lo = np.maximum(bp.v_min, speed - bp.max_speed_change)
     hi = np.minimum(bp.v_max, speed + bp.max_speed_change)
     return heading + np.clip(turn, -bp.max_turn, bp.max_turn), np.clip(norm, lo, np.maximum(lo, hi))
+
+
+TIGHT_LOOK_AHEAD = 0.5  # cbf_tight: the law it filters looks half as far ahead (K of Eqs. 9, 17)
+
+
+def tight_barrier_command(
+    p: Perception, g: GuidanceParams, bp: BarrierParams, heading: np.ndarray, speed: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The ``cbf_tight`` command: the barrier filter on the EWF law flown with ``TIGHT_LOOK_AHEAD``
+    x K instead of K, kept within ``bp``'s authority (``max_turn``, ``max_speed_change``) of the
+    law with K itself, ``(heading, speed)``, so that a residual on that law can fly it.
+
+    Not the paper's law: a shorter look-ahead pulls each UAV back to its slot sooner after an
+    avoidance. With the paper's K (20 m) the barrier filter failed 36 of 100 ``medium`` validation
+    fields by the formation's recovery alone (no safety range entered); the filter on K 10 m
+    recovered 24 of the first 50 fields where it recovered 15 (docs/training.md, seventh look)."""
+    tight = expert_command(p, replace(g, look_ahead=g.look_ahead * TIGHT_LOOK_AHEAD))
+    h, v = barrier_command(p, tight.heading, tight.speed, bp)
+    turn = np.clip(wrap_angle(h - heading), -bp.max_turn, bp.max_turn)
+    v = np.clip(v, speed - bp.max_speed_change, speed + bp.max_speed_change)
+    return wrap_angle(heading + turn), np.clip(v, bp.v_min, bp.v_max)

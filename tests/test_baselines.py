@@ -21,6 +21,7 @@ from baselines import (
     PotentialFieldPolicy,
     ResidualModelPolicy,
     SafetyFilterPolicy,
+    TightBarrierPolicy,
     make_policy,
 )
 from baselines.potential_field import khatib_gain
@@ -124,10 +125,12 @@ def test_registry_and_errors(abs_env):
         "apf": PotentialFieldPolicy,
         "filter": SafetyFilterPolicy,
         "cbf": BarrierFilterPolicy,
+        "cbf_tight": TightBarrierPolicy,
         "orca": OrcaPolicy,
     }
     assert make_policy("constant", abs_env, weight=0.3).weight == 0.3
-    with pytest.raises(KeyError, match="valid names are ewf, constant, switch, formation, apf, filter, cbf, orca"):
+    names = "ewf, constant, switch, formation, apf, filter, cbf, cbf_tight, orca"
+    with pytest.raises(KeyError, match=f"valid names are {names}"):
         make_policy("nope", abs_env)
     with pytest.raises(ValueError, match="weight"):
         ConstantWeightPolicy(abs_env, weight=1.5)

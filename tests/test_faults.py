@@ -359,6 +359,6 @@ def test_resume_refuses_a_run_whose_model_changed(tmp_path):
     r = subprocess.run([*HARNESS, "--resume", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr  # the same model: resumes (nothing left to fly)
     cfg = folder / "config.json"
-    cfg.write_text(cfg.read_text().replace('"seed": 1', '"seed": 2', 1))
+    cfg.write_text(cfg.read_text() + "\n")  # the same options, other bytes: another model for the pin
     r = subprocess.run([*HARNESS, "--resume", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert r.returncode == 2 and "changed since the run started" in r.stderr and "Traceback" not in r.stderr, r.stderr

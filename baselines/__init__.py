@@ -11,6 +11,7 @@ name               class                       heading command (speed: V_c of Eq
 ``filter``         ``SafetyFilterPolicy``      ``ewf`` with its heading turned (<= 45 deg) to keep 7 m from neighbours
 ``cbf``            ``BarrierFilterPolicy``     ``ewf``'s velocity filtered by pairwise barriers (UAVs, obstacles)
 ``cbf_tight``      ``TightBarrierPolicy``      ``cbf`` on the law with half its look-ahead K (sooner recovery)
+``cbf_gate``       ``GateBarrierPolicy``       ``cbf_tight`` with barriers that keep the narrowest gate open
 ``orca``           ``OrcaPolicy``              ``ewf``'s velocity, the nearest ORCA's half-planes permit
 (not listed)       ``ResidualModelPolicy``     a trained SB3 PPO residual (residual mode only)
 =================  ==========================  ===============================================
@@ -27,7 +28,7 @@ expert):
 
 from ewf_env.core.expert import EWFExpert
 
-from .barrier import BarrierFilterPolicy, TightBarrierPolicy
+from .barrier import BarrierFilterPolicy, GateBarrierPolicy, TightBarrierPolicy
 from .base import ObservationPolicy, Threats, sense_threats
 from .learned import ResidualModelPolicy
 from .orca import OrcaPolicy
@@ -43,6 +44,7 @@ __all__ = [
     "EWFExpert",
     "EWFPolicy",
     "FormationOnlyPolicy",
+    "GateBarrierPolicy",
     "ModeSwitchPolicy",
     "ObservationPolicy",
     "OrcaPolicy",

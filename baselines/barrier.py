@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ewf_env.guidance.barrier import BarrierParams, barrier_command, tight_barrier_command
+from ewf_env.guidance.barrier import (
+    GATE_GAMMA,
+    GATE_OBSTACLE_MARGIN,
+    BarrierParams,
+    barrier_command,
+    tight_barrier_command,
+)
 from ewf_env.guidance.expert import Perception, expert_command
 
 from .base import ObservationPolicy
@@ -55,3 +61,16 @@ class TightBarrierPolicy(BarrierFilterPolicy):
     def command(self, p: Perception) -> tuple[np.ndarray, np.ndarray]:
         cmd = expert_command(p, self.params)
         return tight_barrier_command(p, self.params, self.barrier, cmd.heading, cmd.speed)
+
+
+class GateBarrierPolicy(TightBarrierPolicy):
+    """``cbf_tight`` with barriers that leave the suite's narrowest gate open: the obstacle barrier
+    at the safety range itself (``GATE_OBSTACLE_MARGIN``) instead of 2 m beyond it, and falling up
+    to ``GATE_GAMMA`` times faster (``guidance.barrier``, the reason there). The teacher of
+    ``train.py --teacher cbf_gate``."""
+
+    name = "cbf_gate"
+
+    def __init__(self, env, gamma: float = GATE_GAMMA, d_uav_margin: float = 2.0,
+                 d_obstacle_margin: float = GATE_OBSTACLE_MARGIN) -> None:  # fmt: skip
+        super().__init__(env, gamma=gamma, d_uav_margin=d_uav_margin, d_obstacle_margin=d_obstacle_margin)

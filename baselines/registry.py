@@ -6,7 +6,7 @@ from typing import Any
 
 from ewf_env.core.expert import EWFExpert
 
-from .barrier import BarrierFilterPolicy, TightBarrierPolicy
+from .barrier import BarrierFilterPolicy, GateBarrierPolicy, TightBarrierPolicy
 from .base import ObservationPolicy
 from .orca import OrcaPolicy
 from .potential_field import PotentialFieldPolicy
@@ -22,6 +22,7 @@ POLICIES: dict[str, type[ObservationPolicy]] = {
     "filter": SafetyFilterPolicy,
     "cbf": BarrierFilterPolicy,
     "cbf_tight": TightBarrierPolicy,
+    "cbf_gate": GateBarrierPolicy,
     "orca": OrcaPolicy,
 }
 

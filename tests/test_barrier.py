@@ -80,7 +80,9 @@ def test_cbf_baseline_flies_the_paper_scenario_within_the_residual_authority():
     env.close()
 
 
-@pytest.mark.parametrize("teacher, tier, seed", [("cbf", "open", 95_105), ("cbf_tight", "medium", 95_101)])
+@pytest.mark.parametrize(
+    "teacher, tier, seed", [("cbf", "open", 95_105), ("cbf_tight", "medium", 95_101), ("cbf_gate", "hard", 95_102)]
+)
 def test_cbf_teacher_residuals_fly_their_baselines_command_on_the_env_expert(teacher, tier, seed):
     from ewf_env.core.batch import FieldBatch
     from ewf_env.core.scenario import load_scenario
@@ -90,10 +92,9 @@ def test_cbf_teacher_residuals_fly_their_baselines_command_on_the_env_expert(tea
 
     core = FieldBatch([load_scenario(dict(suite_scenario(tier, seed), residual_gate="none"))])
     core.reset_fields([0], [0])
-    sc = core.sc
-    bp = BarrierParams(d_uav=sc.d_safe_uav + 2.0, d_obstacle=sc.d_safe_obstacle + 2.0, d_sense=sc.d_sense_uav,
-                       max_turn=sc.residual_heading_scale, max_speed_change=sc.residual_speed_scale,
-                       v_min=sc.v_min, v_max=sc.v_max)  # fmt: skip
+    env = EWFFormationEnv(suite_scenario(tier, seed), action_mode="absolute")
+    bp = make_policy(teacher, env).barrier  # the baseline's own constants: the teacher must fly them
+    env.close()
     changed = 0
     for _ in range(1500):
         a = teacher_residual(core, teacher=teacher)
@@ -168,3 +169,30 @@ def test_cbf_tight_turns_harder_toward_the_slot_within_the_authority_of_the_pape
         obs, *_ = env.step(tight.act(obs))
     env.close()
     assert both > 0 and harder > 0.9 * both, (harder, both)
+
+
+def test_cbf_gate_keeps_the_narrowest_gate_of_the_suite_open_where_cbf_closes_it():
+    from ewf_env.guidance.barrier import GATE_GAMMA, tight_barrier_command
+    from ewf_env.suite import suite_scenario
+    from ewf_env.suite.solvability import min_gap
+
+    env = EWFFormationEnv(suite_scenario("hard", 95_100), action_mode="absolute")
+    sc = env.scenario
+    gap = min_gap(sc.d_safe_obstacle, sc.uav_radius)  # the narrowest surface gap a gate may have
+    # a UAV on the centre line of that gate, flying through it: the nearest surface points either side
+    p = two_uavs([0.0, 40.0], [16.0, 0.0])
+    p.neighbour_mask[:] = False
+    p.obstacle_rel = np.array([[[0.0, gap / 2], [0.0, -gap / 2]]])
+    p.obstacle_mask = np.ones((1, 2), dtype=bool)
+    gate, plain = make_policy("cbf_gate", env), make_policy("cbf", env)
+    assert gate.barrier.gamma == GATE_GAMMA and gate.barrier.d_obstacle < gap / 2 < plain.barrier.d_obstacle
+    feasible = {}
+    for name, bp in (("cbf", plain.barrier), ("cbf_gate", gate.barrier)):
+        a, b, mask = barrier_constraints(p, bp)
+        _, ok = closest_in_half_planes(np.array([[16.0, 0.0]]), a, b, mask)
+        feasible[name] = bool(ok[0])
+    assert feasible == {"cbf": False, "cbf_gate": True}
+    # and through it cbf_gate flies straight on (the centre line keeps both barriers)
+    heading, speed = tight_barrier_command(p, gate.params, gate.barrier, np.array([0.0]), np.array([16.0]))
+    assert abs(heading[0]) < 1e-9 and speed[0] == 16.0
+    env.close()

@@ -16,6 +16,7 @@ from baselines import (
     BarrierFilterPolicy,
     ConstantWeightPolicy,
     FormationOnlyPolicy,
+    GateBarrierPolicy,
     ModeSwitchPolicy,
     OrcaPolicy,
     PotentialFieldPolicy,
@@ -126,10 +127,11 @@ def test_registry_and_errors(abs_env):
         "filter": SafetyFilterPolicy,
         "cbf": BarrierFilterPolicy,
         "cbf_tight": TightBarrierPolicy,
+        "cbf_gate": GateBarrierPolicy,
         "orca": OrcaPolicy,
     }
     assert make_policy("constant", abs_env, weight=0.3).weight == 0.3
-    names = "ewf, constant, switch, formation, apf, filter, cbf, cbf_tight, orca"
+    names = "ewf, constant, switch, formation, apf, filter, cbf, cbf_tight, cbf_gate, orca"
     with pytest.raises(KeyError, match=f"valid names are {names}"):
         make_policy("nope", abs_env)
     with pytest.raises(ValueError, match="weight"):

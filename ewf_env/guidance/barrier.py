@@ -119,3 +119,14 @@ def tight_barrier_command(
     turn = np.clip(wrap_angle(h - heading), -bp.max_turn, bp.max_turn)
     v = np.clip(v, speed - bp.max_speed_change, speed + bp.max_speed_change)
     return wrap_angle(heading + turn), np.clip(v, bp.v_min, bp.v_max)
+
+
+# cbf_gate: the barrier constants that keep the suite's narrowest gate open. A gate's surface gap is
+# at least 2 (d_safe_obstacle + uav_radius) = 62 m (``suite.solvability.min_gap``); barriers 2 m
+# beyond the 30 m range ask for 64 m, so between the two obstacles of such a gate no velocity keeps
+# both, and the filter flies the least-violating one (``half_planes``). At the range itself (30 m,
+# 60 m between them) the centre line stays feasible. A barrier allowed to fall twice as fast lets a
+# UAV close on a range it is not yet inside. Chosen on 48 `hard` validation fields against 1 / 2 / 4
+# and 5 / 2 / 0.5 / 0 m (docs/training.md, eighth look).
+GATE_GAMMA = 2.0
+GATE_OBSTACLE_MARGIN = 0.0

@@ -226,8 +226,9 @@ class AlgoOptions:
         None,
         "PPO: before learning, fit the actor's mean to a scripted teacher's residual on the teacher's own "
         "flights (ewf_env.training.imitation; filter: the closest-approach safety filter; cbf: the "
-        "control-barrier-function filter; cbf_tight: cbf on the law with half its look-ahead K)",
-        [None, "filter", "cbf", "cbf_tight"],
+        "control-barrier-function filter; cbf_tight: cbf on the law with half its look-ahead K; cbf_gate: "
+        "cbf_tight keeping the narrowest gate open)",
+        [None, "filter", "cbf", "cbf_tight", "cbf_gate"],
     )
     teacher_decisions: int = opt(600_000, "--teacher: decisions flown by the teacher for the fit")
     teacher_epochs: int = opt(8, "--teacher: passes over the teacher's decisions")

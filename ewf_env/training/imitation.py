@@ -38,24 +38,28 @@ from typing import Any
 
 import numpy as np
 
-from ..guidance.barrier import BarrierParams, barrier_command, tight_barrier_command
+from ..guidance.barrier import GATE_GAMMA, GATE_OBSTACLE_MARGIN, BarrierParams, barrier_command, tight_barrier_command
 from ..guidance.dynamics import wrap_angle
 from ..guidance.safety_filter import FilterParams, filter_heading
 
-TEACHERS = ("filter", "cbf", "cbf_tight")
+TEACHERS = ("filter", "cbf", "cbf_tight", "cbf_gate")
+# (gamma, obstacle margin in m) of each barrier teacher, as its baseline flies it (baselines.barrier)
+BARRIERS = {"cbf": (1.0, 2.0), "cbf_tight": (1.0, 2.0), "cbf_gate": (GATE_GAMMA, GATE_OBSTACLE_MARGIN)}
 
 
 def teacher_residual(core, params: FilterParams | None = None, teacher: str = "filter") -> np.ndarray:
     """(E * N, 2) residual actions of ``teacher`` for every row of a ``FieldBatch``: ``filter``
     (the closest-approach heading rotation; speed residual 0) or ``cbf`` (the barrier filter's
     heading and speed change, ``guidance.barrier`` with the ``cbf`` baseline's constants) or
-    ``cbf_tight`` (the same filter on the law with half its look-ahead, ``tight_barrier_command``)."""
+    ``cbf_tight`` (the same filter on the law with half its look-ahead, ``tight_barrier_command``)
+    or ``cbf_gate`` (``cbf_tight`` with the barrier constants that keep the narrowest gate open)."""
     sc, p, expert = core.sc, core.perception, core.expert
     act = np.zeros((p.heading.shape[0], 2), dtype=np.float32)
-    if teacher in ("cbf", "cbf_tight"):
-        bp = BarrierParams(d_uav=sc.d_safe_uav + 2.0, d_obstacle=sc.d_safe_obstacle + 2.0, d_sense=sc.d_sense_uav,
-                           max_turn=sc.residual_heading_scale, max_speed_change=sc.residual_speed_scale,
-                           v_min=sc.v_min, v_max=sc.v_max)  # fmt: skip
+    if teacher in BARRIERS:
+        gamma, margin = BARRIERS[teacher]
+        bp = BarrierParams(d_uav=sc.d_safe_uav + 2.0, d_obstacle=sc.d_safe_obstacle + margin, gamma=gamma,
+                           d_sense=sc.d_sense_uav, max_turn=sc.residual_heading_scale,
+                           max_speed_change=sc.residual_speed_scale, v_min=sc.v_min, v_max=sc.v_max)  # fmt: skip
         if teacher == "cbf":
             heading, speed = barrier_command(p, expert.heading, expert.speed, bp)
         else:

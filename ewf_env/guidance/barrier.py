@@ -121,12 +121,14 @@ def tight_barrier_command(
     return wrap_angle(heading + turn), np.clip(v, bp.v_min, bp.v_max)
 
 
-# cbf_gate: the barrier constants that keep the suite's narrowest gate open. A gate's surface gap is
-# at least 2 (d_safe_obstacle + uav_radius) = 62 m (``suite.solvability.min_gap``); barriers 2 m
-# beyond the 30 m range ask for 64 m, so between the two obstacles of such a gate no velocity keeps
-# both, and the filter flies the least-violating one (``half_planes``). At the range itself (30 m,
-# 60 m between them) the centre line stays feasible. A barrier allowed to fall twice as fast lets a
-# UAV close on a range it is not yet inside. Chosen on 48 `hard` validation fields against 1 / 2 / 4
-# and 5 / 2 / 0.5 / 0 m (docs/training.md, eighth look).
+# cbf_gate: barrier constants that leave the `hard` tier's gates open. A gate's surface gap g is at
+# least 2 (d_safe_obstacle + uav_radius) = 62 m (``suite.solvability.min_gap``), and the lane it
+# leaves between two obstacle barriers is g - 2 d_obstacle wide: with the 2 m margin (32 m) 4 m
+# narrower than the safety ranges allow, and none at all below 64 m, where no velocity keeps both
+# barriers and the filter flies the least-violating one (``half_planes``). At the range itself
+# (30 m) every gate keeps a lane, at the price of the margin for the lags of Eq. (33). A barrier
+# allowed to fall twice as fast lets a UAV close on a range it is not inside. Chosen on 48 `hard`
+# validation fields against gamma 1 / 2 / 3 / 4 and margins 5 / 2 / 0.5 / 0 m (docs/training.md,
+# eighth look).
 GATE_GAMMA = 2.0
 GATE_OBSTACLE_MARGIN = 0.0

@@ -4,13 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ewf_env.guidance.barrier import (
-    GATE_GAMMA,
-    GATE_OBSTACLE_MARGIN,
-    BarrierParams,
-    barrier_command,
-    tight_barrier_command,
-)
+from ewf_env.guidance.barrier import BARRIERS, UAV_MARGIN, BarrierParams, barrier_command, tight_barrier_command
 from ewf_env.guidance.expert import Perception, expert_command
 
 from .base import ObservationPolicy
@@ -22,14 +16,19 @@ class BarrierFilterPolicy(ObservationPolicy):
     The filter may turn the command by at most the env's ``residual_heading_scale`` and change its
     speed by at most ``residual_speed_scale`` (a correction a residual policy could fly); the
     barrier distances carry a margin above the scenario's safety ranges (``d_uav_margin``,
-    ``d_obstacle_margin``), and neighbours count inside its ``d_sense_uav``.
+    ``d_obstacle_margin``), and neighbours count inside its ``d_sense_uav``. ``gamma`` and the
+    obstacle margin default to ``guidance.barrier.BARRIERS[name]``.
     """
 
     name = "cbf"
 
-    def __init__(self, env, gamma: float = 1.0, d_uav_margin: float = 2.0, d_obstacle_margin: float = 2.0) -> None:
+    def __init__(
+        self, env, gamma: float | None = None, d_uav_margin: float = UAV_MARGIN, d_obstacle_margin: float | None = None
+    ) -> None:
         super().__init__(env)
         g = self.params
+        gamma = BARRIERS[self.name][0] if gamma is None else gamma
+        d_obstacle_margin = BARRIERS[self.name][1] if d_obstacle_margin is None else d_obstacle_margin
         self.barrier = BarrierParams(
             d_uav=float(g.d_safe_uav + d_uav_margin),
             d_obstacle=float(g.d_safe_obstacle + d_obstacle_margin),
@@ -70,7 +69,3 @@ class GateBarrierPolicy(TightBarrierPolicy):
     ``train.py --teacher cbf_gate``."""
 
     name = "cbf_gate"
-
-    def __init__(self, env, gamma: float = GATE_GAMMA, d_uav_margin: float = 2.0,
-                 d_obstacle_margin: float = GATE_OBSTACLE_MARGIN) -> None:  # fmt: skip
-        super().__init__(env, gamma=gamma, d_uav_margin=d_uav_margin, d_obstacle_margin=d_obstacle_margin)

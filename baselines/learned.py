@@ -167,7 +167,9 @@ class ResidualModelPolicy(ObservationPolicy):
     The model's observation and action shapes must match the env's (size of ``env.layout`` and
     (2,)). Actions are clipped to [-1, 1] and returned as float32. A model trained with
     ``train.py --action-repeat k`` (``"action_repeat"`` in config.json) gets a new action every
-    k-th step of the env's clock and holds it in between, as in training.
+    k-th step of the env's clock and holds it in between, as in training. config.json's
+    ``"flight"`` may say otherwise, and put a barrier shield on the model's command
+    (``baselines.shield``).
 
     ``config.json`` beside the model (written by ``train.py``), if present, gives the algorithm
     (``"algo"``: ppo or sac; without it PPO) and the residual scales the model was trained with
@@ -224,7 +226,11 @@ class ResidualModelPolicy(ObservationPolicy):
         self.base_gate = self.config.get("base_gate", "none")
         if self.config.get("base") is not None:  # trained with --base: a correction on a frozen base
             self.base = on_base.FrozenActor(_base_folder(self.path.parent))
-        self.action_repeat = int(self.config.get("action_repeat", 1))
+        from .shield import BarrierShield, flight_options  # here: python -m baselines.shield imports this module
+
+        flight = flight_options(self.config, self.path.parent / CONFIG_FILE)
+        self.action_repeat = int(flight.get("action_repeat", self.config.get("action_repeat", 1)))
+        self.shield = None if flight.get("shield") is None else BarrierShield(flight["shield"], sc)
         self._schedule = HoldSchedule(self.action_repeat)
         self._held: dict[str, np.ndarray] = {}
         self.digest = model_digest(self.path)  # after reading: a file replaced meanwhile shows here
@@ -319,6 +325,8 @@ class ResidualModelPolicy(ObservationPolicy):
             actions = on_base.compose(self.base(obs), actions.astype(np.float32), self.base_scale, obs, self.base_gate)
         if np.any(self.action_gain != 1.0):
             actions = np.clip(actions * self.action_gain, -1.0, 1.0)
+        if self.shield is not None:
+            actions = self.shield(self.layout, obs, actions)
         return actions.astype(np.float32)
 
     def commands(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -31,6 +31,7 @@ from functools import cached_property
 import numpy as np
 from gymnasium import spaces
 
+from ..guidance.barrier import Surroundings
 from ..guidance.dynamics import closest_approach, closing_speed
 from ..guidance.expert import Perception
 from .rewards import CPA_HORIZON
@@ -226,6 +227,13 @@ class ObservationLayout(_Fields):
             obstacle_mask=ob[..., 2] > 0.5,
         )
 
+    def surroundings(self, obs: np.ndarray) -> tuple[Surroundings, np.ndarray, np.ndarray]:
+        """(what the barriers read, the expert's heading, its speed), inertial, from observations."""
+        p = self.decode(obs)
+        e = np.atleast_2d(np.asarray(obs, dtype=float))[:, self.slices["expert"]]
+        fields = {k: getattr(p, k) for k in Surroundings.__dataclass_fields__}
+        return Surroundings(**fields), np.arctan2(e[:, 1], e[:, 0]), e[:, 2]
+
 
 @dataclass(frozen=True)
 class BodyObservationLayout(_Fields):
@@ -391,6 +399,25 @@ class BodyObservationLayout(_Fields):
         out[:, e + 2] = expert_speed / self.v_ref
         out[:, e + 3] = expert_e
         return out
+
+    def surroundings(self, obs: np.ndarray) -> tuple[Surroundings, np.ndarray, np.ndarray]:
+        """(what the barriers read, the expert's heading, its speed) in each UAV's own frame
+        (heading 0), from observations: a barrier needs no absolute position."""
+        o = np.atleast_2d(np.asarray(obs, dtype=float))
+        n, s = o.shape[0], self.slices_cached
+        nb = o[:, s["neighbours"]].reshape(n, self.k_neighbours, 8)
+        ob = o[:, s["obstacles"]].reshape(n, self.k_obstacles, 6)
+        e = o[:, s["expert"]]
+        around = Surroundings(
+            heading=np.zeros(n),
+            speed=o[:, s["speed"].start] * self.v_ref,
+            neighbour_rel=nb[..., 0:2] * self.d_sense_uav,
+            neighbour_vel=nb[..., 2:4] * self.v_ref,
+            neighbour_mask=nb[..., 4] > 0.5,
+            obstacle_rel=ob[..., 0:2] * self.d_sense_obstacle,
+            obstacle_mask=ob[..., 2] > 0.5,
+        )
+        return around, np.arctan2(e[:, 1], e[:, 0]), e[:, 2] * self.v_ref
 
     def decode(self, obs: np.ndarray) -> Perception:
         raise NotImplementedError(

@@ -38,6 +38,21 @@ from .expert import GuidanceParams, Perception, expert_command
 from .half_planes import closest_in_half_planes
 
 
+@dataclass
+class Surroundings:
+    """What the barriers read of a ``Perception``: any frame will do, the same for every vector
+    (a barrier is unchanged by a rotation), e.g. each UAV's own, heading 0
+    (``core.observation.BodyObservationLayout.surroundings``)."""
+
+    heading: np.ndarray  # (N,)
+    speed: np.ndarray  # (N,)
+    neighbour_rel: np.ndarray  # (N, k, 2) P_j - P_i
+    neighbour_vel: np.ndarray  # (N, k, 2) V_j - V_i
+    neighbour_mask: np.ndarray  # (N, k) bool
+    obstacle_rel: np.ndarray  # (N, m, 2) nearest sensed surface point - P_i
+    obstacle_mask: np.ndarray  # (N, m) bool
+
+
 @dataclass(frozen=True)
 class BarrierParams:
     """Constants of ``barrier_command``; distances in m, times in s, angles in radians."""
@@ -63,7 +78,7 @@ class BarrierParams:
             raise ValueError(f"BarrierParams needs 0 <= v_min <= v_max, got {self.v_min!r}, {self.v_max!r}")
 
 
-def barrier_constraints(p: Perception, bp: BarrierParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def barrier_constraints(p: Perception | Surroundings, bp: BarrierParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The half-planes a . u >= b of every barrier: a (N, k + m, 2), b (N, k + m), mask (N, k + m)."""
     own = np.stack([np.cos(p.heading), np.sin(p.heading)], axis=-1) * p.speed[:, None]
     d_nb = -p.neighbour_rel  # p_i - p_j
@@ -81,7 +96,7 @@ def barrier_constraints(p: Perception, bp: BarrierParams) -> tuple[np.ndarray, n
 
 
 def barrier_command(
-    p: Perception, heading: np.ndarray, speed: np.ndarray, bp: BarrierParams
+    p: Perception | Surroundings, heading: np.ndarray, speed: np.ndarray, bp: BarrierParams
 ) -> tuple[np.ndarray, np.ndarray]:
     """(heading, speed) (N,) each: the command ``(heading, speed)`` filtered by the barriers."""
     u_ref = np.stack([np.cos(heading), np.sin(heading)], axis=-1) * speed[:, None]
@@ -132,3 +147,27 @@ def tight_barrier_command(
 # eighth look).
 GATE_GAMMA = 2.0
 GATE_OBSTACLE_MARGIN = 0.0
+UAV_MARGIN = 2.0  # m: every barrier filter's d_uav over d_safe_uav, for the lags of Eq. (33)
+
+# (gamma in 1/s, obstacle margin in m) of each barrier filter by its baseline's name, as the
+# baseline, the teacher of that name and a shield of that name fly it (cbf_tight differs from cbf
+# in the law it filters, not in its barriers)
+BARRIERS = {"cbf": (1.0, 2.0), "cbf_tight": (1.0, 2.0), "cbf_gate": (GATE_GAMMA, GATE_OBSTACLE_MARGIN)}
+
+
+def named_barrier(name: str, sc) -> BarrierParams:
+    """The barriers of ``BARRIERS[name]`` on scenario ``sc``'s safety and sensing ranges, speed band
+    and residual authority (``max_turn``, ``max_speed_change``: its residual scales)."""
+    if name not in BARRIERS:
+        raise ValueError(f"unknown barrier {name!r}; the named ones are {', '.join(BARRIERS)}")
+    gamma, margin = BARRIERS[name]
+    return BarrierParams(
+        d_uav=float(sc.d_safe_uav + UAV_MARGIN),
+        d_obstacle=float(sc.d_safe_obstacle + margin),
+        gamma=float(gamma),
+        d_sense=float(sc.d_sense_uav),
+        max_turn=float(sc.residual_heading_scale),
+        max_speed_change=float(sc.residual_speed_scale),
+        v_min=float(sc.v_min),
+        v_max=float(sc.v_max),
+    )

@@ -38,7 +38,7 @@ ALGO_DEFAULTS = {  # options whose default depends on the algorithm (None on the
     "ppo": {"batch_size": 1024, "learning_rate": 3e-4},
     "sac": {"batch_size": 256, "learning_rate": 3e-4},
 }
-JSON_EXTRAS = ("observation", "resolved")  # what a saved config.json holds beside the options
+JSON_EXTRAS = ("observation", "resolved", "flight")  # what a config.json holds beside the options
 
 
 # Every numeric option's allowed values: (low, high[, low excluded]); a list's entries each. A

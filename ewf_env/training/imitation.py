@@ -38,13 +38,11 @@ from typing import Any
 
 import numpy as np
 
-from ..guidance.barrier import GATE_GAMMA, GATE_OBSTACLE_MARGIN, BarrierParams, barrier_command, tight_barrier_command
+from ..guidance.barrier import BARRIERS, barrier_command, named_barrier, tight_barrier_command
 from ..guidance.dynamics import wrap_angle
 from ..guidance.safety_filter import FilterParams, filter_heading
 
-TEACHERS = ("filter", "cbf", "cbf_tight", "cbf_gate")
-# (gamma, obstacle margin in m) of each barrier teacher, as its baseline flies it (baselines.barrier)
-BARRIERS = {"cbf": (1.0, 2.0), "cbf_tight": (1.0, 2.0), "cbf_gate": (GATE_GAMMA, GATE_OBSTACLE_MARGIN)}
+TEACHERS = ("filter", *BARRIERS)
 
 
 def teacher_residual(core, params: FilterParams | None = None, teacher: str = "filter") -> np.ndarray:
@@ -56,10 +54,7 @@ def teacher_residual(core, params: FilterParams | None = None, teacher: str = "f
     sc, p, expert = core.sc, core.perception, core.expert
     act = np.zeros((p.heading.shape[0], 2), dtype=np.float32)
     if teacher in BARRIERS:
-        gamma, margin = BARRIERS[teacher]
-        bp = BarrierParams(d_uav=sc.d_safe_uav + 2.0, d_obstacle=sc.d_safe_obstacle + margin, gamma=gamma,
-                           d_sense=sc.d_sense_uav, max_turn=sc.residual_heading_scale,
-                           max_speed_change=sc.residual_speed_scale, v_min=sc.v_min, v_max=sc.v_max)  # fmt: skip
+        bp = named_barrier(teacher, sc)
         if teacher == "cbf":
             heading, speed = barrier_command(p, expert.heading, expert.speed, bp)
         else:

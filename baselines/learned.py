@@ -319,15 +319,25 @@ class ResidualModelPolicy(ObservationPolicy):
 
     def act_batch(self, obs: np.ndarray) -> np.ndarray:
         obs = np.atleast_2d(obs)
+        return self.finish(obs, self.decide(obs))
+
+    def decide(self, obs: np.ndarray) -> np.ndarray:
+        """The model's residuals for ``obs`` (N, size), before the shield (if any)."""
+        obs = np.atleast_2d(obs)
         actions = self.actor(self.normalise(obs))
         actions = np.clip(np.asarray(actions, dtype=np.float64).reshape(obs.shape[0], 2), -1.0, 1.0)
         if self.base is not None:  # as in training (ewf_env.training.on_base.OnBase)
             actions = on_base.compose(self.base(obs), actions.astype(np.float32), self.base_scale, obs, self.base_gate)
         if np.any(self.action_gain != 1.0):
             actions = np.clip(actions * self.action_gain, -1.0, 1.0)
-        if self.shield is not None:
-            actions = self.shield(self.layout, obs, actions)
         return actions.astype(np.float32)
+
+    def finish(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """``actions`` through the shield, if the model has one; each row on its own, so the
+        harness calls this once for the rows of every field (``analysis.rollout.run_episodes``)."""
+        if self.shield is None:
+            return np.asarray(actions, dtype=np.float32)
+        return self.shield(self.layout, np.atleast_2d(obs), actions)
 
     def commands(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The (heading, speed) commands the env flies for these observations: expert + residual

@@ -123,3 +123,20 @@ def test_a_shield_refuses_a_gated_env_and_the_writer_refuses_to_overwrite(tmp_pa
         main([str(RECOMMENDED), str(tmp_path / "k"), "--action-repeat", "0"])
     assert "--action-repeat must be >= 1" in capsys.readouterr().err
     assert main([str(RECOMMENDED), str(tmp_path / "ok")]) == 0
+
+
+def test_a_shielded_model_flies_the_same_in_the_harness_batch_as_alone(tmp_path):
+    """The harness decides per field and shields every field's rows in one call
+    (``run_episodes``); each flight is the one a single env flies, bit for bit."""
+    from ewf_env.analysis.rollout import run_episode, run_episodes
+
+    shielded = write_shielded(RECOMMENDED, tmp_path / "shielded")
+    seeds = [95_100, 95_101]
+    envs = [model_env(suite_scenario("open", s), shielded) for s in seeds]
+    batched = run_episodes([e.scenario for e in envs], ResidualModelPolicy(envs[0], shielded), seeds, batch=2)
+    for env, seed, traj in zip(envs, seeds, batched):
+        alone = run_episode(env, ResidualModelPolicy(env, shielded).act, seed=seed)
+        env.close()
+        assert traj.steps == alone.steps and traj.collisions == alone.collisions
+        for name in ("position", "heading", "speed", "alive"):
+            assert np.array_equal(getattr(traj, name), getattr(alone, name)), name

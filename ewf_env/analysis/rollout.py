@@ -146,7 +146,8 @@ def run_episodes(scenarios: list, policy, seeds: list[int | None], batch: int | 
     configuration. Its rows are computed in one call for every live UAV of every field when the
     policy says its rows are independent (``rows_independent``, True for the numpy baselines),
     else in one call per field (a torch model: a matrix product over another batch size rounds
-    differently). A policy with ``action_repeat`` k decides every k-th step of a field's clock and
+    differently); a policy that splits ``act_batch`` into ``decide`` (per field) and ``finish``
+    (rows independent: ``ResidualModelPolicy``'s shield) has its ``finish`` called once. A policy with ``action_repeat`` k decides every k-th step of a field's clock and
     whenever its live UAVs change, as ``core.wrappers.HoldSchedule`` rules (``ResidualModelPolicy``):
     the policy holds its decisions, so the batch steps one 0.02 s step at a time and every step is
     recorded. A field is reset by the harness (``DISABLED``), after its last step is recorded.
@@ -162,6 +163,7 @@ def run_episodes(scenarios: list, policy, seeds: list[int | None], batch: int | 
     core, N = eb.core, eb.N
     obs = eb.reset(seeds=list(seeds[:E])).reshape(E * N, -1)
     together = getattr(policy, "rows_independent", True)
+    finish = None if together else getattr(policy, "finish", None)
     repeat = int(getattr(policy, "action_repeat", 1))
     job = list(range(E))  # the scenario each field flies
     next_job = E
@@ -182,6 +184,12 @@ def run_episodes(scenarios: list, policy, seeds: list[int | None], batch: int | 
             if together:
                 rows = np.concatenate([e * N + np.nonzero(agents[e])[0] for e in decide])
                 held[rows] = policy.act_batch(obs[rows])
+            elif finish is not None:  # the row-dependent part per field, the rest in one call
+                rows = [e * N + np.nonzero(agents[e])[0] for e in decide]
+                for r in rows:
+                    held[r] = policy.decide(obs[r])
+                rows = np.concatenate(rows)
+                held[rows] = finish(obs[rows], held[rows])
             else:
                 for e in decide:
                     rows = e * N + np.nonzero(agents[e])[0]

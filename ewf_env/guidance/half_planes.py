@@ -29,6 +29,12 @@ def closest_in_half_planes(
     ``feasible`` is False where the constraints had no common point (then ``u`` is the
     least-violating candidate, see the module docstring)."""
     n, k = mask.shape
+    active = int(mask.sum(axis=1).max(initial=0))
+    if active < k:  # the real constraints first, in their order, and no more slots than a row fills:
+        # the same candidates in the same order, so the same answer, for far fewer pairs
+        order = np.argsort(~mask, axis=1, kind="stable")[:, :active]
+        a = np.take_along_axis(a, order[..., None], axis=1)
+        b, mask, k = np.take_along_axis(b, order, axis=1), np.take_along_axis(mask, order, axis=1), active
     if k == 0:
         return u_ref.copy(), np.ones(n, dtype=bool)
     a = np.where(mask[..., None], a, 0.0)

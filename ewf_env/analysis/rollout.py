@@ -147,8 +147,9 @@ def run_episodes(scenarios: list, policy, seeds: list[int | None], batch: int | 
     policy says its rows are independent (``rows_independent``, True for the numpy baselines),
     else in one call per field (a torch model: a matrix product over another batch size rounds
     differently); a policy that splits ``act_batch`` into ``decide`` (per field) and ``finish``
-    (rows independent: ``ResidualModelPolicy``'s shield) has its ``finish`` called once. A policy with ``action_repeat`` k decides every k-th step of a field's clock and
-    whenever its live UAVs change, as ``core.wrappers.HoldSchedule`` rules (``ResidualModelPolicy``):
+    (rows independent: ``ResidualModelPolicy``'s shield) has its ``finish`` called once. A policy
+    with ``action_repeat`` k decides every k-th step of a field's clock and whenever its live UAVs
+    change, as ``core.wrappers.HoldSchedule`` rules (``ResidualModelPolicy``):
     the policy holds its decisions, so the batch steps one 0.02 s step at a time and every step is
     recorded. A field is reset by the harness (``DISABLED``), after its last step is recorded.
     """

@@ -55,12 +55,16 @@ def test_body_surroundings_give_the_barriers_of_the_inertial_perception():
     assert checked >= 20 and bound >= 3  # some of the compared commands were turned by a barrier
 
 
-def test_a_shielded_model_flies_the_barrier_filter_of_its_own_command(tmp_path):
-    shielded = write_shielded(RECOMMENDED, tmp_path / "shielded")
+@pytest.mark.parametrize("model", ["recommended", "ppo_hard_safe_rep5"])  # body frame; inertial
+def test_a_shielded_model_flies_the_barrier_filter_of_its_own_command(tmp_path, model):
+    source = ROOT / "assets" / "models" / model
+    plain = write_shielded(source, tmp_path / "plain", shield=None, action_repeat=None)  # as trained
+    shielded = write_shielded(source, tmp_path / "shielded")
     cfg = json.loads((shielded / "config.json").read_text())
     assert cfg["flight"] == {"shield": "cbf_gate", "action_repeat": 1} and cfg["action_repeat"] == 5
+    assert json.loads((plain / "config.json").read_text())["flight"] == {}
     env = model_env(suite_scenario("hard", 95_101), shielded)
-    plain, policy = ResidualModelPolicy(env, RECOMMENDED), ResidualModelPolicy(env, shielded)
+    plain, policy = ResidualModelPolicy(env, plain), ResidualModelPolicy(env, shielded)
     assert plain.shield is None and plain.action_repeat == 5
     assert repr(policy.shield) == "BarrierShield('cbf_gate')" and policy.action_repeat == 1
     sc, bp = env.scenario, named_barrier("cbf_gate", env.scenario)

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ewf_env.training.config import TrainConfig, parse, parse_args
+from ewf_env.training.config import JSON_EXTRAS, TrainConfig, parse, parse_args
 from ewf_env.training.files import UntrustedFileError
 from ewf_env.training.optional import missing_train_extra, require_train, train_extra
 from ewf_env.training.stats import NormalizationStats, read_json, read_pickle, read_stats
@@ -86,7 +86,7 @@ def test_config_round_trips_through_config_json(tmp_path, argv):
 
 def test_config_fields_are_the_keys_of_a_shipped_config_json():
     shipped = json.loads((ROOT / "assets" / "models" / "recommended" / "config.json").read_text())
-    options = [k for k in shipped if k not in ("observation", "resolved")]
+    options = [k for k in shipped if k not in JSON_EXTRAS]  # "flight" too, where it is shielded
     assert list(TrainConfig().to_dict()) == options  # same keys, same order
     cfg = TrainConfig.from_json(ROOT / "assets" / "models" / "recommended" / "config.json")
     assert cfg.tier == "open,medium,hard" and cfg.observation_frame == "body" and len(cfg.n_uavs) == cfg.envs == 18

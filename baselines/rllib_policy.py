@@ -83,8 +83,10 @@ class RLlibModelPolicy(ResidualModelPolicy):
         self.action_repeat = int(self.config.get("action_repeat", 1))
         self._schedule = HoldSchedule(self.action_repeat)
         self._held: dict[str, np.ndarray] = {}
+        self.shield = None  # no flight options for RLlib runs (baselines.shield)
 
-    def act_batch(self, obs: np.ndarray) -> np.ndarray:
+    def decide(self, obs: np.ndarray) -> np.ndarray:
+        """The module's deterministic residuals (``act_batch`` is ``finish(obs, decide(obs))``)."""
         obs = np.atleast_2d(np.asarray(obs, dtype=np.float32))
         with self._torch.no_grad():
             out = self.module.forward_inference({"obs": self._torch.from_numpy(obs)})

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
-from ewf_env.guidance.barrier import BARRIERS, UAV_MARGIN, BarrierParams, barrier_command, tight_barrier_command
+from ewf_env.guidance.barrier import UAV_MARGIN, barrier_command, named_barrier, tight_barrier_command
 from ewf_env.guidance.expert import Perception, expert_command
 
 from .base import ObservationPolicy
@@ -26,18 +28,12 @@ class BarrierFilterPolicy(ObservationPolicy):
         self, env, gamma: float | None = None, d_uav_margin: float = UAV_MARGIN, d_obstacle_margin: float | None = None
     ) -> None:
         super().__init__(env)
-        g = self.params
-        gamma = BARRIERS[self.name][0] if gamma is None else gamma
-        d_obstacle_margin = BARRIERS[self.name][1] if d_obstacle_margin is None else d_obstacle_margin
-        self.barrier = BarrierParams(
+        g, named = self.params, named_barrier(self.name, self.env.scenario)
+        self.barrier = replace(
+            named,
             d_uav=float(g.d_safe_uav + d_uav_margin),
-            d_obstacle=float(g.d_safe_obstacle + d_obstacle_margin),
-            gamma=float(gamma),
-            d_sense=float(g.d_sense_uav),
-            max_turn=float(self.heading_scale),
-            max_speed_change=float(self.speed_scale),
-            v_min=float(self.v_min),
-            v_max=float(self.v_max),
+            d_obstacle=named.d_obstacle if d_obstacle_margin is None else float(g.d_safe_obstacle + d_obstacle_margin),
+            gamma=named.gamma if gamma is None else float(gamma),
         )
 
     def command(self, p: Perception) -> tuple[np.ndarray, np.ndarray]:

@@ -146,3 +146,61 @@ def test_bad_bases_are_usage_errors(runs, tmp_path, capsys):
     ):
         assert _rc([*SMALL, *extra, "--out", str(tmp_path / "x")]) == 2, extra
         assert words in capsys.readouterr().err, extra
+
+
+def test_a_shielded_base_is_trained_behind_its_shield_as_the_harness_shields_each_field(runs, tmp_path, capsys):
+    from baselines.learned import ResidualModelPolicy, model_env
+    from baselines.shield import BarrierShield, write_shielded
+    from ewf_env.training import on_base
+    from ewf_env.training.config import parse_args
+    from ewf_env.training.envs import make_train_venv
+
+    base, _ = runs
+    shielded = write_shielded(base, tmp_path / "shielded")
+    on = tmp_path / "on"
+    assert _rc([*SMALL, "--base", str(shielded), "--base-scale", "0.3", "--out", str(on)]) == 0
+    assert json.loads((on / "config.json").read_text())["flight"] == {"shield": "cbf_gate", "action_repeat": 1}
+    from ewf_env.suite import suite_scenario
+
+    assert (
+        ResidualModelPolicy(model_env(suite_scenario("easy", 3), on), on).shield is not None
+    )  # the harness flies it shielded
+    assert _rc([*SMALL, "--base", str(shielded), "--action-repeat", "5", "--out", str(tmp_path / "x")]) == 2
+    assert "give --action-repeat 1" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="--stepping batch"):
+        on_base.OnBase(
+            make_train_venv(parse_args([*SMALL, "--stepping", "loop", "--out", str(on)])),
+            on / "base",
+            0.3,
+            "none",
+            "cbf_gate",
+        )
+
+    from ewf_env.core.wrappers import FormationEnvFactory
+    from ewf_env.suite import SuiteFieldSampler
+    from ewf_env.training.batch_vec_env import BatchAgentVecEnv
+    from ewf_env.training.envs import env_overrides
+
+    fields = [SuiteFieldSampler("easy", "train", n_uavs=3) for _ in range(2)]
+    close = [lambda seed, f=f: {**f(seed), "formation_spacing": 7.5} for f in fields]  # the barriers bind
+    venv = BatchAgentVecEnv(FormationEnvFactory(**env_overrides(parse_args([*SMALL, "--out", str(on)]))), close)
+    sent = []
+    step_async = venv.step_async
+    venv.step_async = lambda a: (sent.append(a.copy()), step_async(a))[1]
+    wrapped = on_base.OnBase(venv, on / "base", 0.3, "none", "cbf_gate")
+    frozen, rng, bound = on_base.FrozenActor(on / "base"), np.random.default_rng(1), 0
+    obs = wrapped.reset()
+    for _ in range(30):
+        a = rng.uniform(-1.0, 1.0, (wrapped.num_envs, 2)).astype(np.float32)
+        wrapped.step_async(a)
+        composed = on_base.compose(frozen(obs), a, 0.3)
+        for field in range(venv.core.E):  # each field as the harness shields it: its own env
+            rows = np.flatnonzero(venv.slot_env.slot_field == field)
+            env = model_env(venv.core.scenarios[field], on)
+            expect = BarrierShield("cbf_gate", env.scenario)(env.layout, obs[rows], composed[rows])
+            np.testing.assert_array_equal(sent[-1][rows], expect)
+            env.close()
+        bound += int(np.any(sent[-1] != composed))
+        obs, *_ = wrapped.step_wait()
+    assert bound > 0  # the barriers bound at some step: the shield is there
+    venv.close()

@@ -161,13 +161,14 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    base = None
+    base, flight = None, {}
     try:
         if cfg.failed_fields is not None:
             failed_seeds(cfg.failed_fields, cfg.tier, cfg.val_start)
         if cfg.base is not None:  # residual RL on a frozen base (training.on_base); the run keeps a copy
             base = on_base.copy_base(on_base.base_files(cfg.base), out)
             on_base.check_observation(base, observation_config(cfg))
+            flight = on_base.base_flight(base, cfg.action_repeat)  # the run is flown as its base is
     except ValueError as exc:
         print(f"train.py: error: {exc}", file=sys.stderr)
         return 2
@@ -187,6 +188,7 @@ def main(argv: list[str] | None = None) -> int:
     config_file = cfg.to_json(
         out / config_name,
         **resolved_config(cfg, venv.num_envs, validation_fields(cfg) if cfg.eval_freq > 0 else [], command),
+        **({"flight": flight} if flight else {}),
     )
     print(
         f"{venv.num_envs} sub-environments ({cfg.subproc} process(es) x {cfg.envs} envs, UAV counts "

@@ -14,6 +14,12 @@ correction traded the formation recovery away there, docs/training.md).
 The base flies on raw observations with its own statistics, frozen: the learner's
 ``VecNormalize`` sits above this wrapper. Its files are copied to ``OUT/base/`` and
 ``baselines.learned.ResidualModelPolicy`` flies the same composition from there.
+
+A base flown behind a barrier shield (its ``config.json`` ``"flight"``, ``baselines.shield``)
+is trained behind the same shield: the composed residual is filtered by the shield's barriers at
+every step, as the harness flies it, and the run's ``config.json`` gets the base's ``"flight"``.
+The learner then corrects what the shielded base flies, at the rate the shield decides
+(``--action-repeat`` must be the flight's).
 """
 
 from __future__ import annotations
@@ -61,6 +67,43 @@ def base_files(folder: str | Path) -> Path:
     return folder
 
 
+def base_flight(folder: Path, action_repeat: int) -> dict:
+    """The base's ``"flight"`` (config.json), checked, and ``{}`` without one; ``ValueError`` when
+    it decides at another rate than ``action_repeat``, this run's (the learner decides with it)."""
+    from baselines.shield import flight_options  # the shield's one reader of "flight"
+
+    flight = flight_options(read_json(folder / "config.json"), folder / "config.json")
+    repeat = flight.get("action_repeat")
+    if repeat is not None and repeat != action_repeat:
+        raise ValueError(
+            f"--base {folder}: flown with action_repeat {repeat} (its flight); give --action-repeat {repeat}"
+        )
+    return flight
+
+
+class ShieldedRows:
+    """``shield(obs, actions) -> actions`` over the slots of a batched training VecEnv: each
+    ``FieldBatch`` part (a tier of a mix) filtered by ``baselines.shield.BarrierShield`` on its own
+    scenario and observation layout, as the harness flies each field."""
+
+    def __init__(self, venv, name: str) -> None:
+        from baselines.shield import BarrierShield
+
+        parts = getattr(venv, "parts", [venv])
+        if not all(hasattr(p, "core") and hasattr(p, "num_envs") for p in parts):
+            raise ValueError(f"a base flown behind a {name} shield trains on --stepping batch with --subproc 1")
+        self.spans, start = [], 0
+        for p in parts:  # a part's fields are one tier: one set of safety and sensing ranges
+            self.spans.append((slice(start, start + p.num_envs), p, BarrierShield(name, p.core.scenarios[0])))
+            start += p.num_envs
+
+    def __call__(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        out = np.empty_like(actions)
+        for rows, part, shield in self.spans:
+            out[rows] = shield(part.core.layout, obs[rows], actions[rows])
+        return out
+
+
 def check_observation(folder: Path, observation: dict) -> None:
     """The base must see the observations this run's envs give (config.json's ``"observation"``)."""
     have = read_json(folder / "config.json").get("observation", {})
@@ -84,16 +127,18 @@ class FrozenActor:
 class OnBase(VecEnvWrapper):
     """The learner's actions as corrections of at most ``scale`` on a frozen base (module docstring)."""
 
-    def __init__(self, venv, folder: str | Path, scale: float, gate: str = "none") -> None:
+    def __init__(self, venv, folder: str | Path, scale: float, gate: str = "none", shield: str | None = None) -> None:
         super().__init__(venv)
         self.base, self.scale, self.gate, self.obs = FrozenActor(folder), float(scale), gate, None
+        self.shield = None if shield is None else ShieldedRows(venv, shield)
 
     def reset(self):
         self.obs = self.venv.reset()
         return self.obs
 
     def step_async(self, actions: np.ndarray) -> None:
-        self.venv.step_async(compose(self.base(self.obs), actions, self.scale, self.obs, self.gate))
+        residual = compose(self.base(self.obs), actions, self.scale, self.obs, self.gate)
+        self.venv.step_async(residual if self.shield is None else self.shield(self.obs, residual))
 
     def step_wait(self):
         self.obs, rewards, dones, infos = self.venv.step_wait()  # after an auto-reset: the new episode's
@@ -116,5 +161,6 @@ def learner_view(venv, cfg, base: Path | None):
     from .shaping import SuccessBonus
 
     if base is not None:
-        venv = OnBase(venv, base, cfg.base_scale, cfg.base_gate)
+        shield = base_flight(base, cfg.action_repeat).get("shield")
+        venv = OnBase(venv, base, cfg.base_scale, cfg.base_gate, shield)
     return venv if cfg.success_bonus == 0 else SuccessBonus(venv, cfg.success_bonus)

@@ -27,8 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from ewf_env.core.actions import residual_actions
 from ewf_env.guidance.barrier import BARRIERS, barrier_command, named_barrier
-from ewf_env.guidance.dynamics import wrap_angle
 
 FLIGHT_KEY = "flight"  # config.json: how a model is flown (not how it was trained)
 FLIGHT_OPTIONS = ("shield", "action_repeat")
@@ -80,12 +80,7 @@ class BarrierShield:
             np.clip(speed + self.speed_scale * a[:, 1], self.v_min, self.v_max),
             self.barrier,
         )
-        out = np.zeros_like(a)
-        if self.heading_scale > 0.0:
-            out[:, 0] = wrap_angle(h - heading) / self.heading_scale
-        if self.speed_scale > 0.0:
-            out[:, 1] = (v - speed) / self.speed_scale
-        return np.clip(out, -1.0, 1.0).astype(np.float32)
+        return residual_actions(h, v, heading, speed, self.heading_scale, self.speed_scale)
 
     def __repr__(self) -> str:
         return f"BarrierShield({self.name!r})"

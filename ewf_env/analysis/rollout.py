@@ -142,12 +142,12 @@ def run_episodes(scenarios: list, policy, seeds: list[int | None], batch: int | 
     policy.act, seed)`` records, bit for bit (tests/test_evaluate.py). The scenarios must share a
     batch (``core.batch.check_batch``).
 
-    ``policy`` is an ``ObservationPolicy`` (``act_batch(obs) -> actions``) built for an env of this
-    configuration. Its rows are computed in one call for every live UAV of every field when the
-    policy says its rows are independent (``rows_independent``, True for the numpy baselines),
-    else in one call per field (a torch model: a matrix product over another batch size rounds
-    differently); a policy that splits ``act_batch`` into ``decide`` (per field) and ``finish``
-    (rows independent: ``ResidualModelPolicy``'s shield) has its ``finish`` called once. A policy
+    ``policy`` is an ``ObservationPolicy`` (``act_batch(obs) = finish(obs, decide(obs))``) built
+    for an env of this configuration. Its rows are computed in one ``act_batch`` call for every
+    live UAV of every field when the policy says its rows are independent (``rows_independent``,
+    True for the numpy baselines); else ``decide`` is called once per field (a torch model: a
+    matrix product over another batch size rounds differently) and ``finish`` (each row on its
+    own: ``ResidualModelPolicy``'s shield) once over them all. A policy
     with ``action_repeat`` k decides every k-th step of a field's clock and whenever its live UAVs
     change, as ``core.wrappers.HoldSchedule`` rules (``ResidualModelPolicy``):
     the policy holds its decisions, so the batch steps one 0.02 s step at a time and every step is
@@ -163,8 +163,7 @@ def run_episodes(scenarios: list, policy, seeds: list[int | None], batch: int | 
     )
     core, N = eb.core, eb.N
     obs = eb.reset(seeds=list(seeds[:E])).reshape(E * N, -1)
-    together = getattr(policy, "rows_independent", True)
-    finish = None if together else getattr(policy, "finish", None)
+    together = policy.rows_independent
     repeat = int(getattr(policy, "action_repeat", 1))
     job = list(range(E))  # the scenario each field flies
     next_job = E
@@ -185,16 +184,12 @@ def run_episodes(scenarios: list, policy, seeds: list[int | None], batch: int | 
             if together:
                 rows = np.concatenate([e * N + np.nonzero(agents[e])[0] for e in decide])
                 held[rows] = policy.act_batch(obs[rows])
-            elif finish is not None:  # the row-dependent part per field, the rest in one call
+            else:  # the row-dependent part per field, the rest in one call
                 rows = [e * N + np.nonzero(agents[e])[0] for e in decide]
                 for r in rows:
                     held[r] = policy.decide(obs[r])
                 rows = np.concatenate(rows)
-                held[rows] = finish(obs[rows], held[rows])
-            else:
-                for e in decide:
-                    rows = e * N + np.nonzero(agents[e])[0]
-                    held[rows] = policy.act_batch(obs[rows])
+                held[rows] = policy.finish(obs[rows], held[rows])
         s = eb.step(held.astype(float).reshape(E, N, 2))
         obs = s.obs.reshape(E * N, -1)  # the step's observations; observed again after a refill
         record.step(core, s.info, s.acted)

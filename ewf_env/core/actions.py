@@ -119,6 +119,22 @@ def residual_commands(
     return heading, speed
 
 
+def residual_actions(
+    heading: np.ndarray,
+    speed: np.ndarray,
+    expert_heading: np.ndarray,
+    expert_speed: np.ndarray,
+    heading_scale: float,
+    speed_scale: float,
+) -> np.ndarray:
+    """Residual mode: (heading, speed) commands -> residuals (N, 2) float32 in [-1, 1] around the
+    expert's commands, the inverse of ``residual_commands`` within its authority (a zero scale
+    gives a zero residual)."""
+    change = (wrap_angle(heading - expert_heading), speed - expert_speed)
+    a = np.stack([d / s if s > 0 else 0.0 * d for d, s in zip(change, (heading_scale, speed_scale))], axis=1)
+    return np.clip(a, -1.0, 1.0).astype(np.float32)
+
+
 def absolute_commands(action: np.ndarray, v_min: float, v_max: float) -> tuple[np.ndarray, np.ndarray]:
     """Absolute mode: normalised actions (N, 2) -> (heading, speed) commands."""
     return np.pi * action[:, 0], v_min + 0.5 * (action[:, 1] + 1.0) * (v_max - v_min)

@@ -18,20 +18,22 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..guidance.dynamics import wrap_angle
 from ..guidance.expert import GuidanceParams, Perception
+from .actions import residual_actions
 from .observation import ObservationLayout
 
 
 class ObservationPolicy:
     """Base class of the baselines: ``Policy(env, **params)``, ``act``, ``act_batch``.
 
-    Subclasses implement ``command(p) -> (heading (N,), speed (N,))``. ``env`` may be wrapped
+    Subclasses implement ``command(p) -> (heading (N,), speed (N,))``, or ``decide`` and
+    ``finish`` (``act_batch`` is ``finish(obs, decide(obs))``). ``env`` may be wrapped
     (``env.unwrapped`` is used); the policy keeps its layout, guidance constants and action mode,
     so one policy serves one env configuration.
     """
 
     name = "base"
+    rows_independent = True  # act_batch's rows each depend on their own observation alone
 
     def __init__(self, env) -> None:
         base = env.unwrapped if hasattr(env, "unwrapped") else env
@@ -60,17 +62,27 @@ class ObservationPolicy:
             a = self.env.absolute_actions(heading, speed)
         else:
             e = self.layout.slices["expert"].start
-            env_heading = np.arctan2(obs[:, e + 1], obs[:, e])
-            env_speed = obs[:, e + 2]
-            dh = wrap_angle(heading - env_heading) / self.heading_scale if self.heading_scale > 0 else 0.0 * heading
-            dv = (speed - env_speed) / self.speed_scale if self.speed_scale > 0 else 0.0 * speed
-            a = np.stack([dh, dv], axis=1)
+            env_heading, env_speed = np.arctan2(obs[:, e + 1], obs[:, e]), obs[:, e + 2]
+            return residual_actions(heading, speed, env_heading, env_speed, self.heading_scale, self.speed_scale)
         return np.clip(a, -1.0, 1.0).astype(np.float32)
 
     def act_batch(self, obs: np.ndarray) -> np.ndarray:
+        """Actions (N, 2) for observations (N, size): ``finish(obs, decide(obs))``."""
+        obs = np.atleast_2d(np.asarray(obs, dtype=float))
+        return self.finish(obs, self.decide(obs))
+
+    def decide(self, obs: np.ndarray) -> np.ndarray:
+        """The actions before ``finish``. A policy whose rows depend on each other
+        (``rows_independent = False``: a torch model rounds differently over another batch size)
+        has this called once per field by the harness (``analysis.rollout.run_episodes``)."""
         obs = np.atleast_2d(np.asarray(obs, dtype=float))
         heading, speed = self.commands(obs)
         return self.to_actions(heading, speed, obs)
+
+    def finish(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """What follows ``decide``, each row on its own (a model's shield, ``baselines.shield``), so
+        the harness calls it once over the rows of every field. Here: the actions as decided."""
+        return actions
 
     def act(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         agents = list(observations)

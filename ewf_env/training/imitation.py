@@ -38,8 +38,8 @@ from typing import Any
 
 import numpy as np
 
+from ..core.actions import residual_actions
 from ..guidance.barrier import BARRIERS, barrier_command, named_barrier, tight_barrier_command
-from ..guidance.dynamics import wrap_angle
 from ..guidance.safety_filter import FilterParams, filter_heading
 
 TEACHERS = ("filter", *BARRIERS)
@@ -59,15 +59,9 @@ def teacher_residual(core, params: FilterParams | None = None, teacher: str = "f
             heading, speed = barrier_command(p, expert.heading, expert.speed, bp)
         else:
             heading, speed = tight_barrier_command(p, core.guidance, bp, expert.heading, expert.speed)
-        for c, (change, scale) in enumerate(
-            (
-                (wrap_angle(heading - expert.heading), sc.residual_heading_scale),
-                (speed - expert.speed, sc.residual_speed_scale),
-            )
-        ):
-            if scale > 0.0:
-                act[:, c] = np.clip(change / scale, -1.0, 1.0)
-        return act
+        return residual_actions(
+            heading, speed, expert.heading, expert.speed, sc.residual_heading_scale, sc.residual_speed_scale
+        )
     if params is None:
         params = FilterParams(max_turn=sc.residual_heading_scale, d_sense=sc.d_sense_uav)
     if sc.residual_heading_scale <= 0.0:

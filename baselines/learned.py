@@ -95,6 +95,20 @@ def _train_config(folder: Path) -> dict:
     return cfg
 
 
+def _refuse_bare_checkpoint(model: Path) -> None:
+    """A model without config.json beside it, inside a run flown on a base or behind a shield
+    (``RUN/checkpoints/N``), would fly without them: ``ValueError`` naming what to copy."""
+    if (model.parent / CONFIG_FILE).exists():
+        return
+    for run in (model.parent.parent, model.parent.parent.parent):
+        cfg = _train_config(run) if (run / CONFIG_FILE).is_file() else {}
+        if cfg.get("base") is not None or cfg.get("flight"):
+            raise ValueError(
+                f"{model}: no {CONFIG_FILE} beside it, inside {run}, which is flown on a base or behind a shield: "
+                f"copy {run / CONFIG_FILE} (and the run's {on_base.BASE_DIR}/) beside the model to fly it"
+            )
+
+
 def _base_folder(folder: Path) -> Path:
     """The frozen base of a model trained with ``--base``: ``base/`` in its run's folder (the model's
     own, or for ``RUN/best`` and ``RUN/checkpoints/N`` the run's)."""
@@ -197,6 +211,7 @@ class ResidualModelPolicy(ObservationPolicy):
             raise ValueError(f"ResidualModelPolicy needs an env with action_mode='residual', got {self.mode!r}")
         self.path = _model_file(Path(path))
         self.config = _train_config(self.path.parent)
+        _refuse_bare_checkpoint(self.path)
         algo = str(self.config.get("algo", "ppo")).lower()
         if algo not in ("ppo", "sac"):
             raise ValueError(f"{self.path.parent / CONFIG_FILE}: unknown algo {algo!r}")
@@ -318,7 +333,7 @@ class ResidualModelPolicy(ObservationPolicy):
         return {a: self._held[a] for a in observations}
 
     def act_batch(self, obs: np.ndarray) -> np.ndarray:
-        obs = np.atleast_2d(obs)
+        obs = np.atleast_2d(obs)  # not cast to float64 as ObservationPolicy's: the shield reads them as given
         return self.finish(obs, self.decide(obs))
 
     def decide(self, obs: np.ndarray) -> np.ndarray:

@@ -148,59 +148,105 @@ def test_bad_bases_are_usage_errors(runs, tmp_path, capsys):
         assert words in capsys.readouterr().err, extra
 
 
-def test_a_shielded_base_is_trained_behind_its_shield_as_the_harness_shields_each_field(runs, tmp_path, capsys):
+def test_a_shielded_base_is_trained_behind_its_shield_as_the_harness_flies_each_field(runs, tmp_path):
+    """Two parts of a mix (a ConcatVecEnv, as --tier open,medium builds) whose UAV ranges differ,
+    close enough for the barriers to bind: each field's training actions are the harness's own
+    (``ResidualModelPolicy.finish`` on that field's env), bit for bit."""
     from baselines.learned import ResidualModelPolicy, model_env
     from baselines.shield import BarrierShield, write_shielded
+    from ewf_env.core.wrappers import FormationEnvFactory
+    from ewf_env.suite import SuiteFieldSampler
     from ewf_env.training import on_base
+    from ewf_env.training.batch_vec_env import BatchAgentVecEnv, ConcatVecEnv
     from ewf_env.training.config import parse_args
-    from ewf_env.training.envs import make_train_venv
+    from ewf_env.training.envs import env_overrides
 
     base, _ = runs
     shielded = write_shielded(base, tmp_path / "shielded")
     on = tmp_path / "on"
     assert _rc([*SMALL, "--base", str(shielded), "--base-scale", "0.3", "--out", str(on)]) == 0
     assert json.loads((on / "config.json").read_text())["flight"] == {"shield": "cbf_gate", "action_repeat": 1}
-    from ewf_env.suite import suite_scenario
 
-    assert (
-        ResidualModelPolicy(model_env(suite_scenario("easy", 3), on), on).shield is not None
-    )  # the harness flies it shielded
-    assert _rc([*SMALL, "--base", str(shielded), "--action-repeat", "5", "--out", str(tmp_path / "x")]) == 2
-    assert "give --action-repeat 1" in capsys.readouterr().err
-    with pytest.raises(ValueError, match="--stepping batch"):
-        on_base.OnBase(
-            make_train_venv(parse_args([*SMALL, "--stepping", "loop", "--out", str(on)])),
-            on / "base",
-            0.3,
-            "none",
-            "cbf_gate",
-        )
+    factory = FormationEnvFactory(**env_overrides(parse_args([*SMALL, "--out", str(on)])))
+    sampler = SuiteFieldSampler("easy", "train", n_uavs=3)
 
-    from ewf_env.core.wrappers import FormationEnvFactory
-    from ewf_env.suite import SuiteFieldSampler
-    from ewf_env.training.batch_vec_env import BatchAgentVecEnv
-    from ewf_env.training.envs import env_overrides
+    def close(spacing: float, **extra):  # three UAVs abreast just outside the UAV barrier: it binds
+        start = [[0.0, 0.0], [0.0, spacing], [0.0, 2 * spacing]]
+        return [
+            lambda seed: {
+                **sampler(seed),
+                "start_positions": start,
+                "start_headings": 0.0,
+                "goal": [700.0, 0.0],
+                **extra,
+            }
+        ]
 
-    fields = [SuiteFieldSampler("easy", "train", n_uavs=3) for _ in range(2)]
-    close = [lambda seed, f=f: {**f(seed), "formation_spacing": 7.5} for f in fields]  # the barriers bind
-    venv = BatchAgentVecEnv(FormationEnvFactory(**env_overrides(parse_args([*SMALL, "--out", str(on)]))), close)
+    parts = [BatchAgentVecEnv(factory, close(7.5)), BatchAgentVecEnv(factory, close(6.5, d_safe_uav=4.0))]
+    venv = ConcatVecEnv(parts)
     sent = []
     step_async = venv.step_async
     venv.step_async = lambda a: (sent.append(a.copy()), step_async(a))[1]
     wrapped = on_base.OnBase(venv, on / "base", 0.3, "none", "cbf_gate")
-    frozen, rng, bound = on_base.FrozenActor(on / "base"), np.random.default_rng(1), 0
+    frozen, rng = on_base.FrozenActor(on / "base"), np.random.default_rng(1)
+    bound, other_part_differs = [0, 0], 0
+    venv.seed(0)
     obs = wrapped.reset()
-    for _ in range(30):
+    for _ in range(40):
         a = rng.uniform(-1.0, 1.0, (wrapped.num_envs, 2)).astype(np.float32)
         wrapped.step_async(a)
         composed = on_base.compose(frozen(obs), a, 0.3)
-        for field in range(venv.core.E):  # each field as the harness shields it: its own env
-            rows = np.flatnonzero(venv.slot_env.slot_field == field)
-            env = model_env(venv.core.scenarios[field], on)
-            expect = BarrierShield("cbf_gate", env.scenario)(env.layout, obs[rows], composed[rows])
-            np.testing.assert_array_equal(sent[-1][rows], expect)
+        for k, (part, start) in enumerate(zip(parts, venv.bounds)):
+            rows = slice(start, start + part.num_envs)
+            env = model_env(part.core.scenarios[0], on)
+            flown = ResidualModelPolicy(env, on)
+            np.testing.assert_array_equal(sent[-1][rows], flown.finish(obs[rows], composed[rows]))
+            bound[k] += int(np.any(sent[-1][rows] != composed[rows]))
             env.close()
-        bound += int(np.any(sent[-1] != composed))
+        first = BarrierShield("cbf_gate", parts[0].core.sc)(parts[0].core.layout, obs[3:], composed[3:])
+        other_part_differs += int(np.any(first != sent[-1][3:]))  # part 0's shield on part 1 would show
         obs, *_ = wrapped.step_wait()
-    assert bound > 0  # the barriers bound at some step: the shield is there
+    assert min(bound) > 0 and other_part_differs > 0, (bound, other_part_differs)
     venv.close()
+
+
+def test_a_shielded_base_is_refused_where_it_cannot_fly_as_the_harness_flies_it(runs, tmp_path, capsys):
+    from baselines.shield import write_shielded
+
+    base, _ = runs
+    shielded = write_shielded(base, tmp_path / "shielded")
+    held = write_shielded(base, tmp_path / "held", action_repeat=None)  # flown at its trained rate
+    cfg = json.loads((held / "config.json").read_text())
+    (held / "config.json").write_text(json.dumps({**cfg, "action_repeat": 5}))
+    for extra, words in (
+        (["--base", str(shielded), "--action-repeat", "5"], "give --action-repeat 1"),
+        (["--base", str(held)], "flown with action_repeat 5"),
+        (["--base", str(shielded), "--stepping", "loop"], "train with --stepping batch --subproc 1"),
+        (["--base", str(shielded), "--subproc", "2"], "train with --stepping batch --subproc 1"),
+    ):
+        assert _rc([*SMALL, *extra, "--out", str(tmp_path / "x")]) == 2, extra
+        assert words in capsys.readouterr().err, extra
+
+    on = tmp_path / "on"  # a run whose config.json says no flight (trained before shields were)
+    assert _rc([*SMALL, "--base", str(shielded), "--base-scale", "0.3", "--out", str(on)]) == 0
+    cfg = json.loads((on / "config.json").read_text())
+    (on / "config.json").write_text(json.dumps({k: v for k, v in cfg.items() if k != "flight"}))
+    assert _rc(["--resume", str(on), "--timesteps", "600"]) == 2
+    assert "was trained with flight {}" in capsys.readouterr().err
+
+
+def test_a_checkpoint_of_a_shielded_run_is_refused_without_its_config(runs, tmp_path):
+    import shutil
+
+    from baselines.learned import ResidualModelPolicy, model_env
+    from baselines.shield import write_shielded
+    from ewf_env.suite import suite_scenario
+
+    base, _ = runs
+    on = tmp_path / "on"
+    assert _rc([*SMALL, "--base", str(write_shielded(base, tmp_path / "s")), "--out", str(on)]) == 0
+    (on / "checkpoints").mkdir(exist_ok=True)
+    for name in ("model.json", "model.safetensors"):
+        shutil.copyfile(on / name, on / "checkpoints" / name)
+    with pytest.raises(ValueError, match="behind a shield"):
+        ResidualModelPolicy(model_env(suite_scenario("easy", 3), on), on / "checkpoints" / "model.json")

@@ -164,7 +164,7 @@ def run_episodes(scenarios: list, policy, seeds: list[int | None], batch: int | 
     core, N = eb.core, eb.N
     obs = eb.reset(seeds=list(seeds[:E])).reshape(E * N, -1)
     together = policy.rows_independent
-    repeat = int(getattr(policy, "action_repeat", 1))
+    repeat = int(policy.action_repeat)
     job = list(range(E))  # the scenario each field flies
     next_job = E
     record = _BatchRecord(core, max(sc.max_cycles for sc in scenarios) + 2)

@@ -131,7 +131,7 @@ def residual_actions(
     expert's commands, the inverse of ``residual_commands`` within its authority (a zero scale
     gives a zero residual)."""
     change = (wrap_angle(heading - expert_heading), speed - expert_speed)
-    a = np.stack([d / s if s > 0 else 0.0 * d for d, s in zip(change, (heading_scale, speed_scale))], axis=1)
+    a = np.stack([d / s if s > 0 else np.zeros_like(d) for d, s in zip(change, (heading_scale, speed_scale))], axis=1)
     return np.clip(a, -1.0, 1.0).astype(np.float32)
 
 

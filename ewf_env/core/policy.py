@@ -27,13 +27,15 @@ class ObservationPolicy:
     """Base class of the baselines: ``Policy(env, **params)``, ``act``, ``act_batch``.
 
     Subclasses implement ``command(p) -> (heading (N,), speed (N,))``, or ``decide`` and
-    ``finish`` (``act_batch`` is ``finish(obs, decide(obs))``). ``env`` may be wrapped
+    ``finish`` (``act_batch`` is ``finish(obs, decide(obs))``): one with ``rows_independent =
+    False`` overrides those two, not ``act_batch``, which the harness does not call for it. ``env`` may be wrapped
     (``env.unwrapped`` is used); the policy keeps its layout, guidance constants and action mode,
     so one policy serves one env configuration.
     """
 
     name = "base"
     rows_independent = True  # act_batch's rows each depend on their own observation alone
+    action_repeat = 1  # decide at every step (a model may hold its decisions: baselines.learned)
 
     def __init__(self, env) -> None:
         base = env.unwrapped if hasattr(env, "unwrapped") else env

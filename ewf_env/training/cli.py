@@ -71,7 +71,7 @@ from .envs import (
     tiers,
     validation_fields,
 )
-from .files import write_text
+from .files import read_json, write_text
 from .optional import require_train
 from .runlog import plot_learning_curve
 from .stats import PICKLE_NAME, SAFE_NAME, load_vecnormalize, save_vecnormalize
@@ -166,13 +166,21 @@ def main(argv: list[str] | None = None) -> int:
         if cfg.failed_fields is not None:
             failed_seeds(cfg.failed_fields, cfg.tier, cfg.val_start)
         if cfg.base is not None:  # residual RL on a frozen base (training.on_base); the run keeps a copy
-            base = on_base.copy_base(on_base.base_files(cfg.base), out)
+            kept = resume is not None and (out / on_base.BASE_DIR).is_dir()  # resumed: the run's own base
+            base = on_base.copy_base(on_base.base_files(out / on_base.BASE_DIR if kept else cfg.base), out)
             on_base.check_observation(base, observation_config(cfg))
             flight = on_base.base_flight(base, cfg.action_repeat)  # the run is flown as its base is
+            if resume is not None and flight != (had := read_json(out / "config.json").get("flight", {})):
+                raise ValueError(f"--resume {out}: the run was trained with flight {had}; its base now says {flight}")
+            if flight.get("shield") is not None and (cfg.stepping != "batch" or cfg.subproc != 1):
+                raise ValueError(
+                    f"--base {cfg.base}: flown behind a {flight['shield']} shield; train with --stepping batch "
+                    f"--subproc 1 (got --stepping {cfg.stepping} --subproc {cfg.subproc})"
+                )
     except ValueError as exc:
         print(f"train.py: error: {exc}", file=sys.stderr)
         return 2
-    raw = on_base.learner_view(make_train_venv(cfg), cfg, base)
+    raw = on_base.learner_view(make_train_venv(cfg), cfg, base, flight)
     monitor_name = "train" if resume is None else f"train_from{start_steps}"
     venv = VecMonitor(raw, filename=str(out / monitor_name), info_keywords=("is_success", "uav_success"))
     if resume is None:
@@ -181,7 +189,7 @@ def main(argv: list[str] | None = None) -> int:
         venv = load_vecnormalize(resume.stats, venv, training=True, trust=cfg.trust_model)  # .json, or trusted .pkl
     eval_env = None
     if cfg.eval_freq > 0:
-        evals = on_base.learner_view(make_eval_venv(cfg), cfg, base)
+        evals = on_base.learner_view(make_eval_venv(cfg), cfg, base, flight)
         eval_env = VecNormalize(VecMonitor(evals), training=False, norm_reward=False, gamma=cfg.gamma)
 
     config_name = "config.json" if resume is None else f"config_from{start_steps}.json"  # the first stays

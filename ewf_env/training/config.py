@@ -4,8 +4,9 @@ The parts (``PARTS``) are the groups of ``--help``: ``run`` (``RunOptions``), ``
 ``evaluation``, ``algorithm`` and ``rllib``. Every field is a command-line option
 (``--name-with-dashes``; its help and choices are the field's metadata, so the parser is built
 from the dataclasses), read and set flat on the config (``cfg.gamma`` is ``cfg.algorithm.gamma``),
-and a key of the run's ``config.json``, which adds ``"observation"`` and ``"resolved"`` beside the
-options (``to_json(path, observation=..., resolved=...)``; ``from_json`` ignores them). So::
+and a key of the run's ``config.json``, which adds ``JSON_EXTRAS`` beside the options
+(``"observation"``, ``"resolved"`` and, for a run on a shielded base, ``"flight"``;
+``to_json(path, observation=..., resolved=...)``; ``from_json`` ignores them). So::
 
     cfg = parse_args(["--tier", "open", "--n-uavs", "5,6"])      # defaults < --config FILE < argv
     cfg.to_json("runs/x/config.json")
@@ -386,8 +387,8 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], source: str | Path = "<dict>") -> TrainConfig:
-        """From a ``to_dict()`` (or a config.json's content; its ``"observation"`` and
-        ``"resolved"`` are ignored). Unknown keys raise ``ValueError`` naming ``source``."""
+        """From a ``to_dict()`` (or a config.json's content; its ``JSON_EXTRAS`` are ignored).
+        Unknown keys raise ``ValueError`` naming ``source``."""
         if not isinstance(d, dict):
             raise ValueError(f"{source}: a configuration is a JSON object, got {type(d).__name__}")
         d = {k: v for k, v in d.items() if k not in JSON_EXTRAS}
@@ -406,7 +407,7 @@ class TrainConfig:
         return cls.from_dict(read_json(path), path)
 
     def to_json(self, path: str | Path, **extras: Any) -> Path:
-        """``path`` holds ``to_dict()`` plus ``extras`` (config.json: ``observation``, ``resolved``)."""
+        """``path`` holds ``to_dict()`` plus ``extras`` (config.json: ``JSON_EXTRAS``)."""
         path = Path(path)
         return write_text(path, json.dumps({**self.to_dict(), **extras}, indent=2) + "\n")
 

@@ -17,9 +17,11 @@ The base flies on raw observations with its own statistics, frozen: the learner'
 
 A base flown behind a barrier shield (its ``config.json`` ``"flight"``, ``baselines.shield``)
 is trained behind the same shield: the composed residual is filtered by the shield's barriers at
-every step, as the harness flies it, and the run's ``config.json`` gets the base's ``"flight"``.
-The learner then corrects what the shielded base flies, at the rate the shield decides
-(``--action-repeat`` must be the flight's).
+every decision, as the harness flies it, and the run's ``config.json`` gets the base's ``"flight"``.
+The learner then corrects what the shielded base flies, at the rate the base is flown
+(``--action-repeat`` must be it), on ``--stepping batch`` in one process (the shield reads each
+``FieldBatch``'s ranges). ``--resume`` keeps the run's own ``base/`` and refuses a flight that
+changed.
 """
 
 from __future__ import annotations
@@ -68,23 +70,27 @@ def base_files(folder: str | Path) -> Path:
 
 
 def base_flight(folder: Path, action_repeat: int) -> dict:
-    """The base's ``"flight"`` (config.json), checked, and ``{}`` without one; ``ValueError`` when
-    it decides at another rate than ``action_repeat``, this run's (the learner decides with it)."""
+    """The base's ``"flight"`` (config.json), checked, with the rate it is flown at (the flight's,
+    else the base's trained ``action_repeat``, as the harness flies it), and ``{}`` without one;
+    ``ValueError`` when that rate is not ``action_repeat``, this run's (the learner decides with it)."""
     from baselines.shield import flight_options  # the shield's one reader of "flight"
 
-    flight = flight_options(read_json(folder / "config.json"), folder / "config.json")
-    repeat = flight.get("action_repeat")
-    if repeat is not None and repeat != action_repeat:
+    cfg = read_json(folder / "config.json")
+    flight = flight_options(cfg, folder / "config.json")
+    if not flight:
+        return {}
+    repeat = flight.get("action_repeat", cfg.get("action_repeat", 1))
+    if repeat != action_repeat:
         raise ValueError(
             f"--base {folder}: flown with action_repeat {repeat} (its flight); give --action-repeat {repeat}"
         )
-    return flight
+    return {**flight, "action_repeat": repeat}
 
 
 class ShieldedRows:
     """``shield(obs, actions) -> actions`` over the slots of a batched training VecEnv: each
     ``FieldBatch`` part (a tier of a mix) filtered by ``baselines.shield.BarrierShield`` on its own
-    scenario and observation layout, as the harness flies each field."""
+    ranges and observation layout, as the harness flies each field."""
 
     def __init__(self, venv, name: str) -> None:
         from baselines.shield import BarrierShield
@@ -93,8 +99,8 @@ class ShieldedRows:
         if not all(hasattr(p, "core") and hasattr(p, "num_envs") for p in parts):
             raise ValueError(f"a base flown behind a {name} shield trains on --stepping batch with --subproc 1")
         self.spans, start = [], 0
-        for p in parts:  # a part's fields are one tier: one set of safety and sensing ranges
-            self.spans.append((slice(start, start + p.num_envs), p, BarrierShield(name, p.core.scenarios[0])))
+        for p in parts:  # core.sc: what a FieldBatch's fields share (check_batch refuses others)
+            self.spans.append((slice(start, start + p.num_envs), p, BarrierShield(name, p.core.sc)))
             start += p.num_envs
 
     def __call__(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
@@ -125,7 +131,8 @@ class FrozenActor:
 
 
 class OnBase(VecEnvWrapper):
-    """The learner's actions as corrections of at most ``scale`` on a frozen base (module docstring)."""
+    """The learner's actions as corrections of at most ``scale`` on a frozen base (module
+    docstring), the composed residual filtered by the barriers ``shield`` names (if any)."""
 
     def __init__(self, venv, folder: str | Path, scale: float, gate: str = "none", shield: str | None = None) -> None:
         super().__init__(venv)
@@ -155,12 +162,12 @@ def copy_base(folder: str | Path, out: Path) -> Path:
     return dest
 
 
-def learner_view(venv, cfg, base: Path | None):
+def learner_view(venv, cfg, base: Path | None, flight: dict | None = None):
     """``venv`` as the learner sees it, in training and validation alike: its actions a correction
-    on ``base`` (with ``--base``), its rewards with ``--success-bonus`` (``training.shaping``)."""
+    on ``base`` (with ``--base``) flown as the base's ``flight`` says (``base_flight``), its rewards
+    with ``--success-bonus`` (``training.shaping``)."""
     from .shaping import SuccessBonus
 
     if base is not None:
-        shield = base_flight(base, cfg.action_repeat).get("shield")
-        venv = OnBase(venv, base, cfg.base_scale, cfg.base_gate, shield)
+        venv = OnBase(venv, base, cfg.base_scale, cfg.base_gate, (flight or {}).get("shield"))
     return venv if cfg.success_bonus == 0 else SuccessBonus(venv, cfg.success_bonus)

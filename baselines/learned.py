@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ewf_env.core.assets import assets_dir
+from ewf_env.core.shield import BarrierShield, flight_options
 from ewf_env.core.wrappers import HoldSchedule
 from ewf_env.guidance.dynamics import wrap_angle
 from ewf_env.training import on_base, policy_file
@@ -241,8 +242,6 @@ class ResidualModelPolicy(ObservationPolicy):
         self.base_gate = self.config.get("base_gate", "none")
         if self.config.get("base") is not None:  # trained with --base: a correction on a frozen base
             self.base = on_base.FrozenActor(_base_folder(self.path.parent))
-        from .shield import BarrierShield, flight_options  # here: python -m baselines.shield imports this module
-
         flight = flight_options(self.config, self.path.parent / CONFIG_FILE)
         self.action_repeat = int(flight.get("action_repeat", self.config.get("action_repeat", 1)))
         self.shield = None if flight.get("shield") is None else BarrierShield(flight["shield"], sc)

@@ -153,7 +153,8 @@ def test_a_shielded_base_is_trained_behind_its_shield_as_the_harness_flies_each_
     close enough for the barriers to bind: each field's training actions are the harness's own
     (``ResidualModelPolicy.finish`` on that field's env), bit for bit."""
     from baselines.learned import ResidualModelPolicy, model_env
-    from baselines.shield import BarrierShield, write_shielded
+    from baselines.shield import write_shielded
+    from ewf_env.core.shield import BarrierShield
     from ewf_env.core.wrappers import FormationEnvFactory
     from ewf_env.suite import SuiteFieldSampler
     from ewf_env.training import on_base

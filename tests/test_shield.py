@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from baselines.learned import ResidualModelPolicy, model_env
-from baselines.shield import BarrierShield, flight_options, main, write_shielded
+from baselines.shield import main, write_shielded
+from ewf_env.core.shield import BarrierShield, flight_options
 from ewf_env.guidance.barrier import barrier_command, named_barrier
 from ewf_env.guidance.dynamics import wrap_angle
 from ewf_env.suite import suite_scenario

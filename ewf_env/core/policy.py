@@ -82,7 +82,7 @@ class ObservationPolicy:
         return self.to_actions(heading, speed, obs)
 
     def finish(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """What follows ``decide``, each row on its own (a model's shield, ``baselines.shield``), so
+        """What follows ``decide``, each row on its own (a model's shield, ``ewf_env.core.shield``), so
         the harness calls it once over the rows of every field. Here: the actions as decided."""
         return actions
 

@@ -15,7 +15,7 @@ The base flies on raw observations with its own statistics, frozen: the learner'
 ``VecNormalize`` sits above this wrapper. Its files are copied to ``OUT/base/`` and
 ``baselines.learned.ResidualModelPolicy`` flies the same composition from there.
 
-A base flown behind a barrier shield (its ``config.json`` ``"flight"``, ``baselines.shield``)
+A base flown behind a barrier shield (its ``config.json`` ``"flight"``, ``ewf_env.core.shield``)
 is trained behind the same shield: the composed residual is filtered by the shield's barriers at
 every decision, as the harness flies it, and the run's ``config.json`` gets the base's ``"flight"``.
 The learner then corrects what the shielded base flies, at the rate the base is flown
@@ -38,6 +38,7 @@ except ModuleNotFoundError:  # flying a model trained on a base needs torch alon
 
 from ewf_env.core.observation import E_UAV_COLUMN
 from ewf_env.core.scenario import RESIDUAL_GATES
+from ewf_env.core.shield import BarrierShield, flight_options
 
 from . import policy_file
 from .files import read_json
@@ -73,8 +74,6 @@ def base_flight(folder: Path, action_repeat: int) -> dict:
     """The base's ``"flight"`` (config.json), checked, with the rate it is flown at (the flight's,
     else the base's trained ``action_repeat``, as the harness flies it), and ``{}`` without one;
     ``ValueError`` when that rate is not ``action_repeat``, this run's (the learner decides with it)."""
-    from baselines.shield import flight_options  # the shield's one reader of "flight"
-
     cfg = read_json(folder / "config.json")
     flight = flight_options(cfg, folder / "config.json")
     if not flight:
@@ -89,12 +88,10 @@ def base_flight(folder: Path, action_repeat: int) -> dict:
 
 class ShieldedRows:
     """``shield(obs, actions) -> actions`` over the slots of a batched training VecEnv: each
-    ``FieldBatch`` part (a tier of a mix) filtered by ``baselines.shield.BarrierShield`` on its own
+    ``FieldBatch`` part (a tier of a mix) filtered by ``ewf_env.core.shield.BarrierShield`` on its own
     ranges and observation layout, as the harness flies each field."""
 
     def __init__(self, venv, name: str) -> None:
-        from baselines.shield import BarrierShield
-
         parts = getattr(venv, "parts", [venv])
         if not all(hasattr(p, "core") and hasattr(p, "num_envs") for p in parts):
             raise ValueError(f"a base flown behind a {name} shield trains on --stepping batch with --subproc 1")

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ewf_env.core.assets import assets_dir
-from ewf_env.core.shield import BarrierShield, flight_options
+from ewf_env.core.shield import BarrierShield, flight_options, flight_rate
 from ewf_env.core.wrappers import HoldSchedule
 from ewf_env.guidance.dynamics import wrap_angle
 from ewf_env.training import on_base, policy_file
@@ -184,7 +184,7 @@ class ResidualModelPolicy(ObservationPolicy):
     ``train.py --action-repeat k`` (``"action_repeat"`` in config.json) gets a new action every
     k-th step of the env's clock and holds it in between, as in training. config.json's
     ``"flight"`` may say otherwise, and put a barrier shield on the model's command
-    (``baselines.shield``).
+    (``ewf_env.core.shield``).
 
     ``config.json`` beside the model (written by ``train.py``), if present, gives the algorithm
     (``"algo"``: ppo or sac; without it PPO) and the residual scales the model was trained with
@@ -243,7 +243,7 @@ class ResidualModelPolicy(ObservationPolicy):
         if self.config.get("base") is not None:  # trained with --base: a correction on a frozen base
             self.base = on_base.FrozenActor(_base_folder(self.path.parent))
         flight = flight_options(self.config, self.path.parent / CONFIG_FILE)
-        self.action_repeat = int(flight.get("action_repeat", self.config.get("action_repeat", 1)))
+        self.action_repeat = flight_rate(self.config, flight)
         self.shield = None if flight.get("shield") is None else BarrierShield(flight["shield"], sc)
         self._schedule = HoldSchedule(self.action_repeat)
         self._held: dict[str, np.ndarray] = {}

@@ -49,6 +49,12 @@ def flight_options(cfg: dict[str, Any], source: str | Path) -> dict[str, Any]:
     return flight
 
 
+def flight_rate(cfg: dict[str, Any], flight: dict[str, Any]) -> int:
+    """How often a model with config ``cfg`` and checked ``flight`` decides, in steps: the flight's
+    ``action_repeat``, else the one it was trained with, else every step."""
+    return int(flight.get("action_repeat", cfg.get("action_repeat", 1)))
+
+
 class BarrierShield:
     """``shield(layout, obs, actions) -> actions``: residual actions (N, 2) in [-1, 1] whose command
     (the expert's in ``obs`` plus the residual) is filtered by the barriers of ``BARRIERS[name]`` on

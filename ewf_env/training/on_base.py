@@ -38,7 +38,7 @@ except ModuleNotFoundError:  # flying a model trained on a base needs torch alon
 
 from ewf_env.core.observation import E_UAV_COLUMN
 from ewf_env.core.scenario import RESIDUAL_GATES
-from ewf_env.core.shield import BarrierShield, flight_options
+from ewf_env.core.shield import BarrierShield, flight_options, flight_rate
 
 from . import policy_file
 from .files import read_json
@@ -78,7 +78,7 @@ def base_flight(folder: Path, action_repeat: int) -> dict:
     flight = flight_options(cfg, folder / "config.json")
     if not flight:
         return {}
-    repeat = flight.get("action_repeat", cfg.get("action_repeat", 1))
+    repeat = flight_rate(cfg, flight)
     if repeat != action_repeat:
         raise ValueError(
             f"--base {folder}: flown with action_repeat {repeat} (its flight); give --action-repeat {repeat}"

@@ -6,6 +6,9 @@ flight prints the same lines before and after.
     python scripts/fingerprints.py | diff before.txt -
 
 ewf-env 0.3.0 and 0.4.0 on this project's machine (Python 3.11, numpy 2.4): see docs/results/fingerprints.txt.
+The hashes depend on the installed builds, not only on the commit: on a fresh install of 2026-12-24
+(numpy 2.4.6, pybullet 3.2.7) the commit that wrote that file prints other hashes (the same step
+counts). Compare two commits on one install.
 """
 
 from __future__ import annotations
